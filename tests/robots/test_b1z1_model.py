@@ -1,0 +1,110 @@
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+from conftest import compare_engines
+
+from robots import b1z1
+from robots.b1z1 import constants as c
+from robots.bridge import StateBridge
+
+
+def test_pinocchio_model_facts():
+    model = b1z1.load_pinocchio()
+    assert (model.nq, model.nv) == (26, 25)
+    assert model.joints[1].shortname() == "JointModelFreeFlyer"
+    assert sum(i.mass for i in model.inertias) == pytest.approx(60.91, abs=0.01)
+    for name in c.FOOT_FRAMES + (c.EE_FRAME, c.BASE_FRAME):
+        assert model.existFrame(name)
+    assert len(c.ACTUATED_JOINTS) == 19
+    assert all(model.existJointName(j) for j in c.ACTUATED_JOINTS)
+    # armature written into Pinocchio
+    jid = model.getJointId("FL_calf_joint")
+    assert model.armature[model.joints[jid].idx_v] == c.ARMATURE["FL_calf_joint"]
+
+
+def test_stand_configuration_feet_on_ground():
+    model = b1z1.load_pinocchio()
+    data = model.createData()
+    q = b1z1.stand_configuration(model)
+    pin.framesForwardKinematics(model, data, q)
+    for f in c.FOOT_FRAMES:
+        z = data.oMf[model.getFrameId(f)].translation[2]
+        assert z == pytest.approx(c.FOOT_RADIUS, abs=1e-3)
+
+
+def test_engines_agree_on_random_states(b1z1_robot_model):
+    model = b1z1.load_pinocchio()
+    bridge = StateBridge(model, b1z1_robot_model)
+    pos, m_rel, nle_rel = compare_engines(
+        model, b1z1_robot_model, bridge, c.FOOT_FRAMES + (c.EE_FRAME,), n=100, seed=1
+    )
+    assert pos < 1e-9
+    assert m_rel < 1e-4
+    assert nle_rel < 1e-4
+
+
+def test_total_mass_agrees(b1z1_robot_model):
+    model = b1z1.load_pinocchio()
+    assert b1z1_robot_model.body_mass.sum() == pytest.approx(
+        sum(i.mass for i in model.inertias), rel=1e-9
+    )
+
+
+def test_bridge_roundtrip_and_velocity_frames(b1z1_robot_model):
+    model = b1z1.load_pinocchio()
+    bridge = StateBridge(model, b1z1_robot_model)
+    rng = np.random.default_rng(3)
+    q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+    v = rng.normal(size=model.nv)
+    qpos, qvel = bridge.to_mujoco(q, v)
+    # quaternion order: MuJoCo wxyz, Pinocchio xyzw
+    np.testing.assert_allclose(qpos[3:7], [q[6], q[3], q[4], q[5]], atol=1e-12)
+    # MuJoCo linear velocity is world-frame: the base origin's world velocity
+    data = mujoco.MjData(b1z1_robot_model)
+    data.qpos[:], data.qvel[:] = qpos, qvel
+    mujoco.mj_forward(b1z1_robot_model, data)
+    pdata = model.createData()
+    pin.forwardKinematics(model, pdata, q, v)
+    world_lin = pdata.oMi[1].rotation @ pdata.v[1].linear
+    np.testing.assert_allclose(qvel[0:3], world_lin, atol=1e-12)
+    q2, v2 = bridge.to_pinocchio(qpos, qvel)
+    np.testing.assert_allclose(q2, q, atol=1e-12)
+    np.testing.assert_allclose(v2, v, atol=1e-12)
+
+
+def test_bridge_rejects_wrong_sizes(b1z1_robot_model):
+    bridge = StateBridge(b1z1.load_pinocchio(), b1z1_robot_model)
+    with pytest.raises(ValueError, match="qpos must have shape"):
+        bridge.q_from_mujoco(np.zeros(3))
+    with pytest.raises(ValueError, match="q must have shape"):
+        bridge.to_mujoco(np.zeros(5))
+
+
+def test_bridge_rejects_model_without_joint():
+    spec = mujoco.MjSpec()
+    body = spec.worldbody.add_body()
+    body.add_freejoint(name="root_joint")
+    body.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0, 0])
+    with pytest.raises(ValueError, match="no joint named"):
+        StateBridge(b1z1.load_pinocchio(), spec.compile())
+
+
+def test_mujoco_model_contents(b1z1_robot_model):
+    m = b1z1_robot_model
+    assert m.nu == 19
+    model = b1z1.load_pinocchio()
+    for i in range(m.nu):
+        joint = m.joint(m.actuator_trnid[i, 0]).name
+        effort = model.effortLimit[model.joints[model.getJointId(joint)].idx_v]
+        np.testing.assert_allclose(m.actuator_ctrlrange[i], [-effort, effort])
+    # no mesh geometry in the robot's collision model
+    assert not np.any(m.geom_type == mujoco.mjtGeom.mjGEOM_MESH)
+    for name in c.CAMERAS + c.FOOT_FRAMES + (c.EE_FRAME, c.IMU_FRAME):
+        assert m.site(name).id >= 0
+    for name in (c.IMU_GYRO, c.IMU_ACC, c.IMU_QUAT) + c.FOOT_TOUCH:
+        assert m.sensor(name).id >= 0
+    # URDF arm damping/friction simulated; legs take none
+    assert m.joint("joint2").damping[0] == pytest.approx(2.0)
+    assert m.joint("joint2").frictionloss[0] == pytest.approx(2.0)
+    assert m.joint("FL_calf_joint").damping[0] == 0.0
