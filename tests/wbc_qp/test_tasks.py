@@ -1,0 +1,125 @@
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from robots import arms, b1z1
+from wbc_qp.constraints import JointLimits, PointContact
+from wbc_qp.formulations import InverseDynamicsQP
+from wbc_qp.model import RobotModel
+from wbc_qp.solvers import ProxQPSolver
+from wbc_qp.tasks import (
+    BaseTask,
+    ComTask,
+    ContactForceTask,
+    FrameOrientationTask,
+    FramePositionTask,
+    FrameTask,
+    PostureTask,
+)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel(b1z1.load_pinocchio(), actuated_joints=b1z1.ACTUATED_JOINTS)
+
+
+def _random_state(robot, seed):
+    rng = np.random.default_rng(seed)
+    pin.seed(seed)
+    q = pin.randomConfiguration(robot.model, -np.ones(robot.nq), np.ones(robot.nq))
+    v = rng.normal(size=robot.nv)
+    return q, v
+
+
+def _make_tasks(robot):
+    return [
+        FrameTask(robot, "gripperStator", 1.0, 1.0),
+        FramePositionTask(robot, "FL_foot"),
+        FrameOrientationTask(robot, "link04"),
+        ComTask(robot),
+        BaseTask(robot, "trunk", weight=[1, 2, 3, 4, 5, 6]),
+        PostureTask(robot),
+    ]
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_task_jacobian_matches_finite_differences(robot, seed):
+    # with the target at the current output, moving along v changes the error by -J v dt
+    q, v = _random_state(robot, seed)
+    robot.update(q, v)
+    for task in _make_tasks(robot):
+        if hasattr(task, "set_target_from_robot"):
+            task.set_target_from_robot(robot)
+        elif isinstance(task, BaseTask):
+            task.set_target(robot.frame_placement(task.frame_id))
+        elif isinstance(task, ComTask):
+            pin.centerOfMass(robot.model, robot.data, q)
+            task.set_target(robot.data.com[0].copy())
+        else:
+            task.set_target(q)
+        e0 = task.compute_error(robot)
+        J = task.compute_jacobian(robot)
+        eps = 1e-7
+        robot.update(pin.integrate(robot.model, q, v * eps), v)
+        fd = (task.compute_error(robot) - e0) / eps
+        robot.update(q, v)
+        np.testing.assert_allclose(fd, -J @ v, atol=1e-5, err_msg=task.name)
+
+
+def test_drift_matches_finite_difference_of_task_velocity(robot):
+    q, v = _random_state(robot, 5)
+    for task in _make_tasks(robot)[:4]:
+        robot.update(q, v)
+        J0 = task.compute_jacobian(robot).copy()
+        drift = task.compute_drift(robot)
+        eps = 1e-7
+        q1 = pin.integrate(robot.model, q, v * eps)
+        robot.update(q1, v)
+        J1 = task.compute_jacobian(robot)
+        # d/dt (J v) at a = 0; for frame tasks the world-axes angular part is exact,
+        # the linear part is the classical (not spatial) acceleration
+        np.testing.assert_allclose((J1 @ v - J0 @ v) / eps, drift, atol=1e-4, err_msg=task.name)
+
+
+def _stand_qp(robot, ee_weight):
+    q = b1z1.stand_configuration(robot.model)
+    robot.update(q, np.zeros(robot.nv))
+    ee = FrameTask(robot, "gripperStator", ee_weight or 0.0, ee_weight or 0.0)
+    ee.set_target(pin.SE3(np.eye(3), np.array([0.6, 0.0, 0.6])))
+    posture = PostureTask(robot, 0.1)
+    posture.set_target(q)
+    base = BaseTask(robot, "trunk", 10.0)
+    base.set_target(robot.frame_placement(base.frame_id))
+    contacts = [PointContact(robot, f) for f in b1z1.FOOT_FRAMES]
+    tasks = [base, posture] + ([ee] if ee_weight is not None else [])
+    return InverseDynamicsQP(robot, tasks, contacts, ContactForceTask(1e-4, 60.9), JointLimits(robot))
+
+
+def test_zero_weight_equals_disabled(robot):
+    with_zero = _stand_qp(robot, 0.0).build()
+    without = _stand_qp(robot, None).build()
+    np.testing.assert_allclose(with_zero.H, without.H)
+    np.testing.assert_allclose(with_zero.g, without.g)
+    x0 = ProxQPSolver().solve(with_zero).x
+    x1 = ProxQPSolver().solve(without).x
+    np.testing.assert_allclose(x0, x1, atol=1e-8)
+    # and a positive weight does change the problem
+    assert not np.allclose(_stand_qp(robot, 1.0).build().g, without.g)
+
+
+def test_bad_task_arguments(robot):
+    with pytest.raises(ValueError, match="weight must be"):
+        PostureTask(robot, weight=-1.0)
+    with pytest.raises(ValueError, match="position_weight must be a scalar or have shape"):
+        FrameTask(robot, "trunk", position_weight=[1.0, 2.0])
+    with pytest.raises(ValueError, match="frame 'nope' is not in the model"):
+        FrameTask(robot, "nope")
+    with pytest.raises(ValueError, match="fmax must be finite and > fmin"):
+        PointContact(robot, "FL_foot", fmin=10.0, fmax=5.0)
+
+
+def test_fixed_base_arm_model():
+    robot = RobotModel(arms.load_pinocchio("panda"))
+    assert not robot.floating_base and robot.n_base == 0 and robot.na == robot.nv
+    with pytest.raises(ValueError, match=r"q must have shape \(9,\)"):
+        robot.update(np.zeros(3), np.zeros(9))

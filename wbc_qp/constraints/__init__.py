@@ -1,0 +1,12 @@
+"""Constraints of the whole-body QPs.
+
+Floating-base dynamics and torque limits couple every variable of the inverse-dynamics
+QP and are always part of it; contacts and joint limits are objects the caller
+configures.
+"""
+
+from wbc_qp.constraints.floating_base_dynamics import FloatingBaseDynamics, TorqueLimits
+from wbc_qp.constraints.joint_limits import JointLimits
+from wbc_qp.constraints.point_contact import PointContact
+
+__all__ = ["FloatingBaseDynamics", "JointLimits", "PointContact", "TorqueLimits"]

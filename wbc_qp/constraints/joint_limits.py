@@ -1,0 +1,58 @@
+"""Joint position and velocity limits as bounds on the joint accelerations."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wbc_qp.exceptions import ConfigurationError
+from wbc_qp.model import RobotModel
+
+
+class JointLimits:
+    """Acceleration bounds that keep joints inside their position and velocity limits.
+
+    Position: ``q + v h + a h^2 / 2`` stays within ``[q_min, q_max]`` over the horizon
+    ``h``; velocity: ``v + a dt`` stays within ``+-v_max``. Where the current state is
+    already outside (so the bounds cross), the bound is relaxed to the midpoint rather
+    than made infeasible.
+
+    Args:
+        robot: the robot model (limits from its URDF).
+        horizon: position-limit look-ahead ``h`` in [s] (> 0).
+        dt: control period for the velocity limit in [s] (> 0).
+        margin: position margin in [rad] / [m] kept from the limits (>= 0).
+    """
+
+    def __init__(self, robot: RobotModel, horizon: float = 0.05, dt: float = 0.004,
+                 margin: float = 0.0) -> None:
+        for name, val in (("horizon", horizon), ("dt", dt)):
+            if not (np.isfinite(val) and val > 0):
+                raise ConfigurationError(f"{name} must be finite and > 0; got {val}")
+        if not (np.isfinite(margin) and margin >= 0):
+            raise ConfigurationError(f"margin must be finite and >= 0; got {margin}")
+        self.horizon, self.dt, self.margin = float(horizon), float(dt), float(margin)
+        self._lo = robot.q_lower + margin
+        self._hi = robot.q_upper - margin
+        self._vmax = robot.v_max.copy()
+        self._vmax[: robot.n_base] = np.inf
+
+    def bounds(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``(a_min, a_max)`` over the nv velocity coordinates."""
+        q = robot.joint_positions(robot.q)
+        v = robot.v
+        h = self.horizon
+        with np.errstate(invalid="ignore"):
+            lo_p = 2.0 * (self._lo - q - v * h) / h**2
+            hi_p = 2.0 * (self._hi - q - v * h) / h**2
+        lo_p = np.where(np.isfinite(lo_p), lo_p, -np.inf)
+        hi_p = np.where(np.isfinite(hi_p), hi_p, np.inf)
+        lo_v = (-self._vmax - v) / self.dt
+        hi_v = (self._vmax - v) / self.dt
+        lo = np.maximum(lo_p, lo_v)
+        hi = np.minimum(hi_p, hi_v)
+        crossed = lo > hi
+        if np.any(crossed):
+            mid = 0.5 * (lo[crossed] + hi[crossed])
+            lo[crossed] = mid
+            hi[crossed] = mid
+        return lo, hi

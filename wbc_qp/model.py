@@ -1,0 +1,157 @@
+"""RobotModel: a Pinocchio model with the quantities whole-body QPs need, updated per tick."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from wbc_qp.exceptions import ConfigurationError
+
+_BIG = 1e300
+
+
+class RobotModel:
+    """Wrap a Pinocchio model, fixed or floating base.
+
+    Args:
+        model: a ``pinocchio.Model``, or a URDF path (then ``floating_base`` decides the
+            root joint).
+        floating_base: only with a URDF path: add a free-flyer root.
+        actuated_joints: names of the actuated joints (default: every joint but the free
+            flyer). Limits are read from the model (i.e. from the URDF).
+
+    After :meth:`update`, ``M``, ``nle`` (``C(q, v) v + g(q)``), frame placements and
+    Jacobians are current for ``(q, v)``.
+    """
+
+    def __init__(
+        self,
+        model: pin.Model | str | Path,
+        floating_base: bool = False,
+        actuated_joints: Sequence[str] | None = None,
+    ) -> None:
+        if isinstance(model, (str, Path)):
+            path = Path(model)
+            if not path.is_file():
+                raise ConfigurationError(f"model must be a pinocchio.Model or a URDF path; "
+                                         f"{str(path)!r} is not a file")
+            root = pin.JointModelFreeFlyer() if floating_base else None
+            model = pin.buildModelFromUrdf(str(path), root) if root else pin.buildModelFromUrdf(
+                str(path))
+        if not isinstance(model, pin.Model):
+            raise ConfigurationError(f"model must be a pinocchio.Model or a URDF path; got "
+                                     f"{type(model).__name__}")
+        self.model = model
+        self.data = model.createData()
+        self.floating_base = model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer"
+        self.nq, self.nv = model.nq, model.nv
+        self.n_base = 6 if self.floating_base else 0
+        names = list(model.names)[1 + (1 if self.floating_base else 0):]
+        if actuated_joints is None:
+            actuated_joints = names
+        unknown = [j for j in actuated_joints if j not in names]
+        if unknown:
+            raise ConfigurationError(f"actuated_joints names unknown joints {unknown}; known: {names}")
+        self.actuated_joints = tuple(actuated_joints)
+        idx = []
+        for j in self.actuated_joints:
+            joint = model.joints[model.getJointId(j)]
+            idx.extend(range(joint.idx_v, joint.idx_v + joint.nv))
+        #: velocity indices of the actuated dofs
+        self.actuated_v = np.array(idx, dtype=int)
+        self.na = len(idx)
+        #: joint-space limits over the velocity coordinates (nv); +-inf where none
+        self.tau_max = self._clean(model.effortLimit.copy())
+        self.v_max = self._clean(model.velocityLimit.copy())
+        self.q_lower, self.q_upper = self._tangent_limits()
+        self._a0 = np.zeros(self.nv)
+        self.q = pin.neutral(model)
+        self.v = np.zeros(self.nv)
+
+    @staticmethod
+    def _clean(x: np.ndarray) -> np.ndarray:
+        x[np.abs(x) >= _BIG] = np.inf
+        x[x <= 0] = np.inf  # "0 = no limit" in some URDFs
+        return x
+
+    def _tangent_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Position limits per velocity coordinate (1-dof joints with nq == 1 only)."""
+        lo = np.full(self.nv, -np.inf)
+        hi = np.full(self.nv, np.inf)
+        for jid in range(1, self.model.njoints):
+            joint = self.model.joints[jid]
+            if joint.nq == 1 and joint.nv == 1:
+                a, b = self.model.lowerPositionLimit[joint.idx_q], self.model.upperPositionLimit[joint.idx_q]
+                if abs(a) < _BIG and abs(b) < _BIG and b > a:
+                    lo[joint.idx_v], hi[joint.idx_v] = a, b
+        return lo, hi
+
+    def joint_positions(self, q: np.ndarray) -> np.ndarray:
+        """Return q as one value per velocity coordinate (NaN for base/multi-q joints)."""
+        out = np.full(self.nv, np.nan)
+        for jid in range(1, self.model.njoints):
+            joint = self.model.joints[jid]
+            if joint.nq == 1 and joint.nv == 1:
+                out[joint.idx_v] = q[joint.idx_q]
+        return out
+
+    def check_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Return (q, v) as float arrays, raising if sizes or values are wrong."""
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        if q.shape != (self.nq,):
+            raise ConfigurationError(f"q must have shape ({self.nq},); got {q.shape}")
+        if v.shape != (self.nv,):
+            raise ConfigurationError(f"v must have shape ({self.nv},); got {v.shape}")
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+            raise ConfigurationError("q and v must be finite")
+        return q, v
+
+    def update(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Compute kinematics, Jacobians, ``M`` and ``nle`` at ``(q, v)``.
+
+        Frame accelerations computed afterwards with zero joint acceleration are the
+        Jacobian drift terms ``dJ/dt v`` the tasks need.
+        """
+        q, v = self.check_state(q, v)
+        self.q, self.v = q, v
+        m, d = self.model, self.data
+        pin.forwardKinematics(m, d, q, v, self._a0)
+        pin.computeJointJacobians(m, d)
+        pin.updateFramePlacements(m, d)
+        pin.crba(m, d, q)
+        pin.nonLinearEffects(m, d, q, v)
+        self.M = np.triu(d.M) + np.triu(d.M, 1).T
+        self.nle = d.nle
+
+    def frame_id(self, name: str) -> int:
+        """Return the id of frame ``name`` (body frames first), or raise."""
+        for ftype in (pin.FrameType.BODY, pin.FrameType.OP_FRAME, None):
+            if ftype is None:
+                break
+            if self.model.existFrame(name, ftype):
+                return self.model.getFrameId(name, ftype)
+        if not self.model.existFrame(name):
+            raise ConfigurationError(f"frame {name!r} is not in the model")
+        return self.model.getFrameId(name)
+
+    def frame_placement(self, fid: int) -> pin.SE3:
+        """World placement of frame ``fid`` (after :meth:`update`)."""
+        return self.data.oMf[fid]
+
+    def frame_jacobian(self, fid: int) -> np.ndarray:
+        """6 x nv Jacobian of frame ``fid``, LOCAL_WORLD_ALIGNED (world-axes velocity)."""
+        return pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+
+    def frame_drift(self, fid: int) -> np.ndarray:
+        """Classical acceleration of frame ``fid`` at zero joint acceleration (6,), world axes."""
+        return pin.getFrameClassicalAcceleration(
+            self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED
+        ).vector
+
+    def frame_velocity(self, fid: int) -> np.ndarray:
+        """Spatial velocity (linear, angular) of frame ``fid`` in world axes (6,)."""
+        return pin.getFrameVelocity(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED).vector

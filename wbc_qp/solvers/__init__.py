@@ -1,0 +1,7 @@
+"""QP solvers: persistent warm-started ProxQP, and exact qpsolvers backends for checks."""
+
+from wbc_qp.solvers.proxqp_solver import ProxQPSolver
+from wbc_qp.solvers.qpsolvers_solver import QpsolversSolver
+from wbc_qp.solvers.solution import QPSolution
+
+__all__ = ["ProxQPSolver", "QPSolution", "QpsolversSolver"]

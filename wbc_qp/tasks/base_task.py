@@ -1,0 +1,75 @@
+"""BaseTask: the floating base's height, orientation and velocity, in the heading frame."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from wbc_qp.model import RobotModel
+from wbc_qp.tasks.task import Task, _as_rows
+
+
+def _rz(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+class BaseTask(Task):
+    """Base pose and velocity task, rows ``[forward, lateral, z, roll, pitch, yaw]``.
+
+    Errors and Jacobians are rotated into the *heading frame* (world frame turned by the
+    base's yaw), so weights and gains mean forward/lateral/height and roll/pitch/yaw
+    whatever the robot's heading. Typical use: low weight on height and pitch so a QP can
+    trade them for end-effector reach; position rows tracking a reference integrated from
+    a velocity command (``target_velocity`` carries the commanded velocity).
+
+    Args:
+        robot: the robot model.
+        frame: the base frame name.
+        weight: (6,) or scalar weight for ``[fwd, lat, z, roll, pitch, yaw]``.
+        kp, kd: gains, (6,) or scalar.
+        ik_gain, name: see :class:`Task`.
+    """
+
+    def __init__(self, robot: RobotModel, frame: str, weight: float | np.ndarray = 1.0,
+                 kp: float | np.ndarray = 100.0, kd: float | np.ndarray = 20.0,
+                 ik_gain: float = 10.0, name: str = "base") -> None:
+        super().__init__(6, _as_rows("weight", weight, 6), kp, kd, ik_gain, name)
+        self.frame_id = robot.frame_id(frame)
+        self.target = pin.SE3.Identity()
+        #: target linear and angular velocity in world axes (6,)
+        self.target_velocity_world = np.zeros(6)
+
+    def set_target(self, target: pin.SE3, velocity_world: np.ndarray | None = None) -> None:
+        """Set the target base placement and (optionally) its world-axes velocity (6,)."""
+        self.target = target.copy()
+        if velocity_world is not None:
+            self.target_velocity_world = np.asarray(velocity_world, dtype=float).reshape(6).copy()
+
+    def _heading(self, robot: RobotModel) -> np.ndarray:
+        rot = robot.frame_placement(self.frame_id).rotation
+        return _rz(float(np.arctan2(rot[1, 0], rot[0, 0])))
+
+    def _rotate(self, robot: RobotModel, x: np.ndarray) -> np.ndarray:
+        h = self._heading(robot).T
+        out = np.empty_like(x)
+        out[:3] = h @ x[:3]
+        out[3:] = h @ x[3:]
+        return out
+
+    def compute_error(self, robot: RobotModel) -> np.ndarray:
+        """Return the pose error in the heading frame."""
+        current = robot.frame_placement(self.frame_id)
+        e = np.empty(6)
+        e[:3] = self.target.translation - current.translation
+        e[3:] = pin.log3(self.target.rotation @ current.rotation.T)
+        self.target_velocity = self._rotate(robot, self.target_velocity_world)
+        return self._rotate(robot, e)
+
+    def compute_jacobian(self, robot: RobotModel) -> np.ndarray:
+        """Return the base frame Jacobian rotated into the heading frame."""
+        return self._rotate(robot, robot.frame_jacobian(self.frame_id))
+
+    def compute_drift(self, robot: RobotModel) -> np.ndarray:
+        """Return the base drift acceleration in the heading frame."""
+        return self._rotate(robot, robot.frame_drift(self.frame_id))

@@ -1,0 +1,102 @@
+"""Task: a weighted least-squares objective on the robot's motion.
+
+A task has an *output* ``y(q)`` whose velocity is ``J(q) v`` and a target ``y*`` with a
+target velocity and a feed-forward acceleration. Subclasses only say how to compute
+the error ``e = y* (-) y``, the Jacobian ``J``, the drift ``dJ/dt v`` and the target
+velocity; the base class turns them into references for both formulations:
+
+- inverse dynamics (over accelerations ``a``): ``J a = a_ff + kp e + kd (v* - J v) - dJ v``
+- differential IK (over velocities ``v``): ``J v = v* + gain e``
+
+A task contributes ``|| W^(1/2) (J x - ref) ||^2`` with ``W = weight * row_weights``;
+a zero weight is the same as no task.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from wbc_qp.exceptions import ConfigurationError
+from wbc_qp.model import RobotModel
+
+
+def _as_rows(name: str, value: float | np.ndarray, dim: int, minimum: float = 0.0) -> np.ndarray:
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (dim,)).copy() if np.ndim(value) == 0 \
+        else np.asarray(value, dtype=float)
+    if arr.shape != (dim,):
+        raise ConfigurationError(f"{name} must be a scalar or have shape ({dim},); got {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr < minimum):
+        raise ConfigurationError(f"{name} must be finite and >= {minimum}; got {arr}")
+    return arr
+
+
+class Task(ABC):
+    """Base class of every motion task.
+
+    Args:
+        dim: number of task rows.
+        weight: scalar or per-row weight (>= 0).
+        kp: proportional gain in [1/s^2] (inverse dynamics), scalar or per row.
+        kd: derivative gain in [1/s], scalar or per row.
+        ik_gain: differential-IK error gain in [1/s].
+        name: label used in diagnostics.
+    """
+
+    def __init__(
+        self,
+        dim: int,
+        weight: float | np.ndarray = 1.0,
+        kp: float | np.ndarray = 100.0,
+        kd: float | np.ndarray = 20.0,
+        ik_gain: float = 10.0,
+        name: str = "",
+    ) -> None:
+        self.dim = dim
+        self.weight = _as_rows("weight", weight, dim)
+        self.kp = _as_rows("kp", kp, dim)
+        self.kd = _as_rows("kd", kd, dim)
+        if not np.isfinite(ik_gain) or ik_gain < 0:
+            raise ConfigurationError(f"ik_gain must be finite and >= 0; got {ik_gain}")
+        self.ik_gain = float(ik_gain)
+        self.name = name or type(self).__name__
+        self.target_velocity = np.zeros(dim)
+        self.target_acceleration = np.zeros(dim)
+
+    def set_weight(self, weight: float | np.ndarray) -> None:
+        """Change the weight (scalar or per row)."""
+        self.weight = _as_rows("weight", weight, self.dim)
+
+    @property
+    def enabled(self) -> bool:
+        """Whether any row has a positive weight."""
+        return bool(np.any(self.weight > 0))
+
+    @abstractmethod
+    def compute_error(self, robot: RobotModel) -> np.ndarray:
+        """Return the error ``e = y* (-) y`` (dim,) at the robot's current state."""
+
+    @abstractmethod
+    def compute_jacobian(self, robot: RobotModel) -> np.ndarray:
+        """Return ``J`` (dim x nv): the task output's velocity is ``J v``."""
+
+    @abstractmethod
+    def compute_drift(self, robot: RobotModel) -> np.ndarray:
+        """Return ``dJ/dt v`` (dim,): the output's acceleration at ``a = 0``."""
+
+    def acceleration_reference(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``(J, ref)`` for the inverse-dynamics objective ``|J a - ref|^2_W``."""
+        J = self.compute_jacobian(robot)
+        e = self.compute_error(robot)
+        ref = (
+            self.target_acceleration
+            + self.kp * e
+            + self.kd * (self.target_velocity - J @ robot.v)
+            - self.compute_drift(robot)
+        )
+        return J, ref
+
+    def velocity_reference(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``(J, ref)`` for the differential-IK objective ``|J v - ref|^2_W``."""
+        return self.compute_jacobian(robot), self.target_velocity + self.ik_gain * self.compute_error(robot)
