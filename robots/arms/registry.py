@@ -38,7 +38,7 @@ ARMS: dict[str, ArmInfo] = {
     "z1": ArmInfo(
         "z1",
         "z1_description/urdf/z1.urdf",
-        "gripperMover",
+        "gripperStator",  # fixed to link06: arm tasks must not see the jaw move
         (0.0, 1.0, -1.2, 0.2, 0.0, 0.0, 0.0),
         ("gripperStator_0", "gripperMover_0"),
     ),
@@ -81,7 +81,8 @@ def arm_spec(name: str, gripper: GripperParams | None = None, floor: bool = True
     """
     info = arm_info(name)
     desc = load_arm(name)
-    spec = build_mjspec(desc, skip_geoms=info.skip_geoms, site_frames=(info.ee_frame,))
+    sites = (info.ee_frame,) + (("gripperMover",) if name == "z1" else ())
+    spec = build_mjspec(desc, skip_geoms=info.skip_geoms, site_frames=sites)
     if name == "z1":
         model = desc.model
         stator = model.frames[model.getFrameId("gripperStator", pin.FrameType.BODY)]
