@@ -36,25 +36,34 @@ class RobotModel:
         if isinstance(model, (str, Path)):
             path = Path(model)
             if not path.is_file():
-                raise ConfigurationError(f"model must be a pinocchio.Model or a URDF path; "
-                                         f"{str(path)!r} is not a file")
+                raise ConfigurationError(
+                    f"model must be a pinocchio.Model or a URDF path; {str(path)!r} is not a file"
+                )
             root = pin.JointModelFreeFlyer() if floating_base else None
-            model = pin.buildModelFromUrdf(str(path), root) if root else pin.buildModelFromUrdf(
-                str(path))
+            model = (
+                pin.buildModelFromUrdf(str(path), root)
+                if root
+                else pin.buildModelFromUrdf(str(path))
+            )
         if not isinstance(model, pin.Model):
-            raise ConfigurationError(f"model must be a pinocchio.Model or a URDF path; got "
-                                     f"{type(model).__name__}")
+            raise ConfigurationError(
+                f"model must be a pinocchio.Model or a URDF path; got {type(model).__name__}"
+            )
         self.model = model
         self.data = model.createData()
-        self.floating_base = model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer"
+        self.floating_base = (
+            model.njoints > 1 and model.joints[1].shortname() == "JointModelFreeFlyer"
+        )
         self.nq, self.nv = model.nq, model.nv
         self.n_base = 6 if self.floating_base else 0
-        names = list(model.names)[1 + (1 if self.floating_base else 0):]
+        names = list(model.names)[1 + (1 if self.floating_base else 0) :]
         if actuated_joints is None:
             actuated_joints = names
         unknown = [j for j in actuated_joints if j not in names]
         if unknown:
-            raise ConfigurationError(f"actuated_joints names unknown joints {unknown}; known: {names}")
+            raise ConfigurationError(
+                f"actuated_joints names unknown joints {unknown}; known: {names}"
+            )
         self.actuated_joints = tuple(actuated_joints)
         idx = []
         for j in self.actuated_joints:
@@ -84,7 +93,10 @@ class RobotModel:
         for jid in range(1, self.model.njoints):
             joint = self.model.joints[jid]
             if joint.nq == 1 and joint.nv == 1:
-                a, b = self.model.lowerPositionLimit[joint.idx_q], self.model.upperPositionLimit[joint.idx_q]
+                a, b = (
+                    self.model.lowerPositionLimit[joint.idx_q],
+                    self.model.upperPositionLimit[joint.idx_q],
+                )
                 if abs(a) < _BIG and abs(b) < _BIG and b > a:
                     lo[joint.idx_v], hi[joint.idx_v] = a, b
         return lo, hi

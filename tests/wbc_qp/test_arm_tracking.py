@@ -13,8 +13,9 @@ def _circle(t, center, w=2 * np.pi * 0.25, amp=0.05):
     a = np.array([amp, amp, 0.5 * amp])
     p = center + a * np.array([np.sin(w * t), np.cos(w * t) - 1, np.sin(2 * w * t)])
     dp = a * np.array([w * np.cos(w * t), -w * np.sin(w * t), 2 * w * np.cos(2 * w * t)])
-    ddp = a * np.array([-w * w * np.sin(w * t), -w * w * np.cos(w * t),
-                        -4 * w * w * np.sin(2 * w * t)])
+    ddp = a * np.array(
+        [-w * w * np.sin(w * t), -w * w * np.cos(w * t), -4 * w * w * np.sin(2 * w * t)]
+    )
     return p, dp, ddp
 
 

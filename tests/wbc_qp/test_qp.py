@@ -28,8 +28,9 @@ def _setup(robot, seed, fmax=700.0, active=b1z1.FOOT_FRAMES):
     posture = PostureTask(robot, 0.1)
     posture.set_target(b1z1.stand_configuration(robot.model))
     contacts = [PointContact(robot, f, mu=0.6, fmax=fmax) for f in b1z1.FOOT_FRAMES]
-    form = InverseDynamicsQP(robot, [base, ee, posture], contacts,
-                             ContactForceTask(1e-4, 60.9), JointLimits(robot))
+    form = InverseDynamicsQP(
+        robot, [base, ee, posture], contacts, ContactForceTask(1e-4, 60.9), JointLimits(robot)
+    )
     return form, form.build(list(active))
 
 
@@ -47,7 +48,7 @@ def test_id_solution_satisfies_dynamics_friction_and_limits(robot, seed, active)
         J = robot.frame_jacobian(robot.frame_id(name))[:3]
         rhs += J.T @ f
     np.testing.assert_allclose(robot.M @ res.a + robot.nle, rhs, atol=1e-4)
-    for name, f in res.forces.items():
+    for f in res.forces.values():
         assert f[2] >= -1e-6
         assert abs(f[0]) <= 0.6 * f[2] + 1e-6 and abs(f[1]) <= 0.6 * f[2] + 1e-6
         assert f[2] <= 700 + 1e-6

@@ -92,7 +92,9 @@ def _stand_qp(robot, ee_weight):
     base.set_target(robot.frame_placement(base.frame_id))
     contacts = [PointContact(robot, f) for f in b1z1.FOOT_FRAMES]
     tasks = [base, posture] + ([ee] if ee_weight is not None else [])
-    return InverseDynamicsQP(robot, tasks, contacts, ContactForceTask(1e-4, 60.9), JointLimits(robot))
+    return InverseDynamicsQP(
+        robot, tasks, contacts, ContactForceTask(1e-4, 60.9), JointLimits(robot)
+    )
 
 
 def test_zero_weight_equals_disabled(robot):

@@ -13,14 +13,16 @@ class FloatingBaseDynamics:
     Over ``x = [a, f]``: ``[M_u, -J_cu^T] x = -h_u``. A fixed-base robot has no rows.
     """
 
-    def rows(self, robot: RobotModel, contact_jacobians: np.ndarray,
-             A: np.ndarray, b: np.ndarray) -> None:
+    def rows(
+        self, robot: RobotModel, contact_jacobians: np.ndarray, A: np.ndarray, b: np.ndarray
+    ) -> None:
         """Write the rows into ``A`` (n_base x n) and ``b`` (n_base,) in place.
 
         Args:
             robot: the updated robot model.
             contact_jacobians: stacked contact Jacobians (3 nc x nv).
-            A, b: destination blocks.
+            A: destination block (n_base x n).
+            b: destination block (n_base,).
         """
         nb, nv = robot.n_base, robot.nv
         if nb == 0:
@@ -33,8 +35,14 @@ class FloatingBaseDynamics:
 class TorqueLimits:
     """Inequality ``-tau_max <= M_a a + h_a - J_ca^T f <= tau_max`` on actuated rows."""
 
-    def rows(self, robot: RobotModel, contact_jacobians: np.ndarray,
-             C: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    def rows(
+        self,
+        robot: RobotModel,
+        contact_jacobians: np.ndarray,
+        C: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+    ) -> None:
         """Write the rows into ``C`` (na x n), ``lo`` and ``hi`` (na,) in place."""
         idx, nv = robot.actuated_v, robot.nv
         C[:, :nv] = robot.M[idx]

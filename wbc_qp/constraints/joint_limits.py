@@ -23,8 +23,9 @@ class JointLimits:
         margin: position margin in [rad] / [m] kept from the limits (>= 0).
     """
 
-    def __init__(self, robot: RobotModel, horizon: float = 0.05, dt: float = 0.004,
-                 margin: float = 0.0) -> None:
+    def __init__(
+        self, robot: RobotModel, horizon: float = 0.05, dt: float = 0.004, margin: float = 0.0
+    ) -> None:
         for name, val in (("horizon", horizon), ("dt", dt)):
             if not (np.isfinite(val) and val > 0):
                 raise ConfigurationError(f"{name} must be finite and > 0; got {val}")

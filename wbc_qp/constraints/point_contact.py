@@ -28,8 +28,16 @@ class PointContact:
         kd: contact-velocity damping in [1/s].
     """
 
-    def __init__(self, robot: RobotModel, frame: str, mu: float = 0.6, fmin: float = 0.0,
-                 fmax: float = 700.0, normal=(0.0, 0.0, 1.0), kd: float = 10.0) -> None:
+    def __init__(
+        self,
+        robot: RobotModel,
+        frame: str,
+        mu: float = 0.6,
+        fmin: float = 0.0,
+        fmax: float = 700.0,
+        normal=(0.0, 0.0, 1.0),
+        kd: float = 10.0,
+    ) -> None:
         if not (np.isfinite(mu) and mu > 0):
             raise ConfigurationError(f"mu must be finite and > 0; got {mu}")
         if not (np.isfinite(fmin) and fmin >= 0):
@@ -66,8 +74,10 @@ class PointContact:
         """Return the (5,) lower and upper bounds of ``friction_matrix @ f``."""
         fmax = self.fmax * self.force_scale
         fmin = min(self.fmin, fmax)
-        return (np.array([-np.inf, -np.inf, -np.inf, -np.inf, fmin]),
-                np.array([0.0, 0.0, 0.0, 0.0, fmax]))
+        return (
+            np.array([-np.inf, -np.inf, -np.inf, -np.inf, fmin]),
+            np.array([0.0, 0.0, 0.0, 0.0, fmax]),
+        )
 
     def acceleration_rows(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(J_c, rhs)`` (3 x nv, 3) of ``J_c a = rhs``."""

@@ -37,19 +37,30 @@ class ArmController:
         friction_velocity: smoothing velocity of the friction feed-forward in [rad/s].
     """
 
-    def __init__(self, robot: RobotModel, ee_frame: str, q_posture: np.ndarray,
-                 dt: float = 0.002, ee_kp: float = 900.0, ee_kd: float = 60.0,
-                 posture_weight: float = 1e-3, compensate_damping: bool = True,
-                 ee_ki: float = 0.0, integral_limit: float = 0.02,
-                 friction_feedforward: bool = True, friction_velocity: float = 0.02) -> None:
+    def __init__(
+        self,
+        robot: RobotModel,
+        ee_frame: str,
+        q_posture: np.ndarray,
+        dt: float = 0.002,
+        ee_kp: float = 900.0,
+        ee_kd: float = 60.0,
+        posture_weight: float = 1e-3,
+        compensate_damping: bool = True,
+        ee_ki: float = 0.0,
+        integral_limit: float = 0.02,
+        friction_feedforward: bool = True,
+        friction_velocity: float = 0.02,
+    ) -> None:
         if robot.floating_base:
             raise ConfigurationError("ArmController needs a fixed-base robot")
         self.robot = robot
         self.ee = FrameTask(robot, ee_frame, 1.0, 0.3, kp=ee_kp, kd=ee_kd)
         self.posture = PostureTask(robot, posture_weight, kp=50.0, kd=10.0)
         self.posture.set_target(q_posture)
-        self.qp = InverseDynamicsQP(robot, [self.ee, self.posture],
-                                    joint_limits=JointLimits(robot, dt=dt))
+        self.qp = InverseDynamicsQP(
+            robot, [self.ee, self.posture], joint_limits=JointLimits(robot, dt=dt)
+        )
         self.solver = ProxQPSolver()
         self.compensate_damping = compensate_damping
         if not (np.isfinite(ee_ki) and 0 <= ee_ki < ee_kp * ee_kd):
@@ -61,8 +72,12 @@ class ArmController:
         self._feedforward = np.zeros(6)
         self.last: InverseDynamicsResult | None = None
 
-    def set_target(self, pose: pin.SE3, velocity: np.ndarray | None = None,
-                   acceleration: np.ndarray | None = None) -> None:
+    def set_target(
+        self,
+        pose: pin.SE3,
+        velocity: np.ndarray | None = None,
+        acceleration: np.ndarray | None = None,
+    ) -> None:
         """Set the end-effector target pose and its world-axes velocity/acceleration (6,)."""
         self.ee.set_target(pose)
         self.ee.target_velocity = np.zeros(6) if velocity is None else np.asarray(velocity, float)
@@ -77,14 +92,18 @@ class ArmController:
         self.robot.update(q, v)
         if self.ee_ki > 0:
             e = self.ee.compute_error(self.robot)
-            self.integral = np.clip(self.integral + e * self.dt, -self.integral_limit,
-                                    self.integral_limit)
+            self.integral = np.clip(
+                self.integral + e * self.dt, -self.integral_limit, self.integral_limit
+            )
         self.ee.target_acceleration = self._feedforward + self.ee_ki * self.integral
         sol = self.solver.solve(self.qp.build())
         idx = self.robot.actuated_v
         if not sol.ok:
             self.last = None
-            tau = pin.computeGeneralizedGravity(self.robot.model, self.robot.data, q)[idx] - 2.0 * v[idx]
+            tau = (
+                pin.computeGeneralizedGravity(self.robot.model, self.robot.data, q)[idx]
+                - 2.0 * v[idx]
+            )
             return np.clip(tau, -self.robot.tau_max[idx], self.robot.tau_max[idx])
         self.last = self.qp.recover(sol.x)
         tau = self.last.tau
@@ -92,7 +111,10 @@ class ArmController:
             tau = tau + self.robot.model.damping[idx] * v[idx]
         if self.friction_feedforward:
             J = self.ee.compute_jacobian(self.robot)
-            v_ref = J.T @ np.linalg.solve(J @ J.T + 1e-4 * np.eye(J.shape[0]),
-                                          self.ee.target_velocity)
-            tau = tau + self.robot.model.friction[idx] * np.tanh(v_ref[idx] / self.friction_velocity)
+            v_ref = J.T @ np.linalg.solve(
+                J @ J.T + 1e-4 * np.eye(J.shape[0]), self.ee.target_velocity
+            )
+            tau = tau + self.robot.model.friction[idx] * np.tanh(
+                v_ref[idx] / self.friction_velocity
+            )
         return np.clip(tau, -self.robot.tau_max[idx], self.robot.tau_max[idx])

@@ -33,9 +33,15 @@ class DifferentialIKQP:
             may cover.
     """
 
-    def __init__(self, robot: RobotModel, tasks: Sequence[Task],
-                 contacts: Sequence[PointContact] = (), dt: float = 0.01,
-                 damping: float = 1e-6, limit_gain: float = 0.5) -> None:
+    def __init__(
+        self,
+        robot: RobotModel,
+        tasks: Sequence[Task],
+        contacts: Sequence[PointContact] = (),
+        dt: float = 0.01,
+        damping: float = 1e-6,
+        limit_gain: float = 0.5,
+    ) -> None:
         if not (np.isfinite(dt) and dt > 0):
             raise ConfigurationError(f"dt must be finite and > 0; got {dt}")
         if not (0 < limit_gain <= 1):
@@ -80,5 +86,15 @@ class DifferentialIKQP:
         vmax[: robot.n_base] = np.inf
         lb = np.maximum(lo, -vmax)
         ub = np.minimum(hi, vmax)
-        return QPProblem(H, g, A, b, np.zeros((0, nv)), np.zeros(0), np.zeros(0), lb, ub,
-                         key=("ik",) + tuple(names))
+        return QPProblem(
+            H,
+            g,
+            A,
+            b,
+            np.zeros((0, nv)),
+            np.zeros(0),
+            np.zeros(0),
+            lb,
+            ub,
+            key=("ik",) + tuple(names),
+        )

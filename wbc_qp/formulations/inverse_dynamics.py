@@ -85,8 +85,9 @@ class InverseDynamicsQP:
             return list(self.contacts.values())
         unknown = [a for a in active if a not in self.contacts]
         if unknown:
-            raise ConfigurationError(f"active names unknown contacts {unknown}; known: "
-                                     f"{list(self.contacts)}")
+            raise ConfigurationError(
+                f"active names unknown contacts {unknown}; known: {list(self.contacts)}"
+            )
         return [self.contacts[a] for a in active]
 
     def build(self, active: Sequence[str] | None = None) -> QPProblem:

@@ -38,10 +38,14 @@ class QPProblem:
             worst = max(worst, float(np.abs(self.A @ x - self.b).max()))
         if self.C.shape[0]:
             cx = self.C @ x
-            worst = max(worst, float(np.max(self.l - cx, initial=0.0)),
-                        float(np.max(cx - self.u, initial=0.0)))
-        worst = max(worst, float(np.max(self.lb - x, initial=0.0)),
-                    float(np.max(x - self.ub, initial=0.0)))
+            worst = max(
+                worst,
+                float(np.max(self.l - cx, initial=0.0)),
+                float(np.max(cx - self.u, initial=0.0)),
+            )
+        worst = max(
+            worst, float(np.max(self.lb - x, initial=0.0)), float(np.max(x - self.ub, initial=0.0))
+        )
         return worst
 
     def objective(self, x: np.ndarray) -> float:

@@ -35,12 +35,15 @@ class ProxQPSolver:
         check_tolerance: accepted constraint violation of a returned solution.
     """
 
-    def __init__(self, eps_abs: float = 1e-6, max_iter: int = 1000,
-                 check_tolerance: float = 1e-4) -> None:
+    def __init__(
+        self, eps_abs: float = 1e-6, max_iter: int = 1000, check_tolerance: float = 1e-4
+    ) -> None:
         if not (np.isfinite(eps_abs) and eps_abs > 0):
             raise ConfigurationError(f"eps_abs must be finite and > 0; got {eps_abs}")
         if not (np.isfinite(check_tolerance) and check_tolerance > 0):
-            raise ConfigurationError(f"check_tolerance must be finite and > 0; got {check_tolerance}")
+            raise ConfigurationError(
+                f"check_tolerance must be finite and > 0; got {check_tolerance}"
+            )
         self.eps_abs = float(eps_abs)
         self.max_iter = int(max_iter)
         self.check_tolerance = float(check_tolerance)
@@ -79,8 +82,18 @@ class ProxQPSolver:
         if fresh:
             qp = self._new(p, _GUESS.EQUALITY_CONSTRAINED_INITIAL_GUESS)
         else:
-            qp.update(p.H, p.g, p.A, p.b, p.C, _finite(p.l), _finite(p.u),
-                      _finite(p.lb), _finite(p.ub), update_preconditioner=False)
+            qp.update(
+                p.H,
+                p.g,
+                p.A,
+                p.b,
+                p.C,
+                _finite(p.l),
+                _finite(p.u),
+                _finite(p.lb),
+                _finite(p.ub),
+                update_preconditioner=False,
+            )
         qp.solve()
         ok, status, viol = self._check(p, qp)
         cold = False
@@ -95,5 +108,6 @@ class ProxQPSolver:
             self._qps[p.key] = qp
         else:
             self._qps.pop(p.key, None)
-        return QPSolution(qp.results.x.copy() if ok else None, ok, status,
-                          int(qp.results.info.iter), cold, viol)
+        return QPSolution(
+            qp.results.x.copy() if ok else None, ok, status, int(qp.results.info.iter), cold, viol
+        )

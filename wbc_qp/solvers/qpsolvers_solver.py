@@ -20,8 +20,9 @@ class QpsolversSolver:
 
     def __init__(self, solver: str = "daqp", check_tolerance: float = 1e-6) -> None:
         if solver not in qpsolvers.available_solvers:
-            raise ConfigurationError(f"solver must be one of {qpsolvers.available_solvers}; "
-                                     f"got {solver!r}")
+            raise ConfigurationError(
+                f"solver must be one of {qpsolvers.available_solvers}; got {solver!r}"
+            )
         self.solver = solver
         self.check_tolerance = float(check_tolerance)
 
@@ -33,9 +34,17 @@ class QpsolversSolver:
         h = np.concatenate([p.u[rows_u], -p.l[rows_l]])
         lb = np.where(np.isfinite(p.lb), p.lb, -1e20)
         ub = np.where(np.isfinite(p.ub), p.ub, 1e20)
-        x = qpsolvers.solve_qp(p.H, p.g, G if G.size else None, h if h.size else None,
-                               p.A if p.A.size else None, p.b if p.b.size else None,
-                               lb, ub, solver=self.solver)
+        x = qpsolvers.solve_qp(
+            p.H,
+            p.g,
+            G if G.size else None,
+            h if h.size else None,
+            p.A if p.A.size else None,
+            p.b if p.b.size else None,
+            lb,
+            ub,
+            solver=self.solver,
+        )
         if x is None or not np.all(np.isfinite(x)):
             return QPSolution(None, False, "NO_SOLUTION")
         viol = p.violation(x)

@@ -31,9 +31,16 @@ class BaseTask(Task):
         ik_gain, name: see :class:`Task`.
     """
 
-    def __init__(self, robot: RobotModel, frame: str, weight: float | np.ndarray = 1.0,
-                 kp: float | np.ndarray = 100.0, kd: float | np.ndarray = 20.0,
-                 ik_gain: float = 10.0, name: str = "base") -> None:
+    def __init__(
+        self,
+        robot: RobotModel,
+        frame: str,
+        weight: float | np.ndarray = 1.0,
+        kp: float | np.ndarray = 100.0,
+        kd: float | np.ndarray = 20.0,
+        ik_gain: float = 10.0,
+        name: str = "base",
+    ) -> None:
         super().__init__(6, _as_rows("weight", weight, 6), kp, kd, ik_gain, name)
         self.frame_id = robot.frame_id(frame)
         self.target = pin.SE3.Identity()

@@ -18,8 +18,15 @@ class ComTask(Task):
         kp, kd, ik_gain, name: see :class:`Task`.
     """
 
-    def __init__(self, robot: RobotModel, weight: float | np.ndarray = 1.0, kp=100.0, kd=20.0,
-                 ik_gain: float = 10.0, name: str = "com") -> None:
+    def __init__(
+        self,
+        robot: RobotModel,
+        weight: float | np.ndarray = 1.0,
+        kp=100.0,
+        kd=20.0,
+        ik_gain: float = 10.0,
+        name: str = "com",
+    ) -> None:
         super().__init__(3, weight, kp, kd, ik_gain, name)
         self.target = np.zeros(3)
         self._a0 = np.zeros(robot.nv)

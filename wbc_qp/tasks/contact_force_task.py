@@ -20,7 +20,9 @@ class ContactForceTask:
         gravity: gravity magnitude in [m/s^2].
     """
 
-    def __init__(self, weight: float = 1e-4, total_mass: float = 0.0, gravity: float = 9.81) -> None:
+    def __init__(
+        self, weight: float = 1e-4, total_mass: float = 0.0, gravity: float = 9.81
+    ) -> None:
         if not np.isfinite(weight) or weight < 0:
             raise ConfigurationError(f"weight must be finite and >= 0; got {weight}")
         self.weight = float(weight)

@@ -38,8 +38,10 @@ class FrameTask(Task):
         name: str = "",
     ) -> None:
         weight = np.concatenate(
-            [_as_rows("position_weight", position_weight, 3),
-             _as_rows("orientation_weight", orientation_weight, 3)]
+            [
+                _as_rows("position_weight", position_weight, 3),
+                _as_rows("orientation_weight", orientation_weight, 3),
+            ]
         )[self.rows]
         super().__init__(weight.size, weight, kp, kd, ik_gain, name or f"frame:{frame}")
         self.frame = frame
@@ -81,7 +83,9 @@ class FramePositionTask(FrameTask):
 
     rows = slice(0, 3)
 
-    def __init__(self, robot: RobotModel, frame: str, weight: float | np.ndarray = 1.0, **kw) -> None:
+    def __init__(
+        self, robot: RobotModel, frame: str, weight: float | np.ndarray = 1.0, **kw
+    ) -> None:
         super().__init__(robot, frame, position_weight=weight, orientation_weight=0.0, **kw)
 
 
@@ -90,5 +94,7 @@ class FrameOrientationTask(FrameTask):
 
     rows = slice(3, 6)
 
-    def __init__(self, robot: RobotModel, frame: str, weight: float | np.ndarray = 1.0, **kw) -> None:
+    def __init__(
+        self, robot: RobotModel, frame: str, weight: float | np.ndarray = 1.0, **kw
+    ) -> None:
         super().__init__(robot, frame, position_weight=0.0, orientation_weight=weight, **kw)

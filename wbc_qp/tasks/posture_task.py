@@ -21,14 +21,20 @@ class PostureTask(Task):
         kp, kd, ik_gain, name: see :class:`Task`.
     """
 
-    def __init__(self, robot: RobotModel, weight: float | np.ndarray = 1.0,
-                 kp: float | np.ndarray = 50.0, kd: float | np.ndarray = 10.0,
-                 ik_gain: float = 5.0, name: str = "posture") -> None:
+    def __init__(
+        self,
+        robot: RobotModel,
+        weight: float | np.ndarray = 1.0,
+        kp: float | np.ndarray = 50.0,
+        kd: float | np.ndarray = 10.0,
+        ik_gain: float = 5.0,
+        name: str = "posture",
+    ) -> None:
         n = robot.nv - robot.n_base
         super().__init__(n, weight, kp, kd, ik_gain, name)
         self.target = pin.neutral(robot.model)
         self._J = np.zeros((n, robot.nv))
-        self._J[:, robot.n_base:] = np.eye(n)
+        self._J[:, robot.n_base :] = np.eye(n)
         self._drift = np.zeros(n)
         self._n_base = robot.n_base
 
@@ -38,7 +44,7 @@ class PostureTask(Task):
 
     def compute_error(self, robot: RobotModel) -> np.ndarray:
         """Return ``q* (-) q`` on the joint dofs."""
-        return pin.difference(robot.model, robot.q, self.target)[self._n_base:]
+        return pin.difference(robot.model, robot.q, self.target)[self._n_base :]
 
     def compute_jacobian(self, robot: RobotModel) -> np.ndarray:
         """Return the selection of the joint dofs."""

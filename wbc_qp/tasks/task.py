@@ -23,8 +23,11 @@ from wbc_qp.model import RobotModel
 
 
 def _as_rows(name: str, value: float | np.ndarray, dim: int, minimum: float = 0.0) -> np.ndarray:
-    arr = np.broadcast_to(np.asarray(value, dtype=float), (dim,)).copy() if np.ndim(value) == 0 \
+    arr = (
+        np.broadcast_to(np.asarray(value, dtype=float), (dim,)).copy()
+        if np.ndim(value) == 0
         else np.asarray(value, dtype=float)
+    )
     if arr.shape != (dim,):
         raise ConfigurationError(f"{name} must be a scalar or have shape ({dim},); got {arr.shape}")
     if not np.all(np.isfinite(arr)) or np.any(arr < minimum):
@@ -99,4 +102,6 @@ class Task(ABC):
 
     def velocity_reference(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(J, ref)`` for the differential-IK objective ``|J v - ref|^2_W``."""
-        return self.compute_jacobian(robot), self.target_velocity + self.ik_gain * self.compute_error(robot)
+        return self.compute_jacobian(
+            robot
+        ), self.target_velocity + self.ik_gain * self.compute_error(robot)

@@ -1,0 +1,44 @@
+"""Locomotion references for a whole-body QP: gait, footholds, swing feet and base motion.
+
+Legs are named end effectors; nothing assumes four legs or three joints per leg. Every
+class works in the world frame in SI units and imports only numpy. Invalid arguments raise
+:class:`~wbc_qp.exceptions.ConfigurationError`, a ``ValueError`` naming the argument.
+
+- :class:`Gait`, :class:`GaitScheduler`: periodic gaits (stand, trot, walk, or any phase
+  offsets), contact state, phases and contact-force ramps.
+- :class:`FootholdPlanner`: Raibert footholds with velocity feedback, yaw and reach clamping.
+- :class:`SwingTrajectory`: C2 swing-foot trajectories with an apex, re-targetable.
+- :class:`BaseReference`: desired base pose integrated from a velocity command, anti-windup.
+
+One control tick, for a swing leg ``leg`` (``swings[leg]`` made at its lift-off)::
+
+    gaits.update(dt)
+    base = reference.update(dt, v_x=v_x, yaw_rate=w, measured_position=p, measured_yaw=yaw)
+    phase = gaits.swing_phase(leg)
+    foothold = footholds.target(
+        leg, phase, base_position=p, base_yaw=yaw, base_velocity=v,
+        command_velocity=(v_x, 0.0), command_yaw_rate=w,
+        time_to_touchdown=gaits.time_to_touchdown(leg),
+        stance_duration=gaits.gait.stance_duration,
+    )
+    swings[leg].retarget(foothold.position, phase)
+    foot = swings[leg].evaluate(phase)  # position, velocity, acceleration references
+    f_max = 700.0 * gaits.force_scale(other_leg)  # the QP's normal-force bound
+"""
+
+from wbc_qp.locomotion.base_reference import BaseReference, BaseTarget
+from wbc_qp.locomotion.foothold_planner import Foothold, FootholdPlanner
+from wbc_qp.locomotion.gait import Gait
+from wbc_qp.locomotion.gait_scheduler import GaitScheduler
+from wbc_qp.locomotion.swing_trajectory import SwingState, SwingTrajectory
+
+__all__ = [
+    "BaseReference",
+    "BaseTarget",
+    "Foothold",
+    "FootholdPlanner",
+    "Gait",
+    "GaitScheduler",
+    "SwingState",
+    "SwingTrajectory",
+]

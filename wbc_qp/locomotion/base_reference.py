@@ -1,0 +1,157 @@
+"""Desired planar base pose integrated from a velocity command, held near the measured base."""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from wbc_qp.locomotion import _checks
+from wbc_qp.locomotion._planar import integrate_twist, rotation, wrap_angle
+
+
+class BaseTarget(NamedTuple):
+    """Desired planar motion of the base, in the world frame."""
+
+    position: np.ndarray
+    """Desired base (x, y) in [m], (2,)."""
+    yaw: float
+    """Desired yaw in [rad], continuous (not wrapped: it winds up with turning)."""
+    velocity: np.ndarray
+    """Desired base linear velocity (x, y) in [m/s], (2,)."""
+    yaw_rate: float
+    """Desired yaw rate in [rad/s]."""
+
+
+class BaseReference:
+    """Integrate a base-frame velocity command into a desired world pose, tick by tick.
+
+    Each :meth:`update` clips the command to its ranges, moves the desired pose along the
+    exact arc of the (clipped) constant body twist over ``dt``, then pulls the desired
+    position back within :attr:`max_position_error` of the measured base (anti-windup: a
+    base held back by a push does not build up an ever larger error), and the desired yaw
+    within ``max_yaw_error`` of the measured one when that is set.
+
+    Command fields, all in the base frame:
+
+    - ``v_x``: forward velocity in [m/s]; clipped to ``v_x_range`` (default [-0.6, 0.6]).
+    - ``v_y``: lateral velocity in [m/s]; clipped to ``v_y_range`` (default [-0.3, 0.3]).
+    - ``yaw_rate``: in [rad/s]; clipped to ``yaw_rate_range`` (default [-1.0, 1.0]).
+
+    A non-finite field (NaN, inf) raises ``ConfigurationError`` (a ``ValueError``) naming
+    it: a broken command must not be silently turned into a full-speed one.
+    """
+
+    def __init__(
+        self,
+        *,
+        max_position_error: float = 0.10,
+        max_yaw_error: float | None = None,
+        v_x_range: tuple[float, float] = (-0.6, 0.6),
+        v_y_range: tuple[float, float] = (-0.3, 0.3),
+        yaw_rate_range: tuple[float, float] = (-1.0, 1.0),
+    ) -> None:
+        """Create a reference; it starts at the measured pose of the first :meth:`update`.
+
+        Args:
+            max_position_error: largest distance in [m] of the desired from the measured
+                base (x, y), > 0.
+            max_yaw_error: largest |desired - measured| yaw in [rad], > 0; ``None`` does
+                not clamp the yaw.
+            v_x_range: (low, high) of the forward velocity in [m/s].
+            v_y_range: (low, high) of the lateral velocity in [m/s].
+            yaw_rate_range: (low, high) of the yaw rate in [rad/s].
+
+        Raises:
+            ConfigurationError: naming the argument, if one is out of range or malformed.
+        """
+        self._max_position_error = _checks.positive("max_position_error", max_position_error)
+        self._max_yaw_error = (
+            None if max_yaw_error is None else _checks.positive("max_yaw_error", max_yaw_error)
+        )
+        self._ranges = {
+            "v_x": _checks.interval("v_x_range", v_x_range),
+            "v_y": _checks.interval("v_y_range", v_y_range),
+            "yaw_rate": _checks.interval("yaw_rate_range", yaw_rate_range),
+        }
+        self._target: BaseTarget | None = None
+
+    @property
+    def max_position_error(self) -> float:
+        """Largest distance in [m] of the desired from the measured base position."""
+        return self._max_position_error
+
+    @property
+    def target(self) -> BaseTarget | None:
+        """The latest desired motion, or ``None`` before the first update or reset."""
+        return self._target
+
+    def reset(self, position: np.ndarray, yaw: float) -> None:
+        """Set the desired pose to ``position`` (x, y[, z]) in [m] and ``yaw`` in [rad], at rest.
+
+        Raises:
+            ConfigurationError: naming the argument, if one is malformed or not finite.
+        """
+        xy = _checks.vector("position", position, (2, 3))[:2]
+        self._target = BaseTarget(xy, _checks.finite("yaw", yaw), np.zeros(2), 0.0)
+
+    def clip_command(
+        self, v_x: float, yaw_rate: float, v_y: float = 0.0
+    ) -> tuple[float, float, float]:
+        """Return the command ``(v_x, v_y, yaw_rate)`` clipped to its ranges.
+
+        Raises:
+            ConfigurationError: naming the field, if one is not finite.
+        """
+        values = {"v_x": v_x, "v_y": v_y, "yaw_rate": yaw_rate}
+        clipped = {}
+        for field, value in values.items():
+            low, high = self._ranges[field]
+            clipped[field] = min(high, max(low, _checks.finite(field, value)))
+        return clipped["v_x"], clipped["v_y"], clipped["yaw_rate"]
+
+    def update(
+        self,
+        dt: float,
+        *,
+        v_x: float,
+        yaw_rate: float,
+        measured_position: np.ndarray,
+        measured_yaw: float,
+        v_y: float = 0.0,
+    ) -> BaseTarget:
+        """Advance the desired pose by ``dt`` under the command and return it.
+
+        Args:
+            dt: time step in [s], > 0.
+            v_x: commanded forward velocity in the base frame in [m/s].
+            yaw_rate: commanded yaw rate in [rad/s].
+            measured_position: measured base position in the world in [m], (2,) or (3,).
+            measured_yaw: measured base yaw in the world in [rad].
+            v_y: commanded lateral velocity in the base frame in [m/s].
+
+        Raises:
+            ConfigurationError: naming the argument or command field, if one is not finite or
+                malformed, or ``dt`` is not positive.
+        """
+        dt = _checks.positive("dt", dt)
+        vx, vy, wz = self.clip_command(v_x, yaw_rate, v_y)
+        measured = _checks.vector("measured_position", measured_position, (2, 3))[:2]
+        measured_yaw = _checks.finite("measured_yaw", measured_yaw)
+        if self._target is None:
+            self.reset(measured, measured_yaw)
+        previous: BaseTarget = self._target  # type: ignore[assignment]
+        body_velocity = np.array([vx, vy])
+        position = previous.position + integrate_twist(previous.yaw, body_velocity, wz, dt)
+        yaw = previous.yaw + wz * dt
+        error = position - measured
+        distance = float(np.linalg.norm(error))
+        if distance > self._max_position_error:
+            position = measured + error * (self._max_position_error / distance)
+        if self._max_yaw_error is not None:
+            yaw_error = wrap_angle(yaw - measured_yaw)
+            if abs(yaw_error) > self._max_yaw_error:
+                yaw -= yaw_error - math.copysign(self._max_yaw_error, yaw_error)
+        self._target = BaseTarget(position, yaw, rotation(yaw) @ body_velocity, wz)
+        return self._target

@@ -1,0 +1,310 @@
+"""Runs a set of named gaits: contact state, phases and contact-force ramps of every leg."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from wbc_qp.exceptions import ConfigurationError
+from wbc_qp.locomotion import _checks
+from wbc_qp.locomotion.gait import Gait
+
+__all__ = ["Gait", "GaitScheduler"]
+
+_EPS = 1e-9  # [s] and phase: tolerance on coinciding instants
+
+
+class GaitScheduler:
+    """Advance a periodic gait in time and answer which legs are in contact and how loaded.
+
+    Gait changes (:meth:`request_gait`) follow one rule, safe for any gait:
+
+    1. From the request at time ``t_r`` on, no swing may *begin* at or after
+       ``t_r + ramp_duration``; lift-offs before that (their force ramp has already begun)
+       still happen and their swings finish.
+    2. The change takes effect at the first :meth:`update` (or at the request itself) at which
+       every leg is in contact and no lift-off is left scheduled: at once from ``"stand"``,
+       at the next all-feet-down stretch of a trot with duty > 0.5 (the one after, if a
+       lift-off is already ramping down), after the last swing touches down otherwise.
+    3. The new gait's clock starts so that its first lift-off comes ``ramp_duration`` after
+       the change (its force ramp runs complete), or as late as the gait allows when its
+       lift-offs are closer together; a leg whose swing would already be under way at that
+       phase skips that swing and stays in contact until its next lift-off.
+
+    :meth:`force_scale` therefore stays continuous through gait changes, every lift-off and
+    every touch-down. A request made while another is pending replaces its target gait
+    (the cut-off of rule 1 stays the first request's); requesting the running gait when
+    nothing is pending does nothing.
+    """
+
+    def __init__(self, gaits: Sequence[Gait], initial: str, ramp_duration: float = 0.05) -> None:
+        """Create the scheduler at time 0 running ``initial`` with every leg in contact.
+
+        Args:
+            gaits: the gaits it can run, over the same legs, with distinct names.
+            initial: name of the gait to start with.
+            ramp_duration: duration in [s] of the force ramps before each lift-off and after
+                each touch-down, >= 0 (0: the force limit steps).
+
+        Raises:
+            ConfigurationError: if ``gaits`` is empty, holds a non-:class:`Gait`, repeats a name or
+                mixes leg sets; if ``initial`` names none of them; if ``ramp_duration`` is
+                negative or not finite.
+        """
+        if isinstance(gaits, Gait) or not gaits:
+            raise ConfigurationError(f"gaits must be a non-empty sequence of Gait; got {gaits!r}")
+        self._gaits: dict[str, Gait] = {}
+        for gait in gaits:
+            if not isinstance(gait, Gait):
+                raise ConfigurationError(f"gaits must hold Gait instances; got {gait!r}")
+            if gait.name in self._gaits:
+                raise ConfigurationError(
+                    f"gaits must have distinct names; {gait.name!r} appears twice"
+                )
+            first = next(iter(self._gaits.values()), gait)
+            if set(gait.legs) != set(first.legs):
+                raise ConfigurationError(
+                    f"gaits must share one set of legs; {gait.name!r} has {list(gait.legs)} "
+                    f"but {first.name!r} has {list(first.legs)}"
+                )
+            self._gaits[gait.name] = gait
+        self._check_name("initial", initial)
+        self._ramp = _checks.non_negative("ramp_duration", ramp_duration)
+        self._legs = next(iter(self._gaits.values())).legs
+        self._time = 0.0
+        self._contact_start: dict[str, float | None] = dict.fromkeys(self._legs, -math.inf)
+        self._pending: str | None = None
+        self._cutoff = math.inf
+        self._enter(self._gaits[initial])
+
+    # ----------------------------------------------------------------------- state
+    @property
+    def legs(self) -> tuple[str, ...]:
+        """The leg names."""
+        return self._legs
+
+    @property
+    def gait_names(self) -> tuple[str, ...]:
+        """The names of the gaits it can run."""
+        return tuple(self._gaits)
+
+    @property
+    def gait(self) -> Gait:
+        """The gait running now."""
+        return self._gait
+
+    @property
+    def pending(self) -> str | None:
+        """Name of the requested gait not yet switched to, or ``None``."""
+        return self._pending
+
+    @property
+    def time(self) -> float:
+        """Time since construction in [s]."""
+        return self._time
+
+    @property
+    def ramp_duration(self) -> float:
+        """Duration of the force ramps in [s]."""
+        return self._ramp
+
+    @property
+    def phase(self) -> float:
+        """Phase in [0, 1) of the running gait's clock (leg ``i`` is at ``phase - offset_i``)."""
+        return self._clock() % 1.0
+
+    # --------------------------------------------------------------------- control
+    def update(self, dt: float) -> None:
+        """Advance time by ``dt`` in [s] (> 0) and make a pending gait change when allowed.
+
+        Contact changes and gait changes are detected at update instants: keep ``dt`` well
+        below the ramp and swing durations (one control tick).
+        """
+        dt = _checks.positive("dt", dt)
+        before = {leg: self.in_contact(leg) for leg in self._legs}
+        self._time += dt
+        for leg in self._legs:
+            if not self.in_contact(leg):
+                self._contact_start[leg] = None
+            elif not before[leg] or self._contact_start[leg] is None:
+                # touch-down at the leg's phase 0, phase * period ago
+                self._contact_start[leg] = self._time - self._leg_phase(leg) * self._gait.period
+        self._switch_if_ready()
+
+    def request_gait(self, name: str) -> None:
+        """Ask for the gait ``name``; it starts at the next safe moment (see the class doc).
+
+        Raises:
+            ConfigurationError: if ``name`` is not one of :attr:`gait_names`.
+        """
+        self._check_name("name", name)
+        if self._pending is None:
+            if name == self._gait.name:
+                return
+            self._cutoff = self._time + self._ramp
+        self._pending = name
+        self._switch_if_ready()
+
+    # --------------------------------------------------------------------- queries
+    def in_contact(self, leg: str) -> bool:
+        """Return whether ``leg`` is scheduled in contact (stance) now."""
+        self._check_leg(leg)
+        gait = self._gait
+        if gait.duty >= 1.0 or self._time < self._first_liftoff[leg]:
+            return True
+        phi = self._leg_phase(leg)
+        if phi < gait.duty:
+            return True
+        swing_start = self._time - (phi - gait.duty) * gait.period
+        return self._suppressed(swing_start)
+
+    def stance_legs(self) -> tuple[str, ...]:
+        """Return the legs in contact now, in :attr:`legs` order."""
+        return tuple(leg for leg in self._legs if self.in_contact(leg))
+
+    def swing_legs(self) -> tuple[str, ...]:
+        """Return the legs in swing now, in :attr:`legs` order."""
+        return tuple(leg for leg in self._legs if not self.in_contact(leg))
+
+    def time_to_liftoff(self, leg: str) -> float:
+        """Return the time in [s] until ``leg`` lifts off.
+
+        ``inf`` when no lift-off is scheduled (standing, or a gait change pending); 0 for a
+        leg in swing.
+        """
+        if not self.in_contact(leg):
+            return 0.0
+        return self._next_liftoff(leg) - self._time
+
+    def time_to_touchdown(self, leg: str) -> float:
+        """Return the time in [s] until ``leg``'s swing ends; 0 for a leg in contact."""
+        if self.in_contact(leg):
+            return 0.0
+        return (1.0 - self._leg_phase(leg)) * self._gait.period
+
+    def swing_phase(self, leg: str) -> float:
+        """Return the progress through the current swing in [0, 1]; 0 for a leg in contact."""
+        if self.in_contact(leg):
+            return 0.0
+        return min(1.0, max(0.0, (self._leg_phase(leg) - self._gait.duty) / (1 - self._gait.duty)))
+
+    def stance_phase(self, leg: str) -> float:
+        """Return the progress through the current stance in [0, 1].
+
+        Measured toward the next lift-off, ``1 - time_to_liftoff / stance_duration`` clipped
+        to [0, 1]: 0 at touch-down, 1 at lift-off; 0 when no lift-off is scheduled and for a
+        leg in swing.
+        """
+        if not self.in_contact(leg):
+            return 0.0
+        remaining = self.time_to_liftoff(leg)
+        if math.isinf(remaining):
+            return 0.0
+        return min(1.0, max(0.0, 1.0 - remaining / self._gait.stance_duration))
+
+    def force_scale(self, leg: str) -> float:
+        """Return the weight in [0, 1] to multiply ``leg``'s normal-force limit by.
+
+        0 in swing; in contact, a smoothstep (C1) ramp from 0 at touch-down up to 1 after
+        :attr:`ramp_duration`, and from 1 down to 0 over the ``ramp_duration`` before
+        lift-off (shorter only for a lift-off closer than that to a gait change); the
+        smaller of the two when they overlap.
+        """
+        if not self.in_contact(leg):
+            return 0.0
+        if self._ramp == 0.0:
+            return 1.0
+        start = self._contact_start[leg]
+        up = 1.0 if start is None else _smoothstep((self._time - start) / self._ramp)
+        liftoff = self._next_liftoff(leg)
+        down = 1.0
+        if math.isfinite(liftoff):
+            window = min(self._ramp, liftoff - self._entry_time)
+            down = _smoothstep((liftoff - self._time) / window) if window > 0 else 0.0
+        return min(up, down)
+
+    # -------------------------------------------------------------------- internals
+    def _check_name(self, argument: str, name: str) -> None:
+        if name not in self._gaits:
+            raise ConfigurationError(
+                f"{argument} must name one of the gaits {list(self._gaits)}; got {name!r}"
+            )
+
+    def _check_leg(self, leg: str) -> None:
+        if leg not in self._first_liftoff:
+            raise ConfigurationError(f"leg must be one of {list(self._legs)}; got {leg!r}")
+
+    def _clock(self) -> float:
+        return self._entry_phase + (self._time - self._entry_time) / self._gait.period
+
+    def _leg_phase(self, leg: str) -> float:
+        return self._gait.leg_phase(leg, self._clock())
+
+    def _suppressed(self, swing_start: float) -> bool:
+        return self._pending is not None and swing_start >= self._cutoff - _EPS
+
+    def _next_liftoff(self, leg: str) -> float:
+        """Absolute time of the next lift-off of a leg in contact; inf if none is scheduled."""
+        gait = self._gait
+        if gait.duty >= 1.0:
+            return math.inf
+        if self._time < self._first_liftoff[leg]:
+            liftoff = self._first_liftoff[leg]
+        else:
+            phi = self._leg_phase(leg)
+            if phi >= gait.duty:  # in a suppressed swing: every later lift-off is too
+                return math.inf
+            liftoff = self._time + (gait.duty - phi) * gait.period
+        return math.inf if self._suppressed(liftoff) else liftoff
+
+    def _switch_if_ready(self) -> None:
+        if self._pending is None:
+            return
+        if all(self.in_contact(leg) and math.isinf(self._next_liftoff(leg)) for leg in self._legs):
+            gait = self._gaits[self._pending]
+            self._pending, self._cutoff = None, math.inf
+            self._enter(gait)
+
+    def _enter(self, gait: Gait) -> None:
+        """Start ``gait`` now (every leg in contact), by rule 3 of the class doc."""
+        self._gait, self._entry_time = gait, self._time
+        self._entry_phase = _entry_phase(gait, self._ramp)
+        self._first_liftoff = {}
+        for leg in self._legs:
+            if gait.duty >= 1.0:
+                self._first_liftoff[leg] = math.inf
+                continue
+            wait = (_liftoff_clock_phase(gait, leg) - self._entry_phase) % 1.0
+            if wait < _EPS or wait > 1.0 - _EPS:  # at its lift-off instant: skip this swing
+                wait = 1.0
+            self._first_liftoff[leg] = self._time + wait * gait.period
+
+
+def _smoothstep(x: float) -> float:
+    """Return ``3 x^2 - 2 x^3`` for ``x`` clipped to [0, 1] (zero slope at both ends)."""
+    x = min(1.0, max(0.0, x))
+    return x * x * (3.0 - 2.0 * x)
+
+
+def _liftoff_clock_phase(gait: Gait, leg: str) -> float:
+    """Clock phase in [0, 1) at which ``leg`` lifts off in ``gait`` (duty < 1)."""
+    return (gait.duty + gait.offsets[leg]) % 1.0
+
+
+def _entry_phase(gait: Gait, ramp_duration: float) -> float:
+    """Clock phase to start ``gait`` at: its first lift-off ``ramp_duration`` in [s] later.
+
+    Picks the lift-off phase preceded by the longest stretch without lift-off (the earliest
+    on ties) and starts ``ramp_duration`` before it, or at the preceding lift-off phase when
+    that stretch is shorter; 0 for a gait that never lifts a foot.
+    """
+    if gait.duty >= 1.0:
+        return 0.0
+    phases = sorted({_liftoff_clock_phase(gait, leg) for leg in gait.legs})
+    gaps = [(phase - phases[k - 1]) % 1.0 or 1.0 for k, phase in enumerate(phases)]
+    best = 0
+    for k in range(1, len(phases)):
+        if gaps[k] > gaps[best] + _EPS:
+            best = k
+    lead = min(ramp_duration / gait.period, gaps[best])
+    return (phases[best] - lead) % 1.0
