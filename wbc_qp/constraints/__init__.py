@@ -5,8 +5,9 @@ QP and are always part of it; contacts and joint limits are objects the caller
 configures.
 """
 
+from wbc_qp.constraints.base_bounds import BaseBounds
 from wbc_qp.constraints.floating_base_dynamics import FloatingBaseDynamics, TorqueLimits
 from wbc_qp.constraints.joint_limits import JointLimits
 from wbc_qp.constraints.point_contact import PointContact
 
-__all__ = ["FloatingBaseDynamics", "JointLimits", "PointContact", "TorqueLimits"]
+__all__ = ["BaseBounds", "FloatingBaseDynamics", "JointLimits", "PointContact", "TorqueLimits"]

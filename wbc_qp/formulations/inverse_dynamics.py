@@ -54,6 +54,8 @@ class InverseDynamicsQP:
         joint_limits: joint-limit acceleration bounds (None: none).
         torque_limits: add the torque-limit rows.
         regularization: Tikhonov weight on all variables (> 0 keeps H positive definite).
+        inequalities: extra constraints on the accelerations, objects with
+            ``rows(robot) -> (C_a, lo, hi)`` such as :class:`BaseBounds`.
     """
 
     def __init__(
@@ -65,6 +67,7 @@ class InverseDynamicsQP:
         joint_limits: JointLimits | None = None,
         torque_limits: bool = True,
         regularization: float = 1e-6,
+        inequalities: Sequence = (),
     ) -> None:
         if not robot.floating_base and contacts:
             raise ConfigurationError("contacts need a floating-base robot")
@@ -79,6 +82,7 @@ class InverseDynamicsQP:
         self.torque_limits = TorqueLimits() if torque_limits else None
         self.dynamics = FloatingBaseDynamics()
         self.regularization = float(regularization)
+        self.inequalities = list(inequalities)
 
     def _active(self, active: Sequence[str] | None) -> list[PointContact]:
         if active is None:
@@ -128,9 +132,18 @@ class InverseDynamicsQP:
         b[nb:] = rhs_c
         # inequalities: friction, torque limits
         n_tau = robot.na if self.torque_limits is not None else 0
-        C = np.zeros((5 * nc + n_tau, n))
-        lo = np.zeros(5 * nc + n_tau)
-        hi = np.zeros(5 * nc + n_tau)
+        extra = [c.rows(robot) for c in self.inequalities]
+        n_extra = sum(e[0].shape[0] for e in extra)
+        n_in = 5 * nc + n_tau + n_extra
+        C = np.zeros((n_in, n))
+        lo = np.zeros(n_in)
+        hi = np.zeros(n_in)
+        r0 = 5 * nc + n_tau
+        for C_a, lo_e, hi_e in extra:
+            k = C_a.shape[0]
+            C[r0 : r0 + k, :nv] = C_a
+            lo[r0 : r0 + k], hi[r0 : r0 + k] = lo_e, hi_e
+            r0 += k
         for i, c in enumerate(contacts):
             r = slice(5 * i, 5 * i + 5)
             C[r, nv + 3 * i : nv + 3 * i + 3] = c.friction_matrix

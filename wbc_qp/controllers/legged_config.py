@@ -1,0 +1,104 @@
+"""Configuration of :class:`LeggedManipulatorController` (frozen dataclasses)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class TaskGains:
+    """Weight and gains of one task (scalars or per-row tuples)."""
+
+    weight: float | tuple[float, ...]
+    kp: float | tuple[float, ...]
+    kd: float | tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class LeggedManipulatorConfig:
+    """Everything robot-specific the legged manipulator controller needs.
+
+    Frame names come from the robot's URDF; numbers are SI ([m], [s], [rad], [N]).
+    """
+
+    base_frame: str
+    """Frame of the floating base."""
+    feet: dict[str, str]
+    """Leg name -> foot frame (point-contact frame, e.g. the foot sphere centre)."""
+    ee_frame: str
+    """Frame the end-effector task acts on (one that the gripper joint does not move)."""
+    arm_joints: tuple[str, ...]
+    """Arm joint names (for posture weights)."""
+    gripper_joints: tuple[str, ...] = ()
+    """Gripper joint names; their posture target follows the gripper command."""
+    gripper_open: tuple[float, ...] = ()
+    """Gripper joint positions when open, one per gripper joint."""
+    gripper_closed: tuple[float, ...] = ()
+    """Gripper joint positions when closed."""
+    trot_pairs: tuple[tuple[str, ...], ...] = ()
+    """Leg groups that swing together in the trot (e.g. diagonals)."""
+    arm_base_frame: str = ""
+    """Frame at the arm's shoulder; the reach projection is centred on it."""
+    dt: float = 0.002
+    """Control period in [s]."""
+    base_height: float = 0.50
+    """Nominal base height in [m] above the ground."""
+    height_bounds: tuple[float, float] = (0.30, 0.60)
+    """Hard base-height bounds in [m] (full-body mode)."""
+    pitch_limit: float = 0.45
+    """Hard base pitch bound in [rad] (|pitch| <= limit)."""
+    gait_period: float = 0.5
+    """Trot period in [s]."""
+    duty: float = 0.6
+    """Fraction of the period a foot is in stance."""
+    swing_height: float = 0.08
+    """Swing apex height in [m]."""
+    foot_radius: float = 0.0
+    """Height in [m] of the foot frame above the ground in contact."""
+    raibert_gain: float = 0.1
+    """Foothold velocity-feedback gain in [s]."""
+    max_step: float = 0.3
+    """Max foothold distance from the hip in [m]."""
+    mu: float = 0.6
+    """Friction coefficient of the contact pyramid."""
+    fmax: float = 700.0
+    """Max normal force per foot in [N]."""
+    contact_ramp: float = 0.05
+    """Normal-force ramp duration around lift-off and touch-down in [s]."""
+    base: TaskGains = TaskGains((10, 10, 20, 20, 20, 10), (40, 40, 200, 300, 300, 150),
+                                (15, 15, 30, 35, 35, 25))
+    """Base task [fwd, lat, z, roll, pitch, yaw] in full-body mode."""
+    full_body_height_weight: float = 1.0
+    """Weight of base height in full-body mode (low: traded for reach)."""
+    full_body_pitch_weight: float = 1.0
+    """Weight of base pitch in full-body mode (low: traded for reach)."""
+    locked_weight: float = 500.0
+    """Weight of base height and pitch when ``non_full_body`` locks them."""
+    swing: TaskGains = TaskGains(100.0, 1000.0, 60.0)
+    """Swing-foot position task."""
+    ee: TaskGains = TaskGains((30.0, 30.0, 30.0, 3.0, 3.0, 3.0), 200.0, 28.0)
+    """End-effector pose task [x, y, z, rx, ry, rz]."""
+    posture_weights: dict[str, float] = field(default_factory=lambda: {"legs": 0.01,
+                                                                        "arm": 0.1,
+                                                                        "gripper": 10.0})
+    """Posture-task weights by joint group."""
+    posture_kp: float = 50.0
+    """Posture proportional gain."""
+    posture_kd: float = 10.0
+    """Posture derivative gain."""
+    force_weight: float = 1e-4
+    """Contact-force regularization weight (toward m g / n_stance)."""
+    reach_radius: tuple[float, float] = (0.2, 0.85)
+    """Full-body reach: min/max distance in [m] of the EE target from the shoulder."""
+    reach_radius_locked: tuple[float, float] = (0.2, 0.62)
+    """Arm-only reach (non-full-body): min/max distance from the shoulder in [m]."""
+    reach_height: tuple[float, float] = (0.05, 1.1)
+    """Full-body EE target height bounds in [m] above the ground."""
+    reach_height_locked: tuple[float, float] = (0.40, 1.1)
+    """Arm-only EE target height bounds in [m]."""
+    v_x_range: tuple[float, float] = (-0.6, 0.6)
+    """Forward velocity command range in [m/s] (clipped)."""
+    yaw_rate_range: tuple[float, float] = (-1.0, 1.0)
+    """Yaw-rate command range in [rad/s] (clipped)."""
+    eps_abs: float = 1e-5
+    """ProxQP tolerance."""

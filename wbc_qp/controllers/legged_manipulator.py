@@ -1,0 +1,300 @@
+"""LeggedManipulatorController: walk a legged robot while tracking an end-effector pose.
+
+Composed from the library's parts: a gait scheduler (stand/trot), a Raibert foothold
+planner, swing trajectories, a base reference integrated from the velocity command, and
+one inverse-dynamics QP over ``[a, f]`` per tick whose tasks are the base, the swing
+feet, the end effector and a posture, with the stance feet as contacts.
+
+Command semantics (the high level's 9-D action):
+
+========================  ==========================================================
+field                     handling
+========================  ==========================================================
+``v_x`` [m/s]             clipped to ``config.v_x_range``; non-finite: ``ValueError``
+``yaw_rate`` [rad/s]      clipped to ``config.yaw_rate_range``; non-finite: error
+``gripper``               in [0, 1], clipped; >= 0.5 closes; non-finite: error
+``ee_delta`` (6,)         translation [m] + rotation vector [rad] in the heading
+                          frame, accumulated into the target; non-finite: error
+``ee_target`` (SE3)       absolute target in the heading frame of the base reference
+========================  ==========================================================
+
+The end-effector target lives in the *heading frame* of the base reference (its
+planar position and yaw), so it walks with the robot. Before it reaches the QP it is
+projected onto a reachable set: a shell around the shoulder and a height band above the
+ground (wider in full-body mode, where the legs squat and the base pitches). Base height
+and pitch are low-weight tasks bounded by hard limits (``height_bounds``,
+``pitch_limit``); ``non_full_body=True`` locks them to nominal with a high weight and
+uses the arm-only reach set, for the paper's ablation.
+
+When the QP fails (solver failure after a cold retry), :meth:`compute` returns
+``status="qp_failed"`` and a safe command: joint PD toward the last good posture plus
+the nonlinear-effects torque; a caller (the RL fallback) can act on the status.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from wbc_qp.constraints.base_bounds import BaseBounds
+from wbc_qp.constraints.joint_limits import JointLimits
+from wbc_qp.constraints.point_contact import PointContact
+from wbc_qp.controllers.legged_config import LeggedManipulatorConfig
+from wbc_qp.exceptions import ConfigurationError
+from wbc_qp.formulations.inverse_dynamics import InverseDynamicsQP
+from wbc_qp.locomotion import BaseReference, FootholdPlanner, Gait, GaitScheduler, SwingTrajectory
+from wbc_qp.model import RobotModel
+from wbc_qp.solvers.proxqp_solver import ProxQPSolver
+from wbc_qp.tasks.base_task import BaseTask
+from wbc_qp.tasks.contact_force_task import ContactForceTask
+from wbc_qp.tasks.frame_task import FramePositionTask, FrameTask
+from wbc_qp.tasks.posture_task import PostureTask
+
+
+def _rz(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _finite(name: str, value, shape=()) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != shape:
+        raise ConfigurationError(f"{name} must have shape {shape}; got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ConfigurationError(f"{name} must be finite; got {value!r}")
+    return arr
+
+
+@dataclass
+class ControlOutput:
+    """One tick's result.
+
+    Attributes:
+        tau: actuated torques (na,) in [N m], order of ``robot.actuated_joints``.
+        status: ``"ok"`` or ``"qp_failed"`` (safe command returned).
+        stance: legs in stance this tick.
+        ee_target: the (projected) world end-effector target this tick.
+        projected: whether the requested target was moved onto the reachable set.
+        cold_retry: whether the QP needed a cold re-solve.
+    """
+
+    tau: np.ndarray
+    status: str
+    stance: tuple[str, ...]
+    ee_target: pin.SE3
+    projected: bool
+    cold_retry: bool
+
+
+class LeggedManipulatorController:
+    """Whole-body controller of a legged manipulator (floating base, legs, arm, gripper).
+
+    Args:
+        robot: floating-base robot model (its ``actuated_joints`` get the torques).
+        config: frames, gains and limits.
+        q0: initial configuration (posture reference and initial targets).
+        non_full_body: lock base height and pitch to nominal (arm-only reach).
+    """
+
+    def __init__(self, robot: RobotModel, config: LeggedManipulatorConfig, q0: np.ndarray,
+                 non_full_body: bool = False) -> None:
+        if not robot.floating_base:
+            raise ConfigurationError("LeggedManipulatorController needs a floating-base robot")
+        self.robot, self.cfg, self.non_full_body = robot, config, bool(non_full_body)
+        cfg = config
+        q0 = _finite("q0", q0, (robot.nq,))
+        robot.update(q0, np.zeros(robot.nv))
+        self.legs = tuple(cfg.feet)
+        self.base = BaseTask(robot, cfg.base_frame, cfg.base.weight, cfg.base.kp, cfg.base.kd)
+        self.ee = FrameTask(robot, cfg.ee_frame, cfg.ee.weight[:3], cfg.ee.weight[3:],
+                            cfg.ee.kp, cfg.ee.kd)
+        self.feet = {leg: FramePositionTask(robot, f, 0.0, kp=cfg.swing.kp, kd=cfg.swing.kd)
+                     for leg, f in cfg.feet.items()}
+        self.posture = PostureTask(robot, self._posture_weights(), cfg.posture_kp, cfg.posture_kd)
+        self.posture.set_target(q0)
+        self.q_nominal = q0.copy()
+        contacts = []
+        for leg, frame in cfg.feet.items():
+            contact = PointContact(robot, frame, mu=cfg.mu, fmax=cfg.fmax)
+            contact.name = leg
+            contacts.append(contact)
+        mass = float(sum(i.mass for i in robot.model.inertias))
+        self.force_task = ContactForceTask(cfg.force_weight, mass)
+        self.bounds = BaseBounds(robot, cfg.base_frame, cfg.height_bounds,
+                                 (-cfg.pitch_limit, cfg.pitch_limit))
+        self.qp = InverseDynamicsQP(
+            robot, [self.base, self.ee, self.posture, *self.feet.values()],
+            contacts, self.force_task, JointLimits(robot, dt=cfg.dt), inequalities=[self.bounds])
+        self.solver = ProxQPSolver(eps_abs=cfg.eps_abs)
+        stand = Gait.stand(self.legs)
+        gaits = [stand]
+        if cfg.trot_pairs:
+            gaits.append(Gait.trot(cfg.trot_pairs, period=cfg.gait_period, duty=cfg.duty))
+        self.gait = GaitScheduler(gaits, "stand", ramp_duration=cfg.contact_ramp)
+        base_pl = robot.frame_placement(self.base.frame_id)
+        feet0 = {leg: robot.frame_placement(robot.frame_id(f)).translation for leg, f in
+                 cfg.feet.items()}
+        yaw0 = float(np.arctan2(base_pl.rotation[1, 0], base_pl.rotation[0, 0]))
+        hips = {leg: (_rz(yaw0).T @ (p - base_pl.translation))[:2] for leg, p in feet0.items()}
+        self.ground = float(np.mean([p[2] for p in feet0.values()]) - cfg.foot_radius)
+        self.planner = FootholdPlanner(
+            {leg: np.r_[h, 0.0] for leg, h in hips.items()}, k_v=cfg.raibert_gain,
+            max_step=cfg.max_step, ground_height=self.ground, foot_height=cfg.foot_radius)
+        self.base_ref = BaseReference(v_x_range=cfg.v_x_range, v_y_range=(0.0, 0.0),
+                                      yaw_rate_range=cfg.yaw_rate_range)
+        self.base_ref.reset(base_pl.translation, yaw0)
+        self.ref_xy, self.ref_yaw = base_pl.translation[:2].copy(), yaw0
+        self.swings: dict[str, SwingTrajectory] = {}
+        self.v_x = self.yaw_rate = 0.0
+        self.gripper_closed = False
+        self._idle_time = 0.0
+        # EE target in the heading frame of the base reference
+        ee_world = robot.frame_placement(self.ee.frame_id)
+        self.ee_rel = self._heading_se3().inverse() * ee_world
+        self.shoulder_rel = np.zeros(3)
+        if cfg.arm_base_frame:
+            sh = robot.frame_placement(robot.frame_id(cfg.arm_base_frame)).translation
+            self.shoulder_rel = _rz(yaw0).T @ (sh - np.r_[base_pl.translation[:2], self.ground])
+        self.set_mode(self.non_full_body)
+
+    # ----------------------------------------------------------------- commands
+    def _posture_weights(self) -> np.ndarray:
+        cfg, robot = self.cfg, self.robot
+        w = np.full(robot.nv - 6, cfg.posture_weights.get("legs", 0.01))
+        for group, names in (("arm", cfg.arm_joints), ("gripper", cfg.gripper_joints)):
+            for name in names:
+                w[robot.model.joints[robot.model.getJointId(name)].idx_v - 6] = \
+                    cfg.posture_weights.get(group, 0.1)
+        return w
+
+    def set_mode(self, non_full_body: bool) -> None:
+        """Switch between full-body (legs help reach) and locked base height/pitch."""
+        self.non_full_body = bool(non_full_body)
+        w = np.array(self.cfg.base.weight, dtype=float)
+        if self.non_full_body:
+            w[2] = w[4] = self.cfg.locked_weight
+        else:
+            w[2], w[4] = self.cfg.full_body_height_weight, self.cfg.full_body_pitch_weight
+        self.base.set_weight(w)
+
+    def set_command(self, v_x: float = 0.0, yaw_rate: float = 0.0,
+                    gripper: float | None = None, ee_delta: np.ndarray | None = None,
+                    ee_target: pin.SE3 | None = None) -> None:
+        """Set the high-level command (see the module doc for each field's handling)."""
+        v_x = float(_finite("v_x", v_x))
+        yaw_rate = float(_finite("yaw_rate", yaw_rate))
+        self.v_x = float(np.clip(v_x, *self.cfg.v_x_range))
+        self.yaw_rate = float(np.clip(yaw_rate, *self.cfg.yaw_rate_range))
+        if gripper is not None:
+            self.gripper_closed = bool(np.clip(float(_finite("gripper", gripper)), 0, 1) >= 0.5)
+        if ee_target is not None:
+            if not isinstance(ee_target, pin.SE3):
+                raise ConfigurationError("ee_target must be a pinocchio.SE3 (heading frame)")
+            self.ee_rel = ee_target.copy()
+        if ee_delta is not None:
+            d = _finite("ee_delta", ee_delta, (6,))
+            self.ee_rel = pin.SE3(pin.exp3(d[3:]) @ self.ee_rel.rotation,
+                                  self.ee_rel.translation + d[:3])
+
+    # ----------------------------------------------------------------- helpers
+    def _heading_se3(self) -> pin.SE3:
+        return pin.SE3(_rz(self.ref_yaw), np.r_[self.ref_xy, self.ground])
+
+    def _project(self, rel: pin.SE3) -> tuple[pin.SE3, bool]:
+        cfg = self.cfg
+        r_lo, r_hi = cfg.reach_radius_locked if self.non_full_body else cfg.reach_radius
+        z_lo, z_hi = cfg.reach_height_locked if self.non_full_body else cfg.reach_height
+        p = rel.translation.copy()
+        p[2] = np.clip(p[2], z_lo, z_hi)
+        d = p - self.shoulder_rel
+        dist = np.linalg.norm(d)
+        if dist > r_hi or dist < r_lo:
+            d = d / max(dist, 1e-9) * np.clip(dist, r_lo, r_hi)
+            p = self.shoulder_rel + d
+            p[2] = np.clip(p[2], z_lo, z_hi)
+        projected = not np.allclose(p, rel.translation, atol=1e-9)
+        return pin.SE3(rel.rotation, p), projected
+
+    def _update_gait(self) -> None:
+        moving = abs(self.v_x) > 0.02 or abs(self.yaw_rate) > 0.02
+        self._idle_time = 0.0 if moving else self._idle_time + self.cfg.dt
+        names = self.gait.gait_names
+        if moving and "trot" in names and self.gait.gait.name != "trot":
+            self.gait.request_gait("trot")
+        elif self._idle_time > 0.5 and self.gait.gait.name != "stand":
+            self.gait.request_gait("stand")
+        self.gait.update(self.cfg.dt)
+
+    # ----------------------------------------------------------------- tick
+    def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
+        """Return the torques for state ``(q, v)`` (Pinocchio conventions)."""
+        robot, cfg = self.robot, self.cfg
+        robot.update(q, v)
+        self._update_gait()
+        base_pl = robot.frame_placement(self.base.frame_id)
+        yaw = float(np.arctan2(base_pl.rotation[1, 0], base_pl.rotation[0, 0]))
+        ref = self.base_ref.update(cfg.dt, v_x=self.v_x, yaw_rate=self.yaw_rate,
+                                   measured_position=base_pl.translation, measured_yaw=yaw)
+        self.ref_xy, self.ref_yaw = np.asarray(ref.position[:2], float), float(ref.yaw)
+        height = cfg.base_height + self.ground
+        self.base.set_target(
+            pin.SE3(_rz(self.ref_yaw), np.r_[self.ref_xy, height]),
+            np.r_[ref.velocity[:2], 0.0, 0.0, 0.0, ref.yaw_rate])
+        # feet
+        stance = self.gait.stance_legs()
+        v_world = robot.frame_velocity(self.base.frame_id)[:3]
+        state = dict(base_position=base_pl.translation, base_yaw=yaw, base_velocity=v_world,
+                     command_velocity=np.array([self.v_x, 0.0]),
+                     command_yaw_rate=self.yaw_rate)
+        swing_T = self.gait.gait.swing_duration
+        for leg in self.legs:
+            task = self.feet[leg]
+            if leg in stance:
+                self.swings.pop(leg, None)
+                task.set_weight(0.0)
+                self.qp.contacts[leg].set_force_scale(self.gait.force_scale(leg))
+                continue
+            phase = self.gait.swing_phase(leg)
+            kw = dict(state, time_to_touchdown=self.gait.time_to_touchdown(leg),
+                      stance_duration=self.gait.gait.stance_duration)
+            if leg not in self.swings:
+                self.planner.reset()
+                start = robot.frame_placement(task.frame_id).translation.copy()
+                target = self.planner.plan(leg, **kw).position
+                self.swings[leg] = SwingTrajectory(start, target, swing_T, cfg.swing_height)
+            else:
+                self.swings[leg].retarget(self.planner.target(leg, phase, **kw).position, phase)
+            s = self.swings[leg].evaluate(phase)
+            task.set_target(pin.SE3(np.eye(3), s.position))
+            task.target_velocity = s.velocity
+            task.target_acceleration = s.acceleration
+            task.set_weight(cfg.swing.weight)
+        # end effector and gripper
+        target_rel, projected = self._project(self.ee_rel)
+        ee_world = self._heading_se3() * target_rel
+        self.ee.set_target(ee_world)
+        if cfg.gripper_joints:
+            grip = cfg.gripper_closed if self.gripper_closed else cfg.gripper_open
+            qt = self.posture.target
+            for name, val in zip(cfg.gripper_joints, grip, strict=True):
+                qt[robot.model.joints[robot.model.getJointId(name)].idx_q] = val
+        problem = self.qp.build(list(stance))
+        sol = self.solver.solve(problem)
+        if not sol.ok:
+            return ControlOutput(self.safe_torques(), "qp_failed", stance, ee_world, projected,
+                                 sol.cold_retry)
+        tau = self.qp.recover(sol.x).tau
+        idx = robot.actuated_v
+        tau = tau + robot.model.damping[idx] * v[idx]  # simulated viscous joint damping
+        tau = np.clip(tau, -robot.tau_max[idx], robot.tau_max[idx])
+        return ControlOutput(tau, "ok", stance, ee_world, projected, sol.cold_retry)
+
+    def safe_torques(self) -> np.ndarray:
+        """Joint PD toward the nominal posture plus the nonlinear effects (no QP)."""
+        robot = self.robot
+        idx = robot.actuated_v
+        err = pin.difference(robot.model, robot.q, self.q_nominal)[idx]
+        tau = robot.nle[idx] + 150.0 * err - 5.0 * robot.v[idx]
+        return np.clip(tau, -robot.tau_max[idx], robot.tau_max[idx])
