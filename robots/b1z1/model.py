@@ -129,8 +129,7 @@ def robot_spec(gripper: GripperParams | None = None, timestep: float = 0.002) ->
     spec = build_mjspec(
         desc,
         skip_geoms=_DROPPED_GEOMS,
-        site_frames=(c.BASE_FRAME, c.IMU_FRAME, c.EE_FRAME, c.GRIPPER_STATOR_FRAME)
-        + c.FOOT_FRAMES,
+        site_frames=(c.BASE_FRAME, c.IMU_FRAME, c.EE_FRAME, c.GRIPPER_STATOR_FRAME) + c.FOOT_FRAMES,
         damping=damping,
         frictionloss=friction,
         timestep=timestep,
@@ -200,6 +199,9 @@ def build_scene(
 
     rng = np.random.default_rng(seed)
     spec = robot_spec(gripper, timestep)
+    # Tighter convex-collision tolerance: with the default 1e-6 a flattened ellipsoid
+    # could keep rocking on a table top.
+    spec.option.ccd_tolerance = 1e-8
     info = scn.add_scene(
         spec,
         terrain=terrain,
