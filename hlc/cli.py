@@ -15,7 +15,10 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``hlc`` console script."""
     # Headless rendering: EGL (software Mesa works); must be chosen before MuJoCo loads.
     os.environ.setdefault("MUJOCO_GL", "egl")
-    commands = Annotated[DemoConfig, tyro.conf.subcommand("demo", description="Stand the robot in a scene and render it.")]
+    commands = Annotated[
+        DemoConfig,
+        tyro.conf.subcommand("demo", description="Stand the robot in a scene and render it."),
+    ]
     cfg = tyro.cli(
         commands | Annotated[None, tyro.conf.Suppress],
         args=sys.argv[1:] if argv is None else argv,

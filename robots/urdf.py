@@ -100,7 +100,10 @@ def load_urdf(
     collision = None
     if load_collision:
         collision = pin.buildGeomFromUrdf(
-            model, str(path), pin.GeometryType.COLLISION, package_dirs=[str(p) for p in package_dirs]
+            model,
+            str(path),
+            pin.GeometryType.COLLISION,
+            package_dirs=[str(p) for p in package_dirs],
         )
     return RobotDescription(model.name, path, model, collision, floating_base)
 

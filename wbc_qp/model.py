@@ -79,6 +79,18 @@ class RobotModel:
         self._a0 = np.zeros(self.nv)
         self.q = pin.neutral(model)
         self.v = np.zeros(self.nv)
+        # 1-dof joints with one configuration entry: q index per velocity index
+        pairs = [
+            (model.joints[j].idx_v, model.joints[j].idx_q)
+            for j in range(1, model.njoints)
+            if model.joints[j].nq == 1 and model.joints[j].nv == 1
+        ]
+        self._scalar_v = np.array([p[0] for p in pairs], dtype=int)
+        self._scalar_q = np.array([p[1] for p in pairs], dtype=int)
+        #: counts calls to :meth:`update`; tasks use it to cache per-tick values
+        self.tick = 0
+        self._jac: dict[int, np.ndarray] = {}
+        self._drift: dict[int, np.ndarray] = {}
 
     @staticmethod
     def _clean(x: np.ndarray) -> np.ndarray:
@@ -104,10 +116,7 @@ class RobotModel:
     def joint_positions(self, q: np.ndarray) -> np.ndarray:
         """Return q as one value per velocity coordinate (NaN for base/multi-q joints)."""
         out = np.full(self.nv, np.nan)
-        for jid in range(1, self.model.njoints):
-            joint = self.model.joints[jid]
-            if joint.nq == 1 and joint.nv == 1:
-                out[joint.idx_v] = q[joint.idx_q]
+        out[self._scalar_v] = q[self._scalar_q]
         return out
 
     def check_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -138,6 +147,9 @@ class RobotModel:
         pin.nonLinearEffects(m, d, q, v)
         self.M = np.triu(d.M) + np.triu(d.M, 1).T
         self.nle = d.nle
+        self.tick += 1
+        self._jac.clear()
+        self._drift.clear()
 
     def frame_id(self, name: str) -> int:
         """Return the id of frame ``name`` (body frames first), or raise."""
@@ -155,14 +167,28 @@ class RobotModel:
         return self.data.oMf[fid]
 
     def frame_jacobian(self, fid: int) -> np.ndarray:
-        """6 x nv Jacobian of frame ``fid``, LOCAL_WORLD_ALIGNED (world-axes velocity)."""
-        return pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+        """6 x nv Jacobian of frame ``fid``, LOCAL_WORLD_ALIGNED (world-axes velocity).
+
+        Cached until the next :meth:`update`; do not modify the returned array.
+        """
+        J = self._jac.get(fid)
+        if J is None:
+            J = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+            self._jac[fid] = J
+        return J
 
     def frame_drift(self, fid: int) -> np.ndarray:
-        """Classical acceleration of frame ``fid`` at zero joint acceleration (6,), world axes."""
-        return pin.getFrameClassicalAcceleration(
-            self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED
-        ).vector
+        """Classical acceleration of frame ``fid`` at zero joint acceleration (6,), world axes.
+
+        Cached until the next :meth:`update`; do not modify the returned array.
+        """
+        a = self._drift.get(fid)
+        if a is None:
+            a = pin.getFrameClassicalAcceleration(
+                self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED
+            ).vector
+            self._drift[fid] = a
+        return a
 
     def frame_velocity(self, fid: int) -> np.ndarray:
         """Spatial velocity (linear, angular) of frame ``fid`` in world axes (6,)."""

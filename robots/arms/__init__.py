@@ -16,4 +16,13 @@ from robots.arms.registry import (
     ready_configuration,
 )
 
-__all__ = ["ARMS", "ArmInfo", "arm_info", "arm_spec", "load_arm", "load_mujoco", "load_pinocchio", "ready_configuration"]
+__all__ = [
+    "ARMS",
+    "ArmInfo",
+    "arm_info",
+    "arm_spec",
+    "load_arm",
+    "load_mujoco",
+    "load_pinocchio",
+    "ready_configuration",
+]

@@ -31,6 +31,9 @@ class LeggedManipulatorConfig:
     """Arm joint names (for posture weights)."""
     gripper_joints: tuple[str, ...] = ()
     """Gripper joint names; their posture target follows the gripper command."""
+    arm_posture: tuple[float, ...] = ()
+    """Posture reference of the arm joints (empty: the initial configuration's). A
+    reference away from the joint limits keeps the arm out of its folded corner."""
     gripper_open: tuple[float, ...] = ()
     """Gripper joint positions when open, one per gripper joint."""
     gripper_closed: tuple[float, ...] = ()
@@ -44,8 +47,18 @@ class LeggedManipulatorConfig:
     base_height: float = 0.50
     """Nominal base height in [m] above the ground."""
     height_bounds: tuple[float, float] = (0.30, 0.60)
-    """Hard base-height bounds in [m] (full-body mode)."""
-    pitch_limit: float = 0.45
+    """Hard bounds in [m] of the base origin's height (full-body mode)."""
+    hip_frames: tuple[str, ...] = ()
+    """Hip frames kept within ``hip_height`` above the ground: a pitched base otherwise
+    lifts the far hips out of the legs' reach (the feet leave the ground)."""
+    hip_height: tuple[float, float] = (0.2, 0.6)
+    """Height bounds in [m] of the hip frames above the ground."""
+    knee_frames: tuple[str, ...] = ()
+    """Knee frames kept at least ``knee_clearance`` above the ground."""
+    knee_clearance: float = 0.08
+    """Minimum knee height in [m] above the ground (a deep squat with a pitched base
+    otherwise kneels on the calves)."""
+    pitch_limit: float = 0.6
     """Hard base pitch bound in [rad] (|pitch| <= limit)."""
     gait_period: float = 0.5
     """Trot period in [s]."""
@@ -63,10 +76,14 @@ class LeggedManipulatorConfig:
     """Friction coefficient of the contact pyramid."""
     fmax: float = 700.0
     """Max normal force per foot in [N]."""
+    fmin: float = 20.0
+    """Min normal force per stance foot in [N] (a foot the QP may unload is a foot the
+    robot may tip about); ramped to 0 with the contact before lift-off."""
     contact_ramp: float = 0.05
     """Normal-force ramp duration around lift-off and touch-down in [s]."""
-    base: TaskGains = TaskGains((10, 10, 20, 20, 20, 10), (40, 40, 200, 300, 300, 150),
-                                (15, 15, 30, 35, 35, 25))
+    base: TaskGains = TaskGains(
+        (10, 10, 20, 20, 20, 10), (40, 40, 200, 300, 300, 150), (15, 15, 30, 35, 35, 25)
+    )
     """Base task [fwd, lat, z, roll, pitch, yaw] in full-body mode."""
     full_body_height_weight: float = 1.0
     """Weight of base height in full-body mode (low: traded for reach)."""
@@ -78,9 +95,20 @@ class LeggedManipulatorConfig:
     """Swing-foot position task."""
     ee: TaskGains = TaskGains((30.0, 30.0, 30.0, 3.0, 3.0, 3.0), 200.0, 28.0)
     """End-effector pose task [x, y, z, rx, ry, rz]."""
-    posture_weights: dict[str, float] = field(default_factory=lambda: {"legs": 0.01,
-                                                                        "arm": 0.1,
-                                                                        "gripper": 10.0})
+    ee_ki: float = 1000.0
+    """Integral gain in [1/s^3] on the EE position error: removes the steady error the
+    arm's simulated joint friction leaves (keep below ``kp * kd``)."""
+    ee_max_speed: float = 0.4
+    """The EE reference moves toward a new target at most this fast in [m/s] (and
+    ``ee_max_angular_speed`` in [rad/s]): large steps in the target never become large
+    task errors that would yank the whole body."""
+    ee_max_angular_speed: float = 1.5
+    """Angular rate limit of the EE reference in [rad/s]."""
+    ee_integral_limit: float = 0.02
+    """Anti-windup clamp of the integrated EE position error in [m s]."""
+    posture_weights: dict[str, float] = field(
+        default_factory=lambda: {"legs": 0.01, "arm": 0.1, "gripper": 10.0}
+    )
     """Posture-task weights by joint group."""
     posture_kp: float = 50.0
     """Posture proportional gain."""
@@ -88,17 +116,22 @@ class LeggedManipulatorConfig:
     """Posture derivative gain."""
     force_weight: float = 1e-4
     """Contact-force regularization weight (toward m g / n_stance)."""
-    reach_radius: tuple[float, float] = (0.2, 0.85)
+    reach_radius: tuple[float, float] = (0.2, 0.75)
     """Full-body reach: min/max distance in [m] of the EE target from the shoulder."""
-    reach_radius_locked: tuple[float, float] = (0.2, 0.62)
+    reach_radius_locked: tuple[float, float] = (0.2, 0.45)
     """Arm-only reach (non-full-body): min/max distance from the shoulder in [m]."""
-    reach_height: tuple[float, float] = (0.05, 1.1)
+    reach_height: tuple[float, float] = (0.10, 1.0)
     """Full-body EE target height bounds in [m] above the ground."""
-    reach_height_locked: tuple[float, float] = (0.40, 1.1)
+    reach_height_locked: tuple[float, float] = (0.50, 1.0)
     """Arm-only EE target height bounds in [m]."""
     v_x_range: tuple[float, float] = (-0.6, 0.6)
     """Forward velocity command range in [m/s] (clipped)."""
     yaw_rate_range: tuple[float, float] = (-1.0, 1.0)
     """Yaw-rate command range in [rad/s] (clipped)."""
+    joint_limit_margin: float = 0.05
+    """Distance in [rad] kept from every joint's position limit: a joint that reaches
+    its hard stop gets a limit force the QP knows nothing about."""
+    support_margin: float = 0.06
+    """Distance in [m] the CoM keeps from the support polygon's edges (standing)."""
     eps_abs: float = 1e-5
     """ProxQP tolerance."""

@@ -18,13 +18,17 @@ field                     handling
 ``ee_target`` (SE3)       absolute target in the heading frame of the base reference
 ========================  ==========================================================
 
-The end-effector target lives in the *heading frame* of the base reference (its
-planar position and yaw), so it walks with the robot. Before it reaches the QP it is
-projected onto a reachable set: a shell around the shoulder and a height band above the
-ground (wider in full-body mode, where the legs squat and the base pitches). Base height
-and pitch are low-weight tasks bounded by hard limits (``height_bounds``,
-``pitch_limit``); ``non_full_body=True`` locks them to nominal with a high weight and
-uses the arm-only reach set, for the paper's ablation.
+The end-effector target lives in the *command frame*: a planar pose (position, yaw)
+that integrates the velocity command exactly, so the target walks with the robot when
+it is told to walk and stays fixed in the world when it stands (the base reference,
+which also follows the measured base to avoid wind-up, would drag the target along).
+Before it reaches the QP it is projected onto a reachable set: a shell around the
+shoulder and a height band above the ground (wider in full-body mode, where the legs
+squat and the base pitches). Base height and pitch are low-weight tasks bounded by hard
+limits (``height_bounds``, ``pitch_limit``, knee and hip heights); ``non_full_body=True``
+locks them to nominal with a high weight and uses the arm-only reach set, for the
+paper's ablation. While standing, the base is anchored over the feet and the CoM is kept
+inside the support polygon.
 
 When the QP fails (solver failure after a cold retry), :meth:`compute` returns
 ``status="qp_failed"`` and a safe command: joint PD toward the last good posture plus
@@ -41,6 +45,7 @@ import pinocchio as pin
 from wbc_qp.constraints.base_bounds import BaseBounds
 from wbc_qp.constraints.joint_limits import JointLimits
 from wbc_qp.constraints.point_contact import PointContact
+from wbc_qp.constraints.support_polygon import SupportPolygon
 from wbc_qp.controllers.legged_config import LeggedManipulatorConfig
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.formulations.inverse_dynamics import InverseDynamicsQP
@@ -98,8 +103,13 @@ class LeggedManipulatorController:
         non_full_body: lock base height and pitch to nominal (arm-only reach).
     """
 
-    def __init__(self, robot: RobotModel, config: LeggedManipulatorConfig, q0: np.ndarray,
-                 non_full_body: bool = False) -> None:
+    def __init__(
+        self,
+        robot: RobotModel,
+        config: LeggedManipulatorConfig,
+        q0: np.ndarray,
+        non_full_body: bool = False,
+    ) -> None:
         if not robot.floating_base:
             raise ConfigurationError("LeggedManipulatorController needs a floating-base robot")
         self.robot, self.cfg, self.non_full_body = robot, config, bool(non_full_body)
@@ -108,25 +118,52 @@ class LeggedManipulatorController:
         robot.update(q0, np.zeros(robot.nv))
         self.legs = tuple(cfg.feet)
         self.base = BaseTask(robot, cfg.base_frame, cfg.base.weight, cfg.base.kp, cfg.base.kd)
-        self.ee = FrameTask(robot, cfg.ee_frame, cfg.ee.weight[:3], cfg.ee.weight[3:],
-                            cfg.ee.kp, cfg.ee.kd)
-        self.feet = {leg: FramePositionTask(robot, f, 0.0, kp=cfg.swing.kp, kd=cfg.swing.kd)
-                     for leg, f in cfg.feet.items()}
+        self.ee = FrameTask(
+            robot, cfg.ee_frame, cfg.ee.weight[:3], cfg.ee.weight[3:], cfg.ee.kp, cfg.ee.kd
+        )
+        self.feet = {
+            leg: FramePositionTask(robot, f, 0.0, kp=cfg.swing.kp, kd=cfg.swing.kd)
+            for leg, f in cfg.feet.items()
+        }
         self.posture = PostureTask(robot, self._posture_weights(), cfg.posture_kp, cfg.posture_kd)
-        self.posture.set_target(q0)
+        q_ref = q0.copy()
+        for name, val in zip(cfg.arm_joints, cfg.arm_posture, strict=False):
+            q_ref[robot.model.joints[robot.model.getJointId(name)].idx_q] = val
+        self.posture.set_target(q_ref)
         self.q_nominal = q0.copy()
         contacts = []
         for leg, frame in cfg.feet.items():
-            contact = PointContact(robot, frame, mu=cfg.mu, fmax=cfg.fmax)
+            contact = PointContact(robot, frame, mu=cfg.mu, fmin=cfg.fmin, fmax=cfg.fmax)
             contact.name = leg
             contacts.append(contact)
         mass = float(sum(i.mass for i in robot.model.inertias))
         self.force_task = ContactForceTask(cfg.force_weight, mass)
-        self.bounds = BaseBounds(robot, cfg.base_frame, cfg.height_bounds,
-                                 (-cfg.pitch_limit, cfg.pitch_limit))
+        self.support = SupportPolygon(robot, cfg.support_margin)
+        ground0 = float(
+            np.mean(
+                [robot.frame_placement(robot.frame_id(f)).translation[2] for f in cfg.feet.values()]
+            )
+            - cfg.foot_radius
+        )
+        knees = {f: (ground0 + cfg.knee_clearance, np.inf) for f in cfg.knee_frames}
+        knees.update(
+            {f: (ground0 + cfg.hip_height[0], ground0 + cfg.hip_height[1]) for f in cfg.hip_frames}
+        )
+        self.bounds = BaseBounds(
+            robot,
+            cfg.base_frame,
+            cfg.height_bounds,
+            (-cfg.pitch_limit, cfg.pitch_limit),
+            height_frames=knees,
+        )
         self.qp = InverseDynamicsQP(
-            robot, [self.base, self.ee, self.posture, *self.feet.values()],
-            contacts, self.force_task, JointLimits(robot, dt=cfg.dt), inequalities=[self.bounds])
+            robot,
+            [self.base, self.ee, self.posture, *self.feet.values()],
+            contacts,
+            self.force_task,
+            JointLimits(robot, dt=cfg.dt, margin=cfg.joint_limit_margin),
+            inequalities=[self.bounds, self.support],
+        )
         self.solver = ProxQPSolver(eps_abs=cfg.eps_abs)
         stand = Gait.stand(self.legs)
         gaits = [stand]
@@ -134,21 +171,40 @@ class LeggedManipulatorController:
             gaits.append(Gait.trot(cfg.trot_pairs, period=cfg.gait_period, duty=cfg.duty))
         self.gait = GaitScheduler(gaits, "stand", ramp_duration=cfg.contact_ramp)
         base_pl = robot.frame_placement(self.base.frame_id)
-        feet0 = {leg: robot.frame_placement(robot.frame_id(f)).translation for leg, f in
-                 cfg.feet.items()}
+        feet0 = {
+            leg: robot.frame_placement(robot.frame_id(f)).translation for leg, f in cfg.feet.items()
+        }
         yaw0 = float(np.arctan2(base_pl.rotation[1, 0], base_pl.rotation[0, 0]))
         hips = {leg: (_rz(yaw0).T @ (p - base_pl.translation))[:2] for leg, p in feet0.items()}
         self.ground = float(np.mean([p[2] for p in feet0.values()]) - cfg.foot_radius)
+        #: base position relative to the feet centroid, heading frame (standing anchor)
+        self.base_offset = (
+            _rz(yaw0).T @ (base_pl.translation - np.mean(list(feet0.values()), axis=0))
+        )[:2]
         self.planner = FootholdPlanner(
-            {leg: np.r_[h, 0.0] for leg, h in hips.items()}, k_v=cfg.raibert_gain,
-            max_step=cfg.max_step, ground_height=self.ground, foot_height=cfg.foot_radius)
-        self.base_ref = BaseReference(v_x_range=cfg.v_x_range, v_y_range=(0.0, 0.0),
-                                      yaw_rate_range=cfg.yaw_rate_range)
+            {leg: np.r_[h, 0.0] for leg, h in hips.items()},
+            k_v=cfg.raibert_gain,
+            max_step=cfg.max_step,
+            ground_height=self.ground,
+            foot_height=cfg.foot_radius,
+        )
+        self.base_ref = BaseReference(
+            v_x_range=cfg.v_x_range, v_y_range=(0.0, 0.0), yaw_rate_range=cfg.yaw_rate_range
+        )
         self.base_ref.reset(base_pl.translation, yaw0)
         self.ref_xy, self.ref_yaw = base_pl.translation[:2].copy(), yaw0
+        self.cmd_xy, self.cmd_yaw = base_pl.translation[:2].copy(), yaw0
         self.swings: dict[str, SwingTrajectory] = {}
         self.v_x = self.yaw_rate = 0.0
         self.gripper_closed = False
+        self.ee_integral = np.zeros(3)
+        self.ee_ref = robot.frame_placement(self.ee.frame_id).copy()
+        self._arm_v = np.array(
+            [robot.model.joints[robot.model.getJointId(j)].idx_v for j in cfg.arm_joints], dtype=int
+        )
+        self._arm_a = np.array(
+            [int(np.flatnonzero(robot.actuated_v == i)[0]) for i in self._arm_v], dtype=int
+        )
         self._idle_time = 0.0
         # EE target in the heading frame of the base reference
         ee_world = robot.frame_placement(self.ee.frame_id)
@@ -165,8 +221,9 @@ class LeggedManipulatorController:
         w = np.full(robot.nv - 6, cfg.posture_weights.get("legs", 0.01))
         for group, names in (("arm", cfg.arm_joints), ("gripper", cfg.gripper_joints)):
             for name in names:
-                w[robot.model.joints[robot.model.getJointId(name)].idx_v - 6] = \
+                w[robot.model.joints[robot.model.getJointId(name)].idx_v - 6] = (
                     cfg.posture_weights.get(group, 0.1)
+                )
         return w
 
     def set_mode(self, non_full_body: bool) -> None:
@@ -179,9 +236,14 @@ class LeggedManipulatorController:
             w[2], w[4] = self.cfg.full_body_height_weight, self.cfg.full_body_pitch_weight
         self.base.set_weight(w)
 
-    def set_command(self, v_x: float = 0.0, yaw_rate: float = 0.0,
-                    gripper: float | None = None, ee_delta: np.ndarray | None = None,
-                    ee_target: pin.SE3 | None = None) -> None:
+    def set_command(
+        self,
+        v_x: float = 0.0,
+        yaw_rate: float = 0.0,
+        gripper: float | None = None,
+        ee_delta: np.ndarray | None = None,
+        ee_target: pin.SE3 | None = None,
+    ) -> None:
         """Set the high-level command (see the module doc for each field's handling)."""
         v_x = float(_finite("v_x", v_x))
         yaw_rate = float(_finite("yaw_rate", yaw_rate))
@@ -195,12 +257,24 @@ class LeggedManipulatorController:
             self.ee_rel = ee_target.copy()
         if ee_delta is not None:
             d = _finite("ee_delta", ee_delta, (6,))
-            self.ee_rel = pin.SE3(pin.exp3(d[3:]) @ self.ee_rel.rotation,
-                                  self.ee_rel.translation + d[:3])
+            self.ee_rel = pin.SE3(
+                pin.exp3(d[3:]) @ self.ee_rel.rotation, self.ee_rel.translation + d[:3]
+            )
 
     # ----------------------------------------------------------------- helpers
     def _heading_se3(self) -> pin.SE3:
-        return pin.SE3(_rz(self.ref_yaw), np.r_[self.ref_xy, self.ground])
+        """Return the command frame (on the ground) as a world placement."""
+        return pin.SE3(_rz(self.cmd_yaw), np.r_[self.cmd_xy, self.ground])
+
+    def _integrate_command(self, dt: float) -> None:
+        w, v = self.yaw_rate, self.v_x
+        if abs(w) > 1e-9:
+            dx = v / w * (np.sin(self.cmd_yaw + w * dt) - np.sin(self.cmd_yaw))
+            dy = -v / w * (np.cos(self.cmd_yaw + w * dt) - np.cos(self.cmd_yaw))
+        else:
+            dx, dy = v * dt * np.cos(self.cmd_yaw), v * dt * np.sin(self.cmd_yaw)
+        self.cmd_xy = self.cmd_xy + np.array([dx, dy])
+        self.cmd_yaw += w * dt
 
     def _project(self, rel: pin.SE3) -> tuple[pin.SE3, bool]:
         cfg = self.cfg
@@ -216,6 +290,20 @@ class LeggedManipulatorController:
             p[2] = np.clip(p[2], z_lo, z_hi)
         projected = not np.allclose(p, rel.translation, atol=1e-9)
         return pin.SE3(rel.rotation, p), projected
+
+    def _track_ee(self, goal: pin.SE3) -> None:
+        """Move the EE task's reference toward ``goal`` under the rate limits."""
+        cfg, ref = self.cfg, self.ee_ref
+        dp = goal.translation - ref.translation
+        dist = np.linalg.norm(dp)
+        step_p = dp if dist <= cfg.ee_max_speed * cfg.dt else dp / dist * cfg.ee_max_speed * cfg.dt
+        dr = pin.log3(goal.rotation @ ref.rotation.T)
+        ang = np.linalg.norm(dr)
+        max_r = cfg.ee_max_angular_speed * cfg.dt
+        step_r = dr if ang <= max_r else dr / ang * max_r
+        self.ee_ref = pin.SE3(pin.exp3(step_r) @ ref.rotation, ref.translation + step_p)
+        self.ee.set_target(self.ee_ref)
+        self.ee.target_velocity = np.r_[step_p, step_r] / cfg.dt
 
     def _update_gait(self) -> None:
         moving = abs(self.v_x) > 0.02 or abs(self.yaw_rate) > 0.02
@@ -235,19 +323,42 @@ class LeggedManipulatorController:
         self._update_gait()
         base_pl = robot.frame_placement(self.base.frame_id)
         yaw = float(np.arctan2(base_pl.rotation[1, 0], base_pl.rotation[0, 0]))
-        ref = self.base_ref.update(cfg.dt, v_x=self.v_x, yaw_rate=self.yaw_rate,
-                                   measured_position=base_pl.translation, measured_yaw=yaw)
+        ref = self.base_ref.update(
+            cfg.dt,
+            v_x=self.v_x,
+            yaw_rate=self.yaw_rate,
+            measured_position=base_pl.translation,
+            measured_yaw=yaw,
+        )
         self.ref_xy, self.ref_yaw = np.asarray(ref.position[:2], float), float(ref.yaw)
+        self._integrate_command(cfg.dt)
+        if self.gait.gait.name == "stand" and not self.gait.pending:
+            # Standing: anchor the base over the feet. The walking reference follows the
+            # measured base (anti-windup), which would let a reaching arm drag the base
+            # forward until the robot tips over its front feet.
+            feet = np.array(
+                [
+                    robot.frame_placement(robot.frame_id(f)).translation[:2]
+                    for f in cfg.feet.values()
+                ]
+            )
+            self.ref_xy = feet.mean(axis=0) + _rz(self.ref_yaw)[:2, :2] @ self.base_offset
+            self.base_ref.reset(np.r_[self.ref_xy, 0.0], self.ref_yaw)
         height = cfg.base_height + self.ground
         self.base.set_target(
             pin.SE3(_rz(self.ref_yaw), np.r_[self.ref_xy, height]),
-            np.r_[ref.velocity[:2], 0.0, 0.0, 0.0, ref.yaw_rate])
+            np.r_[ref.velocity[:2], 0.0, 0.0, 0.0, ref.yaw_rate],
+        )
         # feet
         stance = self.gait.stance_legs()
         v_world = robot.frame_velocity(self.base.frame_id)[:3]
-        state = dict(base_position=base_pl.translation, base_yaw=yaw, base_velocity=v_world,
-                     command_velocity=np.array([self.v_x, 0.0]),
-                     command_yaw_rate=self.yaw_rate)
+        state = dict(
+            base_position=base_pl.translation,
+            base_yaw=yaw,
+            base_velocity=v_world,
+            command_velocity=np.array([self.v_x, 0.0]),
+            command_yaw_rate=self.yaw_rate,
+        )
         swing_T = self.gait.gait.swing_duration
         for leg in self.legs:
             task = self.feet[leg]
@@ -257,8 +368,11 @@ class LeggedManipulatorController:
                 self.qp.contacts[leg].set_force_scale(self.gait.force_scale(leg))
                 continue
             phase = self.gait.swing_phase(leg)
-            kw = dict(state, time_to_touchdown=self.gait.time_to_touchdown(leg),
-                      stance_duration=self.gait.gait.stance_duration)
+            kw = dict(
+                state,
+                time_to_touchdown=self.gait.time_to_touchdown(leg),
+                stance_duration=self.gait.gait.stance_duration,
+            )
             if leg not in self.swings:
                 self.planner.reset()
                 start = robot.frame_placement(task.frame_id).translation.copy()
@@ -274,22 +388,51 @@ class LeggedManipulatorController:
         # end effector and gripper
         target_rel, projected = self._project(self.ee_rel)
         ee_world = self._heading_se3() * target_rel
-        self.ee.set_target(ee_world)
+        self._track_ee(ee_world)
+        if cfg.ee_ki > 0:
+            e = self.ee.target.translation - robot.frame_placement(self.ee.frame_id).translation
+            if np.linalg.norm(e) > 0.08:  # integrate only near the target (no wind-up)
+                e = np.zeros(3)
+            self.ee_integral = np.clip(
+                self.ee_integral + e * cfg.dt, -cfg.ee_integral_limit, cfg.ee_integral_limit
+            )
+            self.ee.target_acceleration[:3] = cfg.ee_ki * self.ee_integral
         if cfg.gripper_joints:
             grip = cfg.gripper_closed if self.gripper_closed else cfg.gripper_open
             qt = self.posture.target
             for name, val in zip(cfg.gripper_joints, grip, strict=True):
                 qt[robot.model.joints[robot.model.getJointId(name)].idx_q] = val
+        self.support.set_stance(robot, [cfg.feet[leg] for leg in stance])
         problem = self.qp.build(list(stance))
         sol = self.solver.solve(problem)
         if not sol.ok:
-            return ControlOutput(self.safe_torques(), "qp_failed", stance, ee_world, projected,
-                                 sol.cold_retry)
+            return ControlOutput(
+                self.safe_torques(), "qp_failed", stance, ee_world, projected, sol.cold_retry
+            )
         tau = self.qp.recover(sol.x).tau
         idx = robot.actuated_v
         tau = tau + robot.model.damping[idx] * v[idx]  # simulated viscous joint damping
+        tau = tau + self._arm_friction_feedforward()
         tau = np.clip(tau, -robot.tau_max[idx], robot.tau_max[idx])
         return ControlOutput(tau, "ok", stance, ee_world, projected, sol.cold_retry)
+
+    def _arm_friction_feedforward(self) -> np.ndarray:
+        """``friction * tanh(v_ref / 0.02)`` on the arm joints (na,).
+
+        ``v_ref`` is the arm joint velocity that realizes the EE reference's velocity
+        (damped pseudo-inverse of the arm columns of the EE Jacobian): built from the
+        reference, not the measurement, so it does not chatter. It lets the arm break
+        away from its simulated dry friction (1-2 N m on the Z1) when the target moves.
+        """
+        robot = self.robot
+        out = np.zeros(robot.na)
+        if not np.any(self.ee.target_velocity):
+            return out
+        cols = self._arm_v
+        J = robot.frame_jacobian(self.ee.frame_id)[:, cols]
+        v_ref = J.T @ np.linalg.solve(J @ J.T + 1e-3 * np.eye(6), self.ee.target_velocity)
+        out[self._arm_a] = robot.model.friction[cols] * np.tanh(v_ref / 0.02)
+        return out
 
     def safe_torques(self) -> np.ndarray:
         """Joint PD toward the nominal posture plus the nonlinear effects (no QP)."""

@@ -19,7 +19,9 @@ def _finite(x: np.ndarray) -> np.ndarray:
 
 
 class ProxQPSolver:
-    """Solve :class:`QPProblem` s with ProxQP, one persistent problem per ``problem.key``.
+    """Solve :class:`QPProblem` s with ProxQP, one persistent problem per structure.
+
+    The structure is ``problem.key`` (e.g. the contact mode) plus the problem's sizes.
 
     Warm starting from the previous tick makes a solve several times cheaper than a
     one-shot one, but sharing a warm start across contact modes has produced false
@@ -77,8 +79,9 @@ class ProxQPSolver:
 
     def solve(self, p: QPProblem) -> QPSolution:
         """Solve ``p`` (warm-started from the last solve with the same key)."""
-        qp = self._qps.get(p.key)
-        fresh = qp is None or qp.model.dim != p.n
+        key = (p.key, p.n, p.A.shape[0], p.C.shape[0])
+        qp = self._qps.get(key)
+        fresh = qp is None
         if fresh:
             qp = self._new(p, _GUESS.EQUALITY_CONSTRAINED_INITIAL_GUESS)
         else:
@@ -105,9 +108,9 @@ class ProxQPSolver:
             ok, status, viol = self._check(p, qp)
         if ok:
             qp.settings.initial_guess = _GUESS.WARM_START_WITH_PREVIOUS_RESULT
-            self._qps[p.key] = qp
+            self._qps[key] = qp
         else:
-            self._qps.pop(p.key, None)
+            self._qps.pop(key, None)
         return QPSolution(
             qp.results.x.copy() if ok else None, ok, status, int(qp.results.info.iter), cold, viol
         )

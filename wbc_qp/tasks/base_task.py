@@ -46,6 +46,8 @@ class BaseTask(Task):
         self.target = pin.SE3.Identity()
         #: target linear and angular velocity in world axes (6,)
         self.target_velocity_world = np.zeros(6)
+        self._cache_tick: tuple[int, int] = (0, -1)
+        self._heading_t = np.eye(3)
 
     def set_target(self, target: pin.SE3, velocity_world: np.ndarray | None = None) -> None:
         """Set the target base placement and (optionally) its world-axes velocity (6,)."""
@@ -54,11 +56,15 @@ class BaseTask(Task):
             self.target_velocity_world = np.asarray(velocity_world, dtype=float).reshape(6).copy()
 
     def _heading(self, robot: RobotModel) -> np.ndarray:
-        rot = robot.frame_placement(self.frame_id).rotation
-        return _rz(float(np.arctan2(rot[1, 0], rot[0, 0])))
+        """Transpose of the heading rotation (cached per robot update)."""
+        if self._cache_tick != (id(robot), robot.tick):
+            rot = robot.frame_placement(self.frame_id).rotation
+            self._heading_t = _rz(float(np.arctan2(rot[1, 0], rot[0, 0]))).T
+            self._cache_tick = (id(robot), robot.tick)
+        return self._heading_t
 
     def _rotate(self, robot: RobotModel, x: np.ndarray) -> np.ndarray:
-        h = self._heading(robot).T
+        h = self._heading(robot)
         out = np.empty_like(x)
         out[:3] = h @ x[:3]
         out[3:] = h @ x[3:]

@@ -23,6 +23,8 @@ from wbc_qp.model import RobotModel
 
 
 def _as_rows(name: str, value: float | np.ndarray, dim: int, minimum: float = 0.0) -> np.ndarray:
+    if isinstance(value, float) and np.isfinite(value) and value >= minimum:  # fast path
+        return np.full(dim, value)
     arr = (
         np.broadcast_to(np.asarray(value, dtype=float), (dim,)).copy()
         if np.ndim(value) == 0
