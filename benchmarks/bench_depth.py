@@ -95,12 +95,30 @@ def stand_in_scene(seed: int = 0) -> BenchScene:
     return BenchScene(model, ("head_cam", "wrist_cam"), f"stand-in ({model.ngeom} geoms)")
 
 
+def _b1z1_scene(terrain: str) -> BenchScene:
+    from robots import b1z1
+
+    scene = b1z1.build_scene(terrain, table_height=0.3, object_category="cuboidal", seed=0)
+    name = f"B1+Z1 {terrain}, table 0.3 m, cuboidal object ({scene.model.ngeom} geoms)"
+    return BenchScene(scene.model, b1z1.CAMERAS, name)
+
+
+def b1z1_plane_scene() -> BenchScene:
+    """The real B1 + Z1 scene on the plane (``--scene bench_depth:b1z1_plane_scene``)."""
+    return _b1z1_scene("plane")
+
+
+def b1z1_trimesh_scene() -> BenchScene:
+    """The real B1 + Z1 scene on the tile terrain (many mesh geoms)."""
+    return _b1z1_scene("trimesh")
+
+
 @dataclass(frozen=True)
 class BenchConfig:
     """What to time."""
 
-    scene: str = ""
-    """Scene builder as 'module:function' returning a BenchScene; '' for the stand-in."""
+    scene: str = "b1z1-plane"
+    """'b1z1-plane', 'b1z1-trimesh', 'stand-in', or a builder 'module:function'."""
     renders: int = 200
     """Timed calls per case (after 20 warm-up calls)."""
     rounds: int = 4
@@ -230,8 +248,12 @@ def _write_atomic(path: Path, text: str) -> None:
 
 
 def _load_builder(ref: str) -> SceneBuilder:
-    if not ref:
-        return stand_in_scene
+    named = {"stand-in": stand_in_scene, "": stand_in_scene, "b1z1-plane": b1z1_plane_scene,
+             "b1z1-trimesh": b1z1_trimesh_scene}
+    if ref in named:
+        return named[ref]
+    if ":" not in ref:
+        raise ValueError(f"scene must be one of {sorted(named)} or 'module:function'; got {ref!r}")
     module, _, func = ref.partition(":")
     return getattr(importlib.import_module(module), func)
 
@@ -265,8 +287,9 @@ def main(cfg: BenchConfig) -> None:
     }
     md = _markdown(rows, meta)
     print("\n" + md)
-    _write_atomic(cfg.out_dir / "depth.json", json.dumps({**meta, "results": rows}, indent=2))
-    _write_atomic(cfg.out_dir / "depth.md", md)
+    stem = "depth" if cfg.scene == "b1z1-plane" else f"depth_{cfg.scene.replace(':', '_')}"
+    _write_atomic(cfg.out_dir / f"{stem}.json", json.dumps({**meta, "results": rows}, indent=2))
+    _write_atomic(cfg.out_dir / f"{stem}.md", md)
 
 
 if __name__ == "__main__":

@@ -9,10 +9,13 @@ import numpy as np
 import pinocchio as pin
 
 from robots import conventions as cv
+from robots.b1z1.constants import ARM_JOINTS, ARMATURE, GRIPPER_JOINT
 from robots.b1z1.gripper import GripperParams, add_gripper_geoms
 from robots.paths import robot_file, share_dir
 from robots.urdf import RobotDescription, build_mjspec, load_urdf
 from robots.validation import check_choice
+
+Z1_ARMATURE = {j: ARMATURE[j] for j in ARM_JOINTS + (GRIPPER_JOINT,)}
 
 
 @dataclass(frozen=True)
@@ -25,6 +28,7 @@ class ArmInfo:
         ee_frame: end-effector frame name.
         ready: a ready configuration in [rad] / [m], Pinocchio order.
         skip_geoms: URDF collision geometry replaced by primitives (or dropped).
+        armature: reflected rotor inertia in [kg m^2] per joint, in both engines.
     """
 
     name: str
@@ -32,6 +36,7 @@ class ArmInfo:
     ee_frame: str
     ready: tuple[float, ...]
     skip_geoms: tuple[str, ...] = ()
+    armature: tuple[tuple[str, float], ...] = ()
 
 
 ARMS: dict[str, ArmInfo] = {
@@ -41,6 +46,9 @@ ARMS: dict[str, ArmInfo] = {
         "gripperStator",  # fixed to link06: arm tasks must not see the jaw move
         (0.0, 1.0, -1.2, 0.2, 0.0, 0.0, 0.0),
         ("gripperStator_0", "gripperMover_0"),
+        # the same rotor inertia as on the B1 + Z1; a bare jaw (3e-4 kg m^2 about its
+        # hinge) chatters against a squeezed object at a 2 ms step
+        tuple((j, a) for j, a in Z1_ARMATURE.items()),
     ),
     "panda": ArmInfo(
         "panda",
@@ -65,7 +73,8 @@ def arm_info(name: str) -> ArmInfo:
 def load_arm(name: str) -> RobotDescription:
     """Parse arm ``name``'s URDF (Pinocchio model plus collision geometry)."""
     info = arm_info(name)
-    return load_urdf(robot_file(info.urdf), floating_base=False, package_dirs=[share_dir()])
+    return load_urdf(robot_file(info.urdf), floating_base=False, package_dirs=[share_dir()],
+                     armature=dict(info.armature))
 
 
 def load_pinocchio(name: str) -> pin.Model:

@@ -114,7 +114,7 @@ def _add_robot_extras(spec: mujoco.MjSpec, gripper: GripperParams | None) -> Non
     wrist = spec.body(_description().body_name(stator.parentJoint))
     for body, name, pos, direction, fovy in (
         (trunk, c.FRONT_CAMERA, (0.33, 0.0, 0.05), (1.0, 0.0, -0.5), 70.0),
-        (wrist, c.WRIST_CAMERA, (0.06, 0.0, 0.045), (1.0, 0.0, -0.35), 80.0),
+        (wrist, c.WRIST_CAMERA, (0.0, 0.0, 0.075), (1.0, 0.0, -0.45), 80.0),
     ):
         quat = _look_at(direction)
         body.add_site(name=name, pos=list(pos), quat=quat, group=cv.GROUP_VISUAL)
