@@ -104,12 +104,12 @@ def _b1z1_scene(terrain: str) -> BenchScene:
 
 
 def b1z1_plane_scene() -> BenchScene:
-    """The real B1 + Z1 scene on the plane (``--scene bench_depth:b1z1_plane_scene``)."""
+    """Build the real B1 + Z1 scene on the plane (``--scene b1z1-plane``)."""
     return _b1z1_scene("plane")
 
 
 def b1z1_trimesh_scene() -> BenchScene:
-    """The real B1 + Z1 scene on the tile terrain (many mesh geoms)."""
+    """Build the real B1 + Z1 scene on the tile terrain (``--scene b1z1-trimesh``)."""
     return _b1z1_scene("trimesh")
 
 

@@ -24,7 +24,8 @@ class RobotModel:
             flyer). Limits are read from the model (i.e. from the URDF).
 
     After :meth:`update`, ``M``, ``nle`` (``C(q, v) v + g(q)``), frame placements and
-    Jacobians are current for ``(q, v)``.
+    Jacobians are current for ``(q, v)``. ``M`` and ``nle`` are buffers overwritten by
+    the next update (copy them to keep them).
     """
 
     def __init__(
@@ -72,6 +73,10 @@ class RobotModel:
         #: velocity indices of the actuated dofs
         self.actuated_v = np.array(idx, dtype=int)
         self.na = len(idx)
+        #: the same as a slice when the actuated dofs are contiguous (cheaper to index)
+        self.actuated_index: slice | np.ndarray = self.actuated_v
+        if idx and idx == list(range(idx[0], idx[-1] + 1)):
+            self.actuated_index = slice(idx[0], idx[-1] + 1)
         #: joint-space limits over the velocity coordinates (nv); +-inf where none
         self.tau_max = self._clean(model.effortLimit.copy())
         self.v_max = self._clean(model.velocityLimit.copy())
@@ -90,7 +95,20 @@ class RobotModel:
         #: counts calls to :meth:`update`; tasks use it to cache per-tick values
         self.tick = 0
         self._jac: dict[int, np.ndarray] = {}
+        self._frame_ids: dict[str, int] = {}
+        self._M = np.zeros((self.nv, self.nv))
+        self._lower = np.tril(np.ones((self.nv, self.nv), dtype=bool), -1)
         self._drift: dict[int, np.ndarray] = {}
+
+    @classmethod
+    def from_urdf(
+        cls,
+        path: str | Path,
+        floating_base: bool = False,
+        actuated_joints: Sequence[str] | None = None,
+    ) -> RobotModel:
+        """Build from a URDF file (a free-flyer root when ``floating_base``)."""
+        return cls(path, floating_base=floating_base, actuated_joints=actuated_joints)
 
     @staticmethod
     def _clean(x: np.ndarray) -> np.ndarray:
@@ -127,7 +145,7 @@ class RobotModel:
             raise ConfigurationError(f"q must have shape ({self.nq},); got {q.shape}")
         if v.shape != (self.nv,):
             raise ConfigurationError(f"v must have shape ({self.nv},); got {v.shape}")
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
             raise ConfigurationError("q and v must be finite")
         return q, v
 
@@ -145,7 +163,11 @@ class RobotModel:
         pin.updateFramePlacements(m, d)
         pin.crba(m, d, q)
         pin.nonLinearEffects(m, d, q, v)
-        self.M = np.triu(d.M) + np.triu(d.M, 1).T
+        # crba fills the upper triangle only: mirror it into a buffer kept across ticks
+        M = self._M
+        M[...] = d.M
+        np.copyto(M, M.T, where=self._lower)
+        self.M = M
         self.nle = d.nle
         self.tick += 1
         self._jac.clear()
@@ -153,6 +175,12 @@ class RobotModel:
 
     def frame_id(self, name: str) -> int:
         """Return the id of frame ``name`` (body frames first), or raise."""
+        fid = self._frame_ids.get(name)
+        if fid is None:
+            fid = self._frame_ids[name] = self._find_frame(name)
+        return fid
+
+    def _find_frame(self, name: str) -> int:
         for ftype in (pin.FrameType.BODY, pin.FrameType.OP_FRAME, None):
             if ftype is None:
                 break

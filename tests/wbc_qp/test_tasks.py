@@ -125,3 +125,20 @@ def test_fixed_base_arm_model():
     assert not robot.floating_base and robot.n_base == 0 and robot.na == robot.nv
     with pytest.raises(ValueError, match=r"q must have shape \(9,\)"):
         robot.update(np.zeros(3), np.zeros(9))
+
+
+def test_public_names_and_no_simulator_imports():
+    import subprocess
+    import sys
+
+    from robots.paths import robot_file
+
+    urdf = str(robot_file("ur_description/urdf/ur5_robot.urdf"))
+    code = (
+        "import sys, wbc_qp;"
+        f"m = wbc_qp.RobotModel.from_urdf({urdf!r});"
+        "assert m.nv == 6 and not m.floating_base;"
+        "bad = [k for k in ('mujoco', 'torch', 'robots', 'hlc') if k in sys.modules];"
+        "assert not bad, bad"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)

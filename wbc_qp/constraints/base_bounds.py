@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from wbc_qp.exceptions import ConfigurationError
@@ -54,39 +56,51 @@ class BaseBounds:
         self.height = (float(height[0]), float(height[1]))
         self.pitch = (float(pitch[0]), float(pitch[1]))
         self.horizon = float(horizon)
+        self._limits_of: tuple = ()
+        self._lo_b = self._hi_b = np.zeros(0)
+
+    def _limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds per row, rebuilt only when the attributes change."""
+        key = (self.height, self.pitch, tuple(self.height_ids))
+        if key != self._limits_of:
+            self._lo_b = np.array([self.height[0], self.pitch[0]] + [f[1] for f in self.height_ids])
+            self._hi_b = np.array([self.height[1], self.pitch[1]] + [f[2] for f in self.height_ids])
+            self._limits_of = key
+        return self._lo_b, self._hi_b
 
     def rows(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return ``(C_a, lo, hi)``: rows base height, pitch, then each height frame."""
         placement = robot.frame_placement(self.frame_id)
-        rot = placement.rotation
-        yaw = np.arctan2(rot[1, 0], rot[0, 0])
-        c, s = np.cos(yaw), np.sin(yaw)
+        r00, r10, r20 = placement.rotation[:, 0].tolist()
+        yaw = math.atan2(r10, r00)
+        c, s = math.cos(yaw), math.sin(yaw)
         J = robot.frame_jacobian(self.frame_id)
         drift = robot.frame_drift(self.frame_id)
+        k = 2 + len(self.height_ids)
+        C = np.empty((k, robot.nv))
+        d = np.empty(k)
+        value = np.empty(k)
         # heading-frame y axis (pitch axis) in world axes
         axis = np.array([-s, c, 0.0])
-        rows = [J[2], axis @ J[3:]]
-        d = [drift[2], axis @ drift[3:]]
-        r_h = rot.copy()
-        r_h[:2] = np.array([[c, s], [-s, c]]) @ rot[:2]  # heading frame from base
-        pitch = np.arctan2(-r_h[2, 0], np.hypot(r_h[0, 0], r_h[1, 0]))
-        value = [placement.translation[2], pitch]
-        lo_b = [self.height[0], self.pitch[0]]
-        hi_b = [self.height[1], self.pitch[1]]
-        for fid, f_lo, f_hi in self.height_ids:
-            rows.append(robot.frame_jacobian(fid)[2])
-            d.append(robot.frame_drift(fid)[2])
-            value.append(robot.frame_placement(fid).translation[2])
-            lo_b.append(f_lo)
-            hi_b.append(f_hi)
-        C = np.vstack(rows)
-        d, value = np.array(d), np.array(value)
-        lo_b, hi_b = np.array(lo_b), np.array(hi_b)
+        C[0] = J[2]
+        np.dot(axis, J[3:], out=C[1])
+        d[0] = drift[2]
+        d[1] = axis @ drift[3:]
+        # pitch of the base in the heading frame (first column of R_z(yaw)^T R)
+        h0, h1 = c * r00 + s * r10, -s * r00 + c * r10
+        value[0] = placement.translation[2]
+        value[1] = math.atan2(-r20, math.hypot(h0, h1))
+        for i, (fid, _, _) in enumerate(self.height_ids, start=2):
+            C[i] = robot.frame_jacobian(fid)[2]
+            d[i] = robot.frame_drift(fid)[2]
+            value[i] = robot.frame_placement(fid).translation[2]
         vel = C @ robot.v
         h = self.horizon
+        lo_b, hi_b = self._limits()
         lo = 2.0 * (lo_b - value - vel * h) / h**2 - d
         hi = 2.0 * (hi_b - value - vel * h) / h**2 - d
         crossed = lo > hi
-        lo[crossed] = np.minimum(lo[crossed], hi[crossed])
-        hi[crossed] = np.maximum(lo[crossed], hi[crossed])
+        if crossed.any():
+            lo[crossed] = np.minimum(lo[crossed], hi[crossed])
+            hi[crossed] = np.maximum(lo[crossed], hi[crossed])
         return C, lo, hi

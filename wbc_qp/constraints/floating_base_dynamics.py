@@ -28,8 +28,8 @@ class FloatingBaseDynamics:
         if nb == 0:
             return
         A[:, :nv] = robot.M[:nb]
-        A[:, nv:] = -contact_jacobians[:, :nb].T
-        b[:] = -robot.nle[:nb]
+        np.negative(contact_jacobians[:, :nb].T, out=A[:, nv:])
+        np.negative(robot.nle[:nb], out=b)
 
 
 class TorqueLimits:
@@ -44,9 +44,10 @@ class TorqueLimits:
         hi: np.ndarray,
     ) -> None:
         """Write the rows into ``C`` (na x n), ``lo`` and ``hi`` (na,) in place."""
-        idx, nv = robot.actuated_v, robot.nv
+        idx, nv = robot.actuated_index, robot.nv
         C[:, :nv] = robot.M[idx]
-        C[:, nv:] = -contact_jacobians[:, idx].T
+        np.negative(contact_jacobians[:, idx].T, out=C[:, nv:])
         h = robot.nle[idx]
-        lo[:] = -robot.tau_max[idx] - h
-        hi[:] = robot.tau_max[idx] - h
+        tau_max = robot.tau_max[idx]
+        np.subtract(np.negative(tau_max), h, out=lo)
+        np.subtract(tau_max, h, out=hi)

@@ -36,23 +36,25 @@ class JointLimits:
         self._hi = robot.q_upper - margin
         self._vmax = robot.v_max.copy()
         self._vmax[: robot.n_base] = np.inf
+        finite = np.isfinite(self._lo[robot._scalar_v]) & np.isfinite(self._hi[robot._scalar_v])
+        self._limited_v = robot._scalar_v[finite]
+        self._limited_q = robot._scalar_q[finite]
 
     def bounds(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(a_min, a_max)`` over the nv velocity coordinates."""
-        q = robot.joint_positions(robot.q)
         v = robot.v
         h = self.horizon
-        with np.errstate(invalid="ignore"):
-            lo_p = 2.0 * (self._lo - q - v * h) / h**2
-            hi_p = 2.0 * (self._hi - q - v * h) / h**2
-        lo_p = np.where(np.isfinite(lo_p), lo_p, -np.inf)
-        hi_p = np.where(np.isfinite(hi_p), hi_p, np.inf)
-        lo_v = (-self._vmax - v) / self.dt
-        hi_v = (self._vmax - v) / self.dt
-        lo = np.maximum(lo_p, lo_v)
-        hi = np.minimum(hi_p, hi_v)
+        lo = (-self._vmax - v) / self.dt
+        hi = (self._vmax - v) / self.dt
+        # position bounds exist only where both limits are finite (1-dof joints);
+        # elsewhere they are -inf / +inf and leave the velocity bounds as they are
+        iv = self._limited_v
+        if iv.size:
+            q, vv = robot.q[self._limited_q], v[iv]
+            lo[iv] = np.maximum(2.0 * (self._lo[iv] - q - vv * h) / h**2, lo[iv])
+            hi[iv] = np.minimum(2.0 * (self._hi[iv] - q - vv * h) / h**2, hi[iv])
         crossed = lo > hi
-        if np.any(crossed):
+        if crossed.any():
             mid = 0.5 * (lo[crossed] + hi[crossed])
             lo[crossed] = mid
             hi[crossed] = mid

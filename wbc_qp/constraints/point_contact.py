@@ -70,10 +70,14 @@ class PointContact:
         """Scale the normal-force limit by ``scale`` in [0, 1] (contact ramps)."""
         self.force_scale = float(np.clip(scale, 0.0, 1.0))
 
+    def normal_force_bounds(self) -> tuple[float, float]:
+        """Return ``(fmin, fmax)`` in [N] of the normal force, ramped by ``force_scale``."""
+        fmax = self.fmax * self.force_scale
+        return min(self.fmin, fmax), fmax
+
     def force_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Return the (5,) lower and upper bounds of ``friction_matrix @ f``."""
-        fmax = self.fmax * self.force_scale
-        fmin = min(self.fmin, fmax)
+        fmin, fmax = self.normal_force_bounds()
         return (
             np.array([-np.inf, -np.inf, -np.inf, -np.inf, fmin]),
             np.array([0.0, 0.0, 0.0, 0.0, fmax]),

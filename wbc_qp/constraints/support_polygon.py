@@ -73,8 +73,10 @@ class SupportPolygon:
         cd = robot.data.vcom[0][:2]
         drift = robot.data.acom[0][:2]
         Jc = pin.jacobianCenterOfMass(robot.model, robot.data, robot.q, False)[:2]
-        edges = np.roll(hull, -1, axis=0) - hull
-        normals = np.column_stack([edges[:, 1], -edges[:, 0]])  # outward for a CCW hull
+        edges = np.concatenate((hull[1:], hull[:1])) - hull
+        normals = np.empty_like(edges)  # outward for a CCW hull
+        normals[:, 0] = edges[:, 1]
+        normals[:, 1] = -edges[:, 0]
         normals /= np.linalg.norm(normals, axis=1, keepdims=True)
         b = np.einsum("ij,ij->i", normals, hull) - self.margin
         h = self.horizon

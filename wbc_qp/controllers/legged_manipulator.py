@@ -206,6 +206,7 @@ class LeggedManipulatorController:
             [int(np.flatnonzero(robot.actuated_v == i)[0]) for i in self._arm_v], dtype=int
         )
         self._idle_time = 0.0
+        self._foot_ids = [robot.frame_id(f) for f in cfg.feet.values()]
         # EE target in the heading frame of the base reference
         ee_world = robot.frame_placement(self.ee.frame_id)
         self.ee_rel = self._heading_se3().inverse() * ee_world
@@ -264,7 +265,7 @@ class LeggedManipulatorController:
     # ----------------------------------------------------------------- helpers
     def _heading_se3(self) -> pin.SE3:
         """Return the command frame (on the ground) as a world placement."""
-        return pin.SE3(_rz(self.cmd_yaw), np.r_[self.cmd_xy, self.ground])
+        return pin.SE3(_rz(self.cmd_yaw), np.array([self.cmd_xy[0], self.cmd_xy[1], self.ground]))
 
     def _integrate_command(self, dt: float) -> None:
         w, v = self.yaw_rate, self.v_x
@@ -281,14 +282,16 @@ class LeggedManipulatorController:
         r_lo, r_hi = cfg.reach_radius_locked if self.non_full_body else cfg.reach_radius
         z_lo, z_hi = cfg.reach_height_locked if self.non_full_body else cfg.reach_height
         p = rel.translation.copy()
-        p[2] = np.clip(p[2], z_lo, z_hi)
+        p[2] = min(max(p[2], z_lo), z_hi)
         d = p - self.shoulder_rel
         dist = np.linalg.norm(d)
         if dist > r_hi or dist < r_lo:
             d = d / max(dist, 1e-9) * np.clip(dist, r_lo, r_hi)
             p = self.shoulder_rel + d
-            p[2] = np.clip(p[2], z_lo, z_hi)
-        projected = not np.allclose(p, rel.translation, atol=1e-9)
+            p[2] = min(max(p[2], z_lo), z_hi)
+        # np.allclose(p, t, atol=1e-9) without its overhead (both finite)
+        t = rel.translation
+        projected = not (np.abs(p - t) <= 1e-9 + 1e-5 * np.abs(t)).all()
         return pin.SE3(rel.rotation, p), projected
 
     def _track_ee(self, goal: pin.SE3) -> None:
@@ -303,7 +306,7 @@ class LeggedManipulatorController:
         step_r = dr if ang <= max_r else dr / ang * max_r
         self.ee_ref = pin.SE3(pin.exp3(step_r) @ ref.rotation, ref.translation + step_p)
         self.ee.set_target(self.ee_ref)
-        self.ee.target_velocity = np.r_[step_p, step_r] / cfg.dt
+        self.ee.target_velocity = np.concatenate((step_p, step_r)) / cfg.dt
 
     def _update_gait(self) -> None:
         moving = abs(self.v_x) > 0.02 or abs(self.yaw_rate) > 0.02
@@ -336,18 +339,13 @@ class LeggedManipulatorController:
             # Standing: anchor the base over the feet. The walking reference follows the
             # measured base (anti-windup), which would let a reaching arm drag the base
             # forward until the robot tips over its front feet.
-            feet = np.array(
-                [
-                    robot.frame_placement(robot.frame_id(f)).translation[:2]
-                    for f in cfg.feet.values()
-                ]
-            )
+            feet = np.array([robot.frame_placement(fid).translation[:2] for fid in self._foot_ids])
             self.ref_xy = feet.mean(axis=0) + _rz(self.ref_yaw)[:2, :2] @ self.base_offset
-            self.base_ref.reset(np.r_[self.ref_xy, 0.0], self.ref_yaw)
+            self.base_ref.reset(self.ref_xy, self.ref_yaw)
         height = cfg.base_height + self.ground
         self.base.set_target(
-            pin.SE3(_rz(self.ref_yaw), np.r_[self.ref_xy, height]),
-            np.r_[ref.velocity[:2], 0.0, 0.0, 0.0, ref.yaw_rate],
+            pin.SE3(_rz(self.ref_yaw), np.array([self.ref_xy[0], self.ref_xy[1], height])),
+            np.array([ref.velocity[0], ref.velocity[1], 0.0, 0.0, 0.0, ref.yaw_rate]),
         )
         # feet
         stance = self.gait.stance_legs()
@@ -403,7 +401,7 @@ class LeggedManipulatorController:
             for name, val in zip(cfg.gripper_joints, grip, strict=True):
                 qt[robot.model.joints[robot.model.getJointId(name)].idx_q] = val
         self.support.set_stance(robot, [cfg.feet[leg] for leg in stance])
-        problem = self.qp.build(list(stance))
+        problem = self.qp.build(stance, copy=False)
         sol = self.solver.solve(problem)
         if not sol.ok:
             return ControlOutput(

@@ -43,6 +43,60 @@ class InverseDynamicsResult:
     tau: np.ndarray
 
 
+class _Workspace:
+    """Buffers of one QP structure, allocated once and refilled in place every tick.
+
+    Everything constant for the structure (zeros, infinite bounds, the pyramid's
+    lower bounds and upper zeros) is written here; :meth:`InverseDynamicsQP.build`
+    only writes what changes.
+    """
+
+    def __init__(
+        self,
+        form: InverseDynamicsQP,
+        contacts: tuple[PointContact, ...],
+        tasks: tuple[Task, ...],
+        extra: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+    ) -> None:
+        robot = form.robot
+        nv, nc = robot.nv, len(contacts)
+        n = nv + 3 * nc
+        self.n_tau = robot.na if form.torque_limits is not None else 0
+        n_eq = robot.n_base + 3 * nc
+        n_in = 5 * nc + self.n_tau + sum(e[0].shape[0] for e in extra)
+        H = np.zeros((n, n))
+        lo, hi = np.zeros(n_in), np.zeros(n_in)
+        for i in range(nc):
+            lo[5 * i : 5 * i + 4] = -np.inf
+        A = np.zeros((n_eq, n))
+        self.arrays = (
+            H,
+            np.zeros(n),
+            A,
+            np.zeros(n_eq),
+            np.zeros((n_in, n)),
+            lo,
+            hi,
+            np.full(n, -np.inf),
+            np.full(n, np.inf),
+        )
+        #: the diagonal of H (a writable view)
+        self.H_diag = H.reshape(-1)[:: n + 1]
+        #: the stacked contact Jacobians: a view into A's contact rows
+        self.Jc = A[robot.n_base :, :nv]
+        self.friction: list[np.ndarray | None] = [None] * nc
+        self.task_rows = []
+        m = 0
+        for t in tasks:
+            self.task_rows.append(slice(m, m + t.dim))
+            m += t.dim
+        self.J, self.WJ = np.zeros((m, nv)), np.zeros((m, nv))
+        self.ref, self.w = np.zeros(m), np.zeros(m)
+        self.JtWJ, self.g_a = np.zeros((nv, nv)), np.zeros(nv)
+        self.key = tuple(c.name for c in contacts)
+        self.problem = QPProblem(*self.arrays, key=self.key)
+
+
 class InverseDynamicsQP:
     """Builds the inverse-dynamics QP from tasks and contacts at the robot's state.
 
@@ -83,81 +137,105 @@ class InverseDynamicsQP:
         self.dynamics = FloatingBaseDynamics()
         self.regularization = float(regularization)
         self.inequalities = list(inequalities)
+        self._contact_sets: dict[tuple[str, ...] | None, tuple[PointContact, ...]] = {}
+        self._workspaces: dict[tuple, _Workspace] = {}
 
-    def _active(self, active: Sequence[str] | None) -> list[PointContact]:
-        if active is None:
-            return list(self.contacts.values())
-        unknown = [a for a in active if a not in self.contacts]
-        if unknown:
-            raise ConfigurationError(
-                f"active names unknown contacts {unknown}; known: {list(self.contacts)}"
-            )
-        return [self.contacts[a] for a in active]
+    def _active(self, active: Sequence[str] | None) -> tuple[PointContact, ...]:
+        key = None if active is None else tuple(active)
+        contacts = self._contact_sets.get(key)
+        if contacts is not None:
+            return contacts
+        if key is None:
+            contacts = tuple(self.contacts.values())
+        else:
+            unknown = [a for a in key if a not in self.contacts]
+            if unknown:
+                raise ConfigurationError(
+                    f"active names unknown contacts {unknown}; known: {list(self.contacts)}"
+                )
+            contacts = tuple(self.contacts[a] for a in key)
+        self._contact_sets[key] = contacts
+        return contacts
 
-    def build(self, active: Sequence[str] | None = None) -> QPProblem:
-        """Return the QP at the robot's current state with contacts ``active`` (all if None)."""
+    def build(self, active: Sequence[str] | None = None, copy: bool = True) -> QPProblem:
+        """Return the QP at the robot's current state with contacts ``active`` (all if None).
+
+        The matrices are filled in place into buffers kept per structure (active contacts,
+        enabled tasks, extra inequality rows), so a tick allocates next to nothing.
+
+        Args:
+            active: names of the active contacts (all if None).
+            copy: return arrays of the problem's own (True). False returns the
+                formulation's buffers themselves (faster, for a controller that solves at
+                once): the next :meth:`build` with the same structure overwrites them.
+        """
         robot = self.robot
-        nv, contacts = robot.nv, self._active(active)
+        nv, nb = robot.nv, robot.n_base
+        contacts = self._active(active)
         nc = len(contacts)
-        n = nv + 3 * nc
-        # objective
-        H = np.zeros((n, n))
-        g = np.zeros(n)
-        rows = [t.acceleration_reference(robot) + (t.weight,) for t in self.tasks if t.enabled]
-        if rows:
-            J = np.vstack([r[0] for r in rows])
-            ref = np.concatenate([r[1] for r in rows])
-            w = np.concatenate([r[2] for r in rows])
-            WJ = w[:, None] * J
-            H[:nv, :nv] = J.T @ WJ
-            g[:nv] = -WJ.T @ ref
-        H[np.diag_indices(n)] += self.regularization
-        if self.force_task is not None and self.force_task.enabled and nc:
+        tasks = tuple(t for t in self.tasks if t.enabled)
+        extra = [c.rows(robot) for c in self.inequalities]
+        ws_key = (contacts, tasks, tuple(e[0].shape[0] for e in extra))
+        ws = self._workspaces.get(ws_key)
+        if ws is None:
+            ws = _Workspace(self, contacts, tasks, extra)
+            self._workspaces[ws_key] = ws
+        H, g, A, b, C, lo, hi, lb, ub = ws.arrays
+        # objective: motion tasks
+        if tasks:
+            J, ref, w = ws.J, ws.ref, ws.w
+            for t, s in zip(tasks, ws.task_rows, strict=True):
+                J_t, ref_t = t.acceleration_reference(robot)
+                J[s] = J_t
+                ref[s] = ref_t
+                w[s] = t.weight
+            WJ = np.multiply(w[:, None], J, out=ws.WJ)
+            np.matmul(J.T, WJ, out=ws.JtWJ)
+            H[:nv, :nv] = ws.JtWJ
+            np.matmul(WJ.T, ref, out=ws.g_a)
+            np.negative(ws.g_a, out=g[:nv])
+            ws.H_diag[:nv] += self.regularization
+        else:
+            ws.H_diag[:nv] = self.regularization
+        # objective: contact forces
+        force = self.force_task is not None and self.force_task.enabled and nc
+        if force:
             wf = self.force_task.weight
+            ws.H_diag[nv:] = self.regularization + wf
             for i, c in enumerate(contacts):
-                s = slice(nv + 3 * i, nv + 3 * i + 3)
-                H[s, s] += wf * np.eye(3)
-                g[s] -= wf * self.force_task.reference(c.name, nc)
-        # contact Jacobians
-        Jc = np.zeros((3 * nc, nv))
-        rhs_c = np.zeros(3 * nc)
+                g[nv + 3 * i : nv + 3 * i + 3] = -(wf * self.force_task.reference(c.name, nc))
+        elif nc:
+            ws.H_diag[nv:] = self.regularization
+            g[nv:] = 0.0
+        # equalities: base dynamics, contact accelerations (J_c is a view into A)
+        Jc, rhs_c = ws.Jc, b[nb:]
         for i, c in enumerate(contacts):
             Jc[3 * i : 3 * i + 3], rhs_c[3 * i : 3 * i + 3] = c.acceleration_rows(robot)
-        # equalities: base dynamics, contact accelerations
-        nb = robot.n_base
-        A = np.zeros((nb + 3 * nc, n))
-        b = np.zeros(nb + 3 * nc)
         self.dynamics.rows(robot, Jc, A[:nb], b[:nb])
-        A[nb:, :nv] = Jc
-        b[nb:] = rhs_c
-        # inequalities: friction, torque limits
-        n_tau = robot.na if self.torque_limits is not None else 0
-        extra = [c.rows(robot) for c in self.inequalities]
-        n_extra = sum(e[0].shape[0] for e in extra)
-        n_in = 5 * nc + n_tau + n_extra
-        C = np.zeros((n_in, n))
-        lo = np.zeros(n_in)
-        hi = np.zeros(n_in)
-        r0 = 5 * nc + n_tau
+        # inequalities: friction, torque limits, extra rows
+        r0 = 5 * nc + ws.n_tau
         for C_a, lo_e, hi_e in extra:
             k = C_a.shape[0]
             C[r0 : r0 + k, :nv] = C_a
-            lo[r0 : r0 + k], hi[r0 : r0 + k] = lo_e, hi_e
+            lo[r0 : r0 + k] = lo_e
+            hi[r0 : r0 + k] = hi_e
             r0 += k
         for i, c in enumerate(contacts):
-            r = slice(5 * i, 5 * i + 5)
-            C[r, nv + 3 * i : nv + 3 * i + 3] = c.friction_matrix
-            lo[r], hi[r] = c.force_bounds()
+            if ws.friction[i] is not c.friction_matrix:
+                C[5 * i : 5 * i + 5, nv + 3 * i : nv + 3 * i + 3] = c.friction_matrix
+                ws.friction[i] = c.friction_matrix
+            lo[5 * i + 4], hi[5 * i + 4] = c.normal_force_bounds()
         if self.torque_limits is not None:
-            r = slice(5 * nc, 5 * nc + n_tau)
+            r = slice(5 * nc, 5 * nc + ws.n_tau)
             self.torque_limits.rows(robot, Jc, C[r], lo[r], hi[r])
         # box: joint limits on accelerations
-        lb = np.full(n, -np.inf)
-        ub = np.full(n, np.inf)
         if self.joint_limits is not None:
             lb[:nv], ub[:nv] = self.joint_limits.bounds(robot)
         self._last = (contacts, Jc)
-        return QPProblem(H, g, A, b, C, lo, hi, lb, ub, key=tuple(c.name for c in contacts))
+        if copy:
+            self._last = (contacts, Jc.copy())
+            return QPProblem(*(x.copy() for x in ws.arrays), key=ws.key)
+        return ws.problem
 
     def recover(self, x: np.ndarray) -> InverseDynamicsResult:
         """Decode the solution ``x`` of the last built QP into ``(a, forces, tau)``."""

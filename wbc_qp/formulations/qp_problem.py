@@ -33,19 +33,17 @@ class QPProblem:
 
     def violation(self, x: np.ndarray) -> float:
         """Return the largest constraint violation of ``x`` (0 when feasible)."""
+        # ndarray methods rather than np.max(..., initial=...): this runs every tick
         worst = 0.0
         if self.A.shape[0]:
-            worst = max(worst, float(np.abs(self.A @ x - self.b).max()))
+            r = self.A @ x
+            r -= self.b
+            worst = max(worst, float(np.abs(r, out=r).max()))
         if self.C.shape[0]:
             cx = self.C @ x
-            worst = max(
-                worst,
-                float(np.max(self.l - cx, initial=0.0)),
-                float(np.max(cx - self.u, initial=0.0)),
-            )
-        worst = max(
-            worst, float(np.max(self.lb - x, initial=0.0)), float(np.max(x - self.ub, initial=0.0))
-        )
+            worst = max(worst, float((self.l - cx).max()), float((cx - self.u).max()))
+        if x.shape[0]:
+            worst = max(worst, float((self.lb - x).max()), float((x - self.ub).max()))
         return worst
 
     def objective(self, x: np.ndarray) -> float:

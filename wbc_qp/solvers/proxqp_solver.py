@@ -14,8 +14,30 @@ _SOLVED = proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
 _GUESS = proxsuite.proxqp.InitialGuess
 
 
-def _finite(x: np.ndarray) -> np.ndarray:
-    return np.clip(x, -_INF, _INF)
+def _finite(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """Return ``x`` clipped to +-1e20 (ProxQP's infinity), into ``out`` if given."""
+    out = np.minimum(x, _INF, out=out)
+    return np.maximum(out, -_INF, out=out)
+
+
+class _Entry:
+    """One persistent ProxQP problem and the buffers of its clipped bounds."""
+
+    __slots__ = ("qp", "bounds")
+
+    def __init__(self, qp: proxsuite.proxqp.dense.QP, p: QPProblem) -> None:
+        self.qp = qp
+        self.bounds = tuple(np.empty_like(x) for x in (p.l, p.u, p.lb, p.ub))
+
+
+_STATUS_NAMES: dict = {}
+
+
+def _status_name(status) -> str:
+    name = _STATUS_NAMES.get(status)
+    if name is None:
+        name = _STATUS_NAMES[status] = str(status).split(".")[-1]
+    return name
 
 
 class ProxQPSolver:
@@ -49,7 +71,7 @@ class ProxQPSolver:
         self.eps_abs = float(eps_abs)
         self.max_iter = int(max_iter)
         self.check_tolerance = float(check_tolerance)
-        self._qps: dict[tuple, proxsuite.proxqp.dense.QP] = {}
+        self._qps: dict[tuple, _Entry] = {}
         self.cold_retries = 0
 
     def reset(self) -> None:
@@ -71,30 +93,31 @@ class ProxQPSolver:
     def _check(self, p: QPProblem, qp) -> tuple[bool, str, float]:
         status = qp.results.info.status
         x = qp.results.x
-        if not np.all(np.isfinite(x)):
+        if not np.isfinite(x).all():
             return False, "NON_FINITE", float("inf")
         viol = p.violation(x)
         ok = status == _SOLVED and viol <= self.check_tolerance
-        return ok, str(status).split(".")[-1], viol
+        return ok, _status_name(status), viol
 
     def solve(self, p: QPProblem) -> QPSolution:
         """Solve ``p`` (warm-started from the last solve with the same key)."""
         key = (p.key, p.n, p.A.shape[0], p.C.shape[0])
-        qp = self._qps.get(key)
-        fresh = qp is None
-        if fresh:
+        entry = self._qps.get(key)
+        if entry is None:
             qp = self._new(p, _GUESS.EQUALITY_CONSTRAINED_INITIAL_GUESS)
         else:
+            qp = entry.qp
+            lo, hi, lb, ub = entry.bounds
             qp.update(
                 p.H,
                 p.g,
                 p.A,
                 p.b,
                 p.C,
-                _finite(p.l),
-                _finite(p.u),
-                _finite(p.lb),
-                _finite(p.ub),
+                _finite(p.l, lo),
+                _finite(p.u, hi),
+                _finite(p.lb, lb),
+                _finite(p.ub, ub),
                 update_preconditioner=False,
             )
         qp.solve()
@@ -107,8 +130,9 @@ class ProxQPSolver:
             qp.solve()
             ok, status, viol = self._check(p, qp)
         if ok:
-            qp.settings.initial_guess = _GUESS.WARM_START_WITH_PREVIOUS_RESULT
-            self._qps[key] = qp
+            if entry is None or entry.qp is not qp:
+                qp.settings.initial_guess = _GUESS.WARM_START_WITH_PREVIOUS_RESULT
+                self._qps[key] = _Entry(qp, p)
         else:
             self._qps.pop(key, None)
         return QPSolution(

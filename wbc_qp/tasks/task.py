@@ -76,7 +76,7 @@ class Task(ABC):
     @property
     def enabled(self) -> bool:
         """Whether any row has a positive weight."""
-        return bool(np.any(self.weight > 0))
+        return bool((self.weight > 0).any())
 
     @abstractmethod
     def compute_error(self, robot: RobotModel) -> np.ndarray:
