@@ -133,5 +133,6 @@ class LeggedManipulatorConfig:
     its hard stop gets a limit force the QP knows nothing about."""
     support_margin: float = 0.06
     """Distance in [m] the CoM keeps from the support polygon's edges (standing)."""
-    eps_abs: float = 1e-5
-    """ProxQP tolerance."""
+    eps_abs: float = 1e-6
+    """ProxQP tolerance (at 1e-5 warm-started solves were measured up to 43 N off the
+    exact optimum on 7% of walking QPs; see benchmarks/results/wbc.md)."""

@@ -1,0 +1,753 @@
+"""Time the whole-body QP controller on the B1 + Z1, and its differential IK against pink.
+
+    python benchmarks/bench_wbc.py            # --help for the options
+
+In one run it measures:
+
+1. **Inverse dynamics** (``LeggedManipulatorController.compute``) on the MuJoCo B1 + Z1
+   scene, walking (``v_x`` 0.4 m/s and ``yaw_rate`` 0.5 rad/s after 0.5 s) and standing
+   (4 contacts, EE target held). Each tick is split into ``RobotModel.update``,
+   ``InverseDynamicsQP.build`` and ``ProxQPSolver.solve``; the total is ``compute``.
+   ``mj_step`` runs between ticks, untimed. Timers are wrapped around the *instances'*
+   methods (attributes set on the objects), the library is not modified.
+2. **Differential IK** (``DifferentialIKQP``: EE frame task, base task, posture, the 4 feet
+   as point-contact equalities) over a sequence of moving EE targets, ``q`` integrated
+   with ``pinocchio.integrate``: update + build + solve per tick.
+3. **pink** (if importable) on the same robot, equivalent tasks and the same targets,
+   with the ``daqp`` and ``proxqp`` backends: ``Configuration.update`` + ``solve_ik``.
+4. **Solvers on the recorded ID QPs**: the persistent warm-started ``ProxQPSolver``
+   against a one-shot ``proxsuite.proxqp.dense.solve`` and ``qpsolvers`` + ``daqp``.
+
+Results go to ``<out_dir>/wbc.json`` and ``<out_dir>/wbc.md``, written atomically.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import logging
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import proxsuite
+import qpsolvers
+import tyro
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_sim's load helpers
+
+from bench_sim import OtherLoad, wait_for_idle  # noqa: E402
+
+from robots import b1z1  # noqa: E402
+from robots.b1z1.wbc import B1Z1WholeBodyController  # noqa: E402
+from wbc_qp.constraints.point_contact import PointContact  # noqa: E402
+from wbc_qp.formulations import DifferentialIKQP  # noqa: E402
+from wbc_qp.formulations.qp_problem import QPProblem  # noqa: E402
+from wbc_qp.model import RobotModel  # noqa: E402
+from wbc_qp.solvers.proxqp_solver import ProxQPSolver  # noqa: E402
+from wbc_qp.solvers.qpsolvers_solver import QpsolversSolver  # noqa: E402
+from wbc_qp.tasks.base_task import BaseTask  # noqa: E402
+from wbc_qp.tasks.frame_task import FrameTask  # noqa: E402
+from wbc_qp.tasks.posture_task import PostureTask  # noqa: E402
+
+try:
+    import pink
+    import pink.tasks
+
+    PINK_ERROR = ""
+except ImportError as exc:  # the pink rows are skipped
+    pink = None
+    PINK_ERROR = f"pink is not importable ({exc}); `pip install pin-pink`"
+
+#: The issue's goal for one inverse-dynamics tick (update + build + solve), median, in [us].
+TARGET_TICK_US = 100.0
+EE_FRAME, BASE_FRAME = "gripperStator", "trunk"
+#: Differential-IK weights and gains (as in tests/wbc_qp/test_qp.py), shared with pink.
+IK_EE_WEIGHT, IK_EE_ROT_WEIGHT, IK_EE_GAIN = 1.0, 0.1, 5.0
+IK_BASE_WEIGHT, IK_BASE_GAIN = np.array([1, 1, 0.05, 0.5, 0.05, 1.0]), 10.0
+IK_POSTURE_WEIGHT, IK_POSTURE_GAIN = 1e-3, 5.0
+IK_DAMPING = 1e-6
+#: EE waypoints, offsets in [m] from the stand pose's EE position (world axes).
+IK_WAYPOINTS = ((0.10, 0.0, 0.05), (0.05, 0.15, -0.05), (0.10, -0.15, 0.10), (0.15, 0.0, -0.10))
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """Options of the whole-body controller benchmark."""
+
+    walk_ticks: int = 2500
+    """Timed controller ticks while walking (>= 2000)."""
+    walk_warmup: int = 500
+    """Untimed ticks before the walking timing (the command starts at 0.5 s)."""
+    stand_ticks: int = 2000
+    """Timed controller ticks while standing (>= 2000)."""
+    stand_warmup: int = 250
+    """Untimed ticks before the standing timing."""
+    replay_ticks: int = 1000
+    """Recorded walking ID QPs re-solved by each solver (part 4)."""
+    ik_dt: float = 0.01
+    """Differential-IK step in [s]."""
+    ik_segment_ticks: int = 250
+    """IK ticks per EE waypoint: the target moves for the first half, then holds."""
+    idle_wait: float = 0.0
+    """Wait up to this many seconds for other processes to leave the CPUs (< 10 % load)."""
+    out_dir: Path = Path(__file__).resolve().parent / "results"
+    """Where wbc.json and wbc.md go."""
+
+
+# --------------------------------------------------------------------------- helpers
+def stats(ns: list[int] | np.ndarray) -> dict:
+    """Median, p99, mean and count of durations given in [ns], reported in [us]."""
+    us = np.asarray(ns, dtype=float) / 1e3
+    return {
+        "median_us": float(np.median(us)),
+        "p99_us": float(np.percentile(us, 99)),
+        "mean_us": float(np.mean(us)),
+        "n": int(us.size),
+    }
+
+
+def wrap_timer(obj: object, name: str, log: list[int]) -> None:
+    """Replace ``obj.name`` by an instance attribute appending each call's duration [ns]."""
+    fn = getattr(obj, name)
+
+    def timed(*args, **kwargs):
+        t0 = time.perf_counter_ns()
+        out = fn(*args, **kwargs)
+        log.append(time.perf_counter_ns() - t0)
+        return out
+
+    setattr(obj, name, timed)
+
+
+def copy_problem(p: QPProblem) -> QPProblem:
+    """Deep copy (a builder may reuse its buffers between ticks)."""
+    arrays = {
+        f.name: np.array(getattr(p, f.name)) for f in dataclasses.fields(p) if f.name != "key"
+    }
+    return QPProblem(**arrays, key=p.key)
+
+
+def _scene() -> tuple[mujoco.MjModel, mujoco.MjData]:
+    model = b1z1.build_scene("plane", 0.0, None, seed=0).model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("stand").id)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+# --------------------------------------------------------------------------- 1. ID tick
+def _walk_command(wbc: B1Z1WholeBodyController, t: float) -> None:
+    moving = t > 0.5
+    wbc.controller.set_command(v_x=0.4 if moving else 0.0, yaw_rate=0.5 if moving else 0.0)
+
+
+def _stand_command(wbc: B1Z1WholeBodyController, t: float) -> None:
+    if t == 0.0:
+        wbc.controller.set_command(ee_target=pin.SE3(np.eye(3), np.array([0.6, 0.0, 0.7])))
+
+
+def id_tick(
+    command: Callable[[B1Z1WholeBodyController, float], None],
+    warmup: int,
+    ticks: int,
+    record: int = 0,
+) -> dict:
+    """Run the ID controller in MuJoCo; time its parts (or record ``record`` QPs instead)."""
+    model, data = _scene()
+    wbc = B1Z1WholeBodyController(model)
+    ctl = wbc.controller
+    logs: dict[str, list[int]] = {k: [] for k in ("update", "build", "solve", "compute", "step")}
+    problems: list[QPProblem] = []
+    iters, stances, statuses = [], [], []
+    for i in range(warmup + ticks):
+        timing = i >= warmup and not record
+        if i == warmup:
+            if record:
+                build = ctl.qp.build
+
+                def recording(*args, _build=build, **kwargs):
+                    p = _build(*args, **kwargs)
+                    problems.append(copy_problem(p))
+                    return p
+
+                ctl.qp.build = recording
+            else:
+                wrap_timer(ctl.robot, "update", logs["update"])
+                wrap_timer(ctl.qp, "build", logs["build"])
+                wrap_timer(ctl.solver, "solve", logs["solve"])
+                wrap_timer(ctl, "compute", logs["compute"])
+                solve = ctl.solver.solve
+
+                def counting(p, _solve=solve):
+                    sol = _solve(p)
+                    iters.append(sol.iterations)
+                    return sol
+
+                ctl.solver.solve = counting
+        command(wbc, i * model.opt.timestep)
+        t0 = time.perf_counter_ns()
+        out = wbc.step(data)
+        dt_step = time.perf_counter_ns() - t0
+        if timing:
+            logs["step"].append(dt_step)
+            stances.append(len(out.stance))
+            statuses.append(out.status)
+        mujoco.mj_step(model, data)
+        if data.qpos[2] < 0.3:
+            raise RuntimeError(f"the robot fell at tick {i} (z={data.qpos[2]:.3f})")
+        if record and len(problems) >= record:
+            break
+    if record:
+        return {"problems": problems, "eps_abs": ctl.solver.eps_abs}
+    names = ("update", "build", "solve")
+    if all(len(logs[k]) == ticks for k in names):  # one call of each per tick: sum per tick
+        ubs = stats(np.sum([logs[k] for k in names], axis=0))
+    else:  # the controller calls them more or less often: sum of the per-call medians
+        ubs = {
+            "median_us": sum(stats(logs[k])["median_us"] for k in names),
+            "p99_us": float("nan"),
+            "note": "sum of per-call medians; calls per tick: "
+            + ", ".join(f"{k} {len(logs[k]) / ticks:g}" for k in names),
+        }
+    n_stance = np.bincount(stances, minlength=5)
+    return {
+        "ticks": ticks,
+        "update": stats(logs["update"]),
+        "build": stats(logs["build"]),
+        "solve": stats(logs["solve"]),
+        "update_build_solve": ubs,
+        "compute": stats(logs["compute"]),
+        "step": stats(logs["step"]),
+        "solver_iterations_median": float(np.median(iters)),
+        "ticks_by_contacts": {str(k): int(n) for k, n in enumerate(n_stance) if n},
+        "not_ok": int(sum(s != "ok" for s in statuses)),
+        "cold_retries": int(ctl.solver.cold_retries),
+        "final_base_xy": [float(x) for x in data.qpos[:2]],
+    }
+
+
+# --------------------------------------------------------------------------- 4. solvers
+def solver_replay(problems: list[QPProblem], eps_abs: float) -> dict:
+    """Re-solve recorded ID QPs: persistent ProxQPSolver vs one-shot proxsuite vs daqp.
+
+    Every solution is compared with a reference: DAQP (an exact active-set solver) when
+    qpsolvers has it, else a cold ProxQP solve at ``eps_abs = 1e-9``.
+    """
+    big = 1e20
+    clipped = [
+        [np.clip(a, -big, big) for a in (p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub)]
+        for p in problems
+    ]
+
+    def proxqp_once(args: list[np.ndarray], eps: float) -> tuple[np.ndarray | None, bool]:
+        H, g, A, b, C, lo, hi, lb, ub = args
+        res = proxsuite.proxqp.dense.solve(
+            H, g, A, b, C, lo, hi, l_box=lb, u_box=ub, eps_abs=eps, eps_rel=0.0, max_iter=1000
+        )
+        return res.x, res.info.status == proxsuite.proxqp.QPSolverOutput.PROXQP_SOLVED
+
+    persistent = ProxQPSolver(eps_abs=eps_abs)
+
+    def proxqp_persistent(i: int) -> tuple[np.ndarray | None, bool]:
+        sol = persistent.solve(problems[i])
+        return sol.x, sol.ok
+
+    cases: dict[str, Callable[[int], tuple[np.ndarray | None, bool]]] = {
+        "ProxQPSolver (persistent, warm-started)": proxqp_persistent,
+        "proxsuite.proxqp.dense.solve (one-shot)": lambda i: proxqp_once(clipped[i], eps_abs),
+    }
+    reference = "proxsuite.proxqp.dense.solve at eps_abs 1e-9"
+    if "daqp" in qpsolvers.available_solvers:
+        converted = []
+        for p in problems:
+            up, lo = np.isfinite(p.u), np.isfinite(p.l)
+            G = np.vstack([p.C[up], -p.C[lo]])
+            h = np.concatenate([p.u[up], -p.l[lo]])
+            lb, ub = np.clip(p.lb, -big, big), np.clip(p.ub, -big, big)
+            converted.append((p.H, p.g, G, h, p.A, p.b, lb, ub))
+
+        def daqp(i: int) -> tuple[np.ndarray | None, bool]:
+            x = qpsolvers.solve_qp(*converted[i], solver="daqp")
+            return x, x is not None
+
+        cases["qpsolvers.solve_qp(solver='daqp') (one-shot)"] = daqp
+        reference = "qpsolvers + daqp"
+    rows: dict[str, dict] = {}
+    solutions: dict[str, list] = {}
+    for name, solve in cases.items():
+        times, xs, failed = [], [], 0
+        for i in range(len(problems)):
+            t0 = time.perf_counter_ns()
+            x, ok = solve(i)
+            times.append(time.perf_counter_ns() - t0)
+            failed += not ok
+            xs.append(x if ok else None)
+        rows[name] = {**stats(times), "failed": int(failed)}
+        solutions[name] = xs
+    if reference == "qpsolvers + daqp":
+        ref = solutions["qpsolvers.solve_qp(solver='daqp') (one-shot)"]
+    else:
+        ref = [proxqp_once(args, 1e-9)[0] for args in clipped]
+    for name, xs in solutions.items():
+        pairs = [(p, x, r) for p, x, r in zip(problems, xs, ref, strict=True) if x is not None]
+        dx = [float(np.abs(x - r).max()) for _, x, r in pairs if r is not None]
+        gap = [p.objective(x) - p.objective(r) for p, x, r in pairs if r is not None]
+        rows[name].update(
+            median_dx=float(np.median(dx)) if dx else float("nan"),
+            max_dx=float(np.max(dx)) if dx else float("nan"),
+            qps_dx_over_1e_3=int(np.sum(np.array(dx) > 1e-3)),
+            max_objective_excess=float(np.max(gap)) if gap else float("nan"),
+            max_violation=float(max((p.violation(x) for p, x, _ in pairs), default=np.nan)),
+        )
+    sizes = sorted({(p.n, p.A.shape[0], p.C.shape[0]) for p in problems})
+    return {
+        "problems": len(problems),
+        "sizes_n_neq_nin": sizes,
+        "reference": reference,
+        "rows": rows,
+    }
+
+
+# --------------------------------------------------------------------------- 2./3. IK
+def ik_targets(p0: np.ndarray, rotation: np.ndarray, segment: int) -> list[pin.SE3]:
+    """EE targets per tick: move linearly to each waypoint over half a segment, then hold."""
+    out, start = [], p0.copy()
+    for offset in IK_WAYPOINTS:
+        goal = p0 + np.array(offset)
+        for k in range(segment):
+            s = min(1.0, k / (segment // 2))
+            out.append(pin.SE3(rotation, start + s * (goal - start)))
+        start = goal
+    return out
+
+
+def limit_violation(model: pin.Model, q: np.ndarray) -> float:
+    """Largest excess of ``q`` over the joint position limits in [rad] (0 inside)."""
+    lo, hi = model.lowerPositionLimit[7:], model.upperPositionLimit[7:]
+    return float(max(0.0, np.max(lo - q[7:]), np.max(q[7:] - hi)))
+
+
+def _ik_result(
+    name: str, times: dict, ee: list, feet_drift: float, targets: list, violation: float
+) -> dict:
+    seg = len(targets) // len(IK_WAYPOINTS)
+    ends = [seg * (i + 1) - 1 for i in range(len(IK_WAYPOINTS))]
+    err = [float(np.linalg.norm(ee[i] - targets[i].translation)) for i in ends]
+    return {
+        "name": name,
+        **{k: stats(v) for k, v in times.items()},
+        "ee_error_end_of_segments_m": err,
+        "final_ee_error_m": err[-1],
+        "max_foot_drift_m": feet_drift,
+        "max_joint_limit_violation_rad": violation,
+        "ee_path": np.array(ee),
+    }
+
+
+def ours_ik(targets: list[pin.SE3], dt: float, backend: str) -> dict:
+    """Our DifferentialIKQP over ``targets`` (``backend``: 'proxqp' or a qpsolvers name)."""
+    robot = RobotModel(b1z1.load_pinocchio())
+    q = b1z1.stand_configuration(robot.model)
+    zero = np.zeros(robot.nv)
+    robot.update(q, zero)
+    ee = FrameTask(robot, EE_FRAME, IK_EE_WEIGHT, IK_EE_ROT_WEIGHT, ik_gain=IK_EE_GAIN)
+    base = BaseTask(robot, BASE_FRAME, IK_BASE_WEIGHT, ik_gain=IK_BASE_GAIN)
+    base.set_target(robot.frame_placement(base.frame_id))
+    posture = PostureTask(robot, IK_POSTURE_WEIGHT, ik_gain=IK_POSTURE_GAIN)
+    posture.set_target(q)
+    contacts = [PointContact(robot, f) for f in b1z1.FOOT_FRAMES]
+    feet0 = [robot.frame_placement(c.frame_id).translation.copy() for c in contacts]
+    ik = DifferentialIKQP(robot, [ee, base, posture], contacts, dt=dt, damping=IK_DAMPING)
+    solver = ProxQPSolver(eps_abs=1e-9) if backend == "proxqp" else QpsolversSolver(backend)
+    times = {k: [] for k in ("update", "build", "solve", "total")}
+    path, drift, violation = [], 0.0, 0.0
+    for target in targets:
+        ee.set_target(target)
+        t0 = time.perf_counter_ns()
+        robot.update(q, zero)
+        t1 = time.perf_counter_ns()
+        p = ik.build()
+        t2 = time.perf_counter_ns()
+        sol = solver.solve(p)
+        t3 = time.perf_counter_ns()
+        if not sol.ok:
+            raise RuntimeError(f"our differential IK ({backend}) failed: {sol.status}")
+        for k, a, b in (
+            ("update", t0, t1),
+            ("build", t1, t2),
+            ("solve", t2, t3),
+            ("total", t0, t3),
+        ):
+            times[k].append(b - a)
+        q = pin.integrate(robot.model, q, sol.x * dt)
+        violation = max(violation, limit_violation(robot.model, q))
+        pin.framesForwardKinematics(robot.model, robot.data, q)
+        path.append(robot.data.oMf[ee.frame_id].translation.copy())
+        drift = max(
+            drift,
+            *(
+                np.linalg.norm(robot.data.oMf[c.frame_id].translation - f0)
+                for c, f0 in zip(contacts, feet0, strict=True)
+            ),
+        )
+    solver_name = "ProxQPSolver (warm)" if backend == "proxqp" else f"QpsolversSolver({backend})"
+    name = f"ours: DifferentialIKQP + {solver_name}"
+    return _ik_result(name, times, path, drift, targets, violation)
+
+
+def _pink_foot_task(frame: str):
+    """Return a pink FrameTask restricted to its 3 position rows (a point contact), gain 0."""
+
+    class FootPosition(pink.tasks.FrameTask):
+        def compute_error(self, configuration):
+            return super().compute_error(configuration)[:3]
+
+        def compute_jacobian(self, configuration):
+            return super().compute_jacobian(configuration)[:3]
+
+    return FootPosition(frame, position_cost=1.0, orientation_cost=0.0, gain=0.0)
+
+
+def unique_frame_names(model: pin.Model) -> pin.Model:
+    """Rename non-BODY frames that share a BODY frame's name (pink looks frames up by name).
+
+    The B1 + Z1 model has a FIXED_JOINT and a BODY frame both named ``gripperStator`` (same
+    placement); ``model.getFrameId(name)`` without a type raises on such a name.
+    """
+    bodies = {f.name for f in model.frames if f.type == pin.FrameType.BODY}
+    for i, frame in enumerate(model.frames):
+        if frame.type != pin.FrameType.BODY and frame.name in bodies:
+            frame.name = f"{frame.name}_{str(frame.type).split('.')[-1].lower()}"
+            model.frames[i] = frame
+    return model
+
+
+def pink_ik(targets: list[pin.SE3], dt: float, solver: str) -> dict:
+    """Run pink's differential IK with the equivalent tasks (weights -> costs, gains -> alpha).
+
+    Our objective ``w |J v - k e|^2`` is pink's ``c^2 |J dq + alpha e|^2`` with
+    ``c = sqrt(w)``, ``alpha = k dt`` and ``dq = v dt``; the Tikhonov damping maps 1:1.
+    The feet are pink *constraints* (hard equalities ``J_foot dq = 0``, position rows).
+    """
+    model = unique_frame_names(b1z1.load_pinocchio())
+    q = b1z1.stand_configuration(model)
+    config = pink.Configuration(model, model.createData(), q)
+    w = np.sqrt(IK_BASE_WEIGHT)
+    ee = pink.tasks.FrameTask(
+        EE_FRAME, np.sqrt(IK_EE_WEIGHT), np.sqrt(IK_EE_ROT_WEIGHT), gain=IK_EE_GAIN * dt
+    )
+    base = pink.tasks.FrameTask(BASE_FRAME, w[:3], w[3:], gain=IK_BASE_GAIN * dt)
+    base.set_target_from_configuration(config)
+    posture = pink.tasks.PostureTask(np.sqrt(IK_POSTURE_WEIGHT), gain=IK_POSTURE_GAIN * dt)
+    posture.set_target(q)
+    feet = [_pink_foot_task(f) for f in b1z1.FOOT_FRAMES]
+    for f in feet:
+        f.set_target_from_configuration(config)
+    feet0 = [config.get_transform_frame_to_world(f).translation.copy() for f in b1z1.FOOT_FRAMES]
+    ee_id = model.getFrameId(EE_FRAME)
+    times = {k: [] for k in ("update", "solve_ik", "total")}
+    path, drift, violation = [], 0.0, 0.0
+    for target in targets:
+        ee.set_target(target)
+        t0 = time.perf_counter_ns()
+        config.update(q)
+        t1 = time.perf_counter_ns()
+        v = pink.solve_ik(
+            config,
+            [ee, base, posture],
+            dt,
+            solver=solver,
+            damping=IK_DAMPING,
+            constraints=feet,
+            safety_break=False,  # joint3 sits on its limit: solver tolerance overshoots 1e-6
+        )
+        t2 = time.perf_counter_ns()
+        for k, a, b in (("update", t0, t1), ("solve_ik", t1, t2), ("total", t0, t2)):
+            times[k].append(b - a)
+        q = pin.integrate(model, q, v * dt)
+        violation = max(violation, limit_violation(model, q))
+        pin.framesForwardKinematics(model, config.data, q)
+        path.append(config.data.oMf[ee_id].translation.copy())
+        drift = max(
+            drift,
+            *(
+                np.linalg.norm(config.get_transform_frame_to_world(f).translation - f0)
+                for f, f0 in zip(b1z1.FOOT_FRAMES, feet0, strict=True)
+            ),
+        )
+    name = f"pink.solve_ik(solver='{solver}')"
+    return _ik_result(name, times, path, drift, targets, violation)
+
+
+def ik_benchmark(cfg: BenchConfig) -> dict:
+    """Parts 2 and 3: our differential IK and pink over the same EE targets."""
+    model = b1z1.load_pinocchio()
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, b1z1.stand_configuration(model))
+    ee0 = data.oMf[model.getFrameId(EE_FRAME, pin.FrameType.BODY)]
+    targets = ik_targets(ee0.translation.copy(), ee0.rotation.copy(), cfg.ik_segment_ticks)
+    runs = [ours_ik(targets, cfg.ik_dt, "proxqp")]
+    if "daqp" in qpsolvers.available_solvers:
+        runs.append(ours_ik(targets, cfg.ik_dt, "daqp"))
+    notes = []
+    if pink is None:
+        notes.append(f"pink rows skipped: {PINK_ERROR}")
+    else:
+        for solver in ("daqp", "proxqp"):
+            if solver not in qpsolvers.available_solvers:
+                notes.append(f"pink + {solver} skipped: qpsolvers has no {solver!r} backend")
+                continue
+            logging.disable(logging.WARNING)  # pink warns on every out-of-limit tick
+            try:
+                runs.append(pink_ik(targets, cfg.ik_dt, solver))
+            finally:
+                logging.disable(logging.NOTSET)
+    ref_path = runs[0]["ee_path"]
+    for run in runs:
+        path = run.pop("ee_path")
+        run["max_ee_path_gap_to_ours_m"] = float(np.linalg.norm(path - ref_path, axis=1).max())
+    return {"ticks": len(targets), "dt": cfg.ik_dt, "runs": runs, "notes": notes}
+
+
+# --------------------------------------------------------------------------- report
+def machine() -> dict:
+    """Describe the machine, the software versions and the code measured."""
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if "model name" in line)
+    except (OSError, StopIteration):
+        pass
+    root = Path(__file__).resolve().parents[1]
+
+    def git(*args: str) -> str:
+        try:
+            return subprocess.run(
+                ["git", *args], cwd=root, capture_output=True, text=True, check=True
+            ).stdout.strip()
+        except (OSError, subprocess.CalledProcessError):
+            return "unknown"
+
+    daqp_version = "unknown"
+    try:
+        from importlib.metadata import version
+
+        daqp_version = version("daqp")
+    except Exception:  # noqa: BLE001 - informational only
+        pass
+    return {
+        "platform": platform.platform(),
+        "cpu": cpu,
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "mujoco": mujoco.__version__,
+        "pinocchio": pin.__version__,
+        "proxsuite": proxsuite.__version__,
+        "numpy": np.__version__,
+        "qpsolvers": qpsolvers.__version__,
+        "daqp": daqp_version,
+        "pink": getattr(pink, "__version__", "not installed"),
+        "git_commit": git("rev-parse", "--short", "HEAD"),
+        "wbc_qp_uncommitted_changes": bool(git("status", "--porcelain", "--", "wbc_qp")),
+    }
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.NamedTemporaryFile("w", dir=path.parent, delete=False, suffix=".tmp") as f:
+        f.write(text)
+        tmp = f.name
+    os.chmod(tmp, 0o644)  # NamedTemporaryFile makes it private
+    os.replace(tmp, path)
+
+
+def _us(s: dict) -> str:
+    return f"{s['median_us']:,.1f} / {s['p99_us']:,.1f}"
+
+
+def markdown(r: dict) -> str:
+    """Render the results as a markdown report."""
+    m = r["machine"]
+    lines = [
+        "# Whole-body QP benchmark: B1 + Z1",
+        "",
+        f"- command: `{r['command']}`",
+        f"- date: {r['date']}; load average at start {r['load_average_start']}, "
+        f"at end {r['load_average_end']}",
+        f"- machine: {m['cpu']}, {m['cpu_count']} CPUs, {m['platform']}",
+        f"- python {m['python']}, mujoco {m['mujoco']}, pinocchio {m['pinocchio']}, proxsuite "
+        f"{m['proxsuite']}, numpy {m['numpy']}, qpsolvers {m['qpsolvers']}, daqp {m['daqp']}, "
+        f"pink {m['pink']}",
+        f"- code: commit {m['git_commit']}, uncommitted changes in wbc_qp/: "
+        f"{m['wbc_qp_uncommitted_changes']}",
+        "",
+        "## 1. Inverse-dynamics tick (LeggedManipulatorController.compute), MuJoCo scene",
+        "",
+        "Times in [us], median / p99. `mj_step` runs between ticks, untimed.",
+        "",
+        "| case | ticks | contacts (ticks) | update | build | solve | update+build+solve "
+        "| compute (total) | step (bridge+compute) | solver iters |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for name, c in r["inverse_dynamics"].items():
+        contacts = ", ".join(f"{k}: {n}" for k, n in c["ticks_by_contacts"].items())
+        lines.append(
+            f"| {name} | {c['ticks']} | {contacts} | {_us(c['update'])} | {_us(c['build'])} | "
+            f"{_us(c['solve'])} | {_us(c['update_build_solve'])} | {_us(c['compute'])} | "
+            f"{_us(c['step'])} | {c['solver_iterations_median']:.0f} |"
+        )
+    t = r["target"]
+    lines += [
+        "",
+        f"Goal: update+build+solve <= {t['tick_us']:.0f} us median. Walking "
+        f"{t['walking_us']:,.1f} us, standing {t['standing_us']:,.1f} us: "
+        f"**{'met' if t['met'] else 'not met'}** (full `compute` tick: walking "
+        f"{t['walking_compute_us']:,.1f} us, standing {t['standing_compute_us']:,.1f} us).",
+        "",
+        "## 2./3. Differential IK: ours vs pink (same robot, tasks and EE targets)",
+        "",
+    ]
+    ik = r["differential_ik"]
+    lines += [
+        f"{ik['ticks']} ticks, dt {ik['dt']} s, {len(IK_WAYPOINTS)} EE waypoints "
+        "(target moves for half a segment, then holds). Per tick: kinematics update + "
+        "QP build + solve (ours: `RobotModel.update` + `build` + `solve`; pink: "
+        "`Configuration.update` + `solve_ik`); integration untimed. Times in [us], "
+        "median / p99.",
+        "",
+        "| solver | total | update | build+solve | total vs ours (ProxQP) | final EE error [mm] "
+        "| worst segment-end EE error [mm] | max EE path gap to ours [mm] | max foot drift [mm] "
+        "| max joint-limit excess [rad] |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    ours = ik["runs"][0]["total"]["median_us"]
+    for run in ik["runs"]:
+        rest = run.get("solve_ik") or {
+            "median_us": run["build"]["median_us"] + run["solve"]["median_us"],
+            "p99_us": float("nan"),
+        }
+        rest_txt = _us(rest) if np.isfinite(rest["p99_us"]) else f"{rest['median_us']:,.1f} / -"
+        lines.append(
+            f"| {run['name']} | {_us(run['total'])} | {_us(run['update'])} | {rest_txt} | "
+            f"{run['total']['median_us'] / ours:.2f}x | {1e3 * run['final_ee_error_m']:.2f} | "
+            f"{1e3 * max(run['ee_error_end_of_segments_m']):.2f} | "
+            f"{1e3 * run['max_ee_path_gap_to_ours_m']:.2f} | {1e3 * run['max_foot_drift_m']:.3f} | "
+            f"{run['max_joint_limit_violation_rad']:.1e} |"
+        )
+    lines += [
+        "",
+        "Equivalence: pink cost = sqrt(our weight), pink gain alpha = our ik_gain x dt, same "
+        "Tikhonov damping; the feet are hard equalities in both (pink `constraints=`, a "
+        "FrameTask restricted to its 3 position rows, gain 0). Differences: pink's frame "
+        "errors are body-frame SE(3) logs (ours: world-axes position + log3; the base task "
+        "in the heading frame), and pink's `Configuration.update` computes kinematics only "
+        "while our `RobotModel.update` also runs CRBA and nonlinear effects (needed by the "
+        "ID QP, unused by the IK). For ours, build+solve is the sum of the two medians.",
+        *[f"- note: {n}" for n in ik["notes"]],
+        "",
+        "## 4. Solvers on the same inverse-dynamics QPs (recorded while walking)",
+        "",
+    ]
+    rep = r["solver_replay"]
+    sizes = ", ".join(f"{n}x(eq {e}, in {i})" for n, e, i in rep["sizes_n_neq_nin"])
+    lines += [
+        f"{rep['problems']} QPs in tick order (sizes n x (eq, ineq): {sizes}), ProxQP at "
+        f"the controller's eps_abs {rep['eps_abs']:g}. dx = max |x - x_ref| per QP (x: "
+        "accelerations [rad/s^2, m/s^2] and forces [N]), objective excess = f(x) - f(x_ref), "
+        f"against the reference {rep['reference']}; problem data conversion untimed.",
+        "",
+        "| solver | median [us] | p99 [us] | vs persistent | median dx | max dx | QPs dx > 1e-3 "
+        "| max objective excess | max violation | failed |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    base = next(iter(rep["rows"].values()))["median_us"]
+    for name, row in rep["rows"].items():
+        lines.append(
+            f"| {name} | {row['median_us']:,.1f} | {row['p99_us']:,.1f} | "
+            f"{row['median_us'] / base:.2f}x | {row['median_dx']:.1e} | {row['max_dx']:.1e} | "
+            f"{row['qps_dx_over_1e_3']} | "
+            f"{row['max_objective_excess']:.1e} | {row['max_violation']:.1e} | {row['failed']} |"
+        )
+    lines += [
+        "",
+        "Other processes' CPU load during each part (share of all CPUs, from /proc/stat): "
+        + ", ".join(f"{k} {v:.0%}" for k, v in r["other_load"].items())
+        + ".",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def main(cfg: BenchConfig) -> dict:
+    """Run the benchmark, print the report and write the results."""
+    if cfg.walk_ticks < 2000 or cfg.stand_ticks < 2000:
+        raise ValueError("walk_ticks and stand_ticks must be >= 2000")
+    if cfg.ik_segment_ticks < 4 or cfg.replay_ticks < 1 or cfg.ik_dt <= 0:
+        raise ValueError("ik_segment_ticks must be >= 4, replay_ticks >= 1 and ik_dt > 0")
+    if cfg.idle_wait > 0 and wait_for_idle(cfg.idle_wait) >= 0.1:
+        print(f"warning: other processes still load the CPUs after {cfg.idle_wait} s")
+    load_start = [round(x, 2) for x in os.getloadavg()]
+    other: dict[str, float] = {}
+    with OtherLoad() as load:
+        walking = id_tick(_walk_command, cfg.walk_warmup, cfg.walk_ticks)
+    other["walking"] = load.fraction
+    with OtherLoad() as load:
+        standing = id_tick(_stand_command, cfg.stand_warmup, cfg.stand_ticks)
+    other["standing"] = load.fraction
+    recorded = id_tick(_walk_command, cfg.walk_warmup, cfg.walk_ticks, record=cfg.replay_ticks)
+    with OtherLoad() as load:
+        replay = solver_replay(recorded["problems"], recorded["eps_abs"])
+    other["solver replay"] = load.fraction
+    replay["eps_abs"] = recorded["eps_abs"]
+    with OtherLoad() as load:
+        ik = ik_benchmark(cfg)
+    other["differential IK"] = load.fraction
+    walk_us = walking["update_build_solve"]["median_us"]
+    stand_us = standing["update_build_solve"]["median_us"]
+    result = {
+        "command": shlex.join([Path(sys.executable).name, *sys.argv]),
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "machine": machine(),
+        "load_average_start": load_start,
+        "load_average_end": [round(x, 2) for x in os.getloadavg()],
+        "other_load": {k: round(v, 3) for k, v in other.items()},
+        "config": {
+            k: str(v) if isinstance(v, Path) else v for k, v in dataclasses.asdict(cfg).items()
+        },
+        "inverse_dynamics": {
+            "walking (v_x 0.4, yaw 0.5 after 0.5 s)": walking,
+            "standing (EE target held)": standing,
+        },
+        "target": {
+            "tick_us": TARGET_TICK_US,
+            "walking_us": walk_us,
+            "standing_us": stand_us,
+            "walking_compute_us": walking["compute"]["median_us"],
+            "standing_compute_us": standing["compute"]["median_us"],
+            "met": max(walk_us, stand_us) <= TARGET_TICK_US,
+        },
+        "differential_ik": ik,
+        "solver_replay": replay,
+    }
+    report = markdown(result)
+    print(report)
+    _write_atomic(cfg.out_dir / "wbc.json", json.dumps(result, indent=2) + "\n")
+    _write_atomic(cfg.out_dir / "wbc.md", report)
+    return result
+
+
+if __name__ == "__main__":
+    main(tyro.cli(BenchConfig))
