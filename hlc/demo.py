@@ -55,6 +55,7 @@ def run_demo(cfg: DemoConfig) -> dict:
 
     from robots import b1z1
     from robots.b1z1.stand import StandPD
+    from robots.conventions import RENDER_GROUPS
 
     scene = b1z1.build_scene(cfg.terrain, cfg.table_height, cfg.object_category, cfg.seed)
     model = scene.model
@@ -89,7 +90,9 @@ def run_demo(cfg: DemoConfig) -> dict:
     cam = mujoco.MjvCamera()
     cam.lookat[:] = [0.5, 0.0, 0.35]
     cam.distance, cam.azimuth, cam.elevation = 2.6, 135.0, -22.0
-    renderer.update_scene(data, cam)
+    option = mujoco.MjvOption()
+    option.geomgroup[:] = RENDER_GROUPS
+    renderer.update_scene(data, cam, scene_option=option)
     buf = io.BytesIO()
     Image.fromarray(renderer.render()).save(buf, format="PNG")
     renderer.close()

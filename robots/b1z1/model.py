@@ -92,6 +92,10 @@ def _add_robot_extras(spec: mujoco.MjSpec, gripper: GripperParams | None) -> Non
         spec.body(c.EE_FRAME),
         gripper,
     )
+    # Trunk and legs: out of both cameras' view, so out of the ray cast.
+    for geom in spec.geoms:
+        if geom.name == "trunk_0" or geom.name.split("_")[0] in c.LEGS:
+            geom.group = cv.GROUP_ROBOT_BODY
     for leg in c.LEGS:
         foot = spec.geom(f"{leg}_foot_0")
         foot.friction = list(_FOOT_FRICTION)
