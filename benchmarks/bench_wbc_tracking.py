@@ -56,6 +56,7 @@ class Run:
         self.buffer: deque = deque([np.zeros(self.model.nu)] * delay_steps)
         self.fell = False
         self.qp_failures = 0
+        self.failing_ticks = 0  # consecutive
         self.max_torque_ratio = 0.0
         self.max_pitch = 0.0
         self.tick_time = 0.0
@@ -70,6 +71,9 @@ class Run:
         self.tick_time += time.perf_counter() - t0
         if out.status != "ok":
             self.qp_failures += 1
+            self.failing_ticks += 1
+        else:
+            self.failing_ticks = 0
         self.max_torque_ratio = max(self.max_torque_ratio,
                                     float(np.max(np.abs(out.tau) / self.limits)))
         if self.buffer:
@@ -85,6 +89,11 @@ class Run:
         self.max_pitch = max(self.max_pitch, float(np.degrees(np.arcsin(-rot[2, 0]))))
         if d.xpos[self.base, 2] < 0.25 or rot[2, 2] < 0.5:
             self.fell = True
+
+    @property
+    def done(self) -> bool:
+        """Stop the row: fallen, or the QP failing for 50 ticks in a row (safe command)."""
+        return self.fell or self.failing_ticks > 50
 
     def base_velocity(self) -> tuple[float, float]:
         """Forward velocity [m/s] in the base frame and yaw rate [rad/s]."""
@@ -123,6 +132,8 @@ def tracking(seconds: float, seed: int, segment: float = 4.0, **run_kw) -> dict:
             if i * dt < 1.5:  # settle after each command change
                 continue
             pe, re = run.ee_errors()
+            if run.done:
+                break
             if walking:
                 v, w = run.base_velocity()
                 vx_err.append(v - vx)
@@ -132,7 +143,7 @@ def tracking(seconds: float, seed: int, segment: float = 4.0, **run_kw) -> dict:
             else:
                 ee_stand.append(pe)
                 rot_stand.append(re)
-        if run.fell:
+        if run.done:
             break
     return {
         "forward_rmse_mps": _rms(vx_err),
@@ -143,6 +154,7 @@ def tracking(seconds: float, seed: int, segment: float = 4.0, **run_kw) -> dict:
         "ee_rot_err_walk_deg": float(np.degrees(_rms(rot_walk))),
         "fell": run.fell,
         "qp_failures": run.qp_failures,
+        "aborted_qp_failing": run.failing_ticks > 50,
         "qp_failure_handling": "safe command (joint PD + nonlinear effects), status reported",
         "peak_torque_over_limit": max(0.0, run.max_torque_ratio - 1.0),
         "max_pitch_deg": run.max_pitch,
@@ -165,10 +177,11 @@ def walk_row(seconds: float, push_at: float | None = None, **run_kw) -> dict:
         if t > 2.0:
             vx_err.append(run.base_velocity()[0] - 0.4)
             ee.append(run.ee_errors()[0])
-        if run.fell:
+        if run.done:
             break
     return {"forward_rmse_mps": _rms(vx_err), "ee_pos_err_walk_mm": 1e3 * _rms(ee),
             "fell": run.fell, "qp_failures": run.qp_failures,
+            "aborted_qp_failing": run.failing_ticks > 50,
             "realtime_factor": seconds / max(run.tick_time + run.sim_time, 1e-9)}
 
 
@@ -184,10 +197,13 @@ def payload_row(mass: float = 3.0) -> dict:
     run.ctl.set_command(ee_target=target)
     for _ in range(int(4.0 / run.model.opt.timestep)):
         run.step()
+        if run.done:
+            break
     sag = float(target.translation[2] - run.data.site_xpos[run.site][2])
     return {"payload_kg": mass, "ee_sag_mm": 1e3 * sag, "ee_pos_err_stand_mm":
             1e3 * float(np.linalg.norm(target.translation - run.data.site_xpos[run.site])),
-            "fell": run.fell, "qp_failures": run.qp_failures}
+            "fell": run.fell, "qp_failures": run.qp_failures,
+            "aborted_qp_failing": run.failing_ticks > 50}
 
 
 def reach_rows(quick: bool) -> list[dict]:
@@ -202,7 +218,7 @@ def reach_rows(quick: bool) -> list[dict]:
                 run.ctl.set_command(ee_target=target)
                 for _ in range(int(3.0 / run.model.opt.timestep)):
                     run.step()
-                    if run.fell:
+                    if run.done:
                         break
                 err = float(np.linalg.norm(target.translation - run.data.site_xpos[run.site]))
                 row = {"mode": "non_full_body" if nfb else "whole_body", "height_m": z,
