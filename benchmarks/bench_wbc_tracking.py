@@ -48,7 +48,9 @@ class Run:
         self.model, self.data = _scene()
         if model_edit is not None:
             model_edit(self.model)
-            mujoco.mj_setConst(self.model, self.data)
+            mujoco.mj_setConst(self.model, self.data)  # uses data as scratch: reset again
+            mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key(c.STAND_KEY).id)
+            mujoco.mj_forward(self.model, self.data)
         self.wbc = B1Z1WholeBodyController(self.model, non_full_body=non_full_body)
         self.ctl = self.wbc.controller
         self.site = self.model.site(c.GRIPPER_STATOR_FRAME).id
