@@ -230,23 +230,10 @@ class LeggedManipulatorController:
     def set_mode(self, non_full_body: bool) -> None:
         """Switch between full-body (legs help reach) and locked base height/pitch."""
         self.non_full_body = bool(non_full_body)
-        self._walking_weights = None
-        self._apply_base_weights(walking=False)
-
-    def _apply_base_weights(self, walking: bool) -> None:
-        """Set the base weights: low height/pitch weight only when standing (full body).
-
-        While walking the base keeps its nominal height and pitch (``config.base``): a
-        base that sinks while trotting fast runs into the knee and height bounds and has
-        made the QP infeasible.
-        """
-        if walking == self._walking_weights:
-            return
-        self._walking_weights = walking
         w = np.array(self.cfg.base.weight, dtype=float)
         if self.non_full_body:
             w[2] = w[4] = self.cfg.locked_weight
-        elif not walking:
+        else:
             w[2], w[4] = self.cfg.full_body_height_weight, self.cfg.full_body_pitch_weight
         self.base.set_weight(w)
 
@@ -337,7 +324,6 @@ class LeggedManipulatorController:
         robot, cfg = self.robot, self.cfg
         robot.update(q, v)
         self._update_gait()
-        self._apply_base_weights(self.gait.gait.name != "stand" or bool(self.gait.pending))
         base_pl = robot.frame_placement(self.base.frame_id)
         yaw = float(np.arctan2(base_pl.rotation[1, 0], base_pl.rotation[0, 0]))
         ref = self.base_ref.update(
