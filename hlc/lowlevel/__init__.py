@@ -1,0 +1,34 @@
+"""Low-level backends: one interface (:class:`LowLevel`), chosen by name.
+
+``make_lowlevel("kinematic")`` (ideal diff-IK tracking, for fast training) and
+``make_lowlevel("qp")`` (wbc_qp's inverse-dynamics controller with its gait, 2 ms
+physics). The environment and training code use only :class:`LowLevel`.
+"""
+
+from hlc.lowlevel.base import (
+    EE_SITE,
+    V_X_RANGE,
+    YAW_RATE_RANGE,
+    LowLevel,
+    LowLevelCommand,
+    LowLevelStatus,
+)
+from hlc.lowlevel.command_frame import CommandFrame, ReachSet
+from hlc.lowlevel.kinematic import KinematicConfig, KinematicLowLevel
+from hlc.lowlevel.registry import LOWLEVELS, make_lowlevel, register
+
+__all__ = [
+    "EE_SITE",
+    "LOWLEVELS",
+    "V_X_RANGE",
+    "YAW_RATE_RANGE",
+    "CommandFrame",
+    "KinematicConfig",
+    "KinematicLowLevel",
+    "LowLevel",
+    "LowLevelCommand",
+    "LowLevelStatus",
+    "ReachSet",
+    "make_lowlevel",
+    "register",
+]

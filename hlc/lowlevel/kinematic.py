@@ -1,0 +1,387 @@
+"""KinematicLowLevel: ideal whole-body tracking from wbc_qp's differential IK.
+
+For fast, cheap high-level training. At ``ik_dt`` (50 Hz by default) a
+:class:`wbc_qp.DifferentialIKQP` over the floating-base model solves for the
+whole-body velocity with these tasks (base rows in the heading frame
+``[fwd, lat, z, roll, pitch, yaw]``):
+
+- the end-effector pose (``gripperStator``) at the accumulated target of the
+  :class:`~hlc.lowlevel.command_frame.CommandFrame`, with its velocity fed forward;
+- the base's planar pose following the integrated velocity command (feed-forward
+  velocity plus feedback), roll level, height at nominal above the terrain and pitch 0
+  with *low* weights, so the legs squat and the base pitches to extend the arm's reach
+  (``non_full_body=True`` gives height and pitch a high weight: locked);
+- a posture task toward the stand pose (low weight);
+- feet: while standing (``|v_x|`` and ``|yaw_rate|`` <= 0.02) the four feet are stance
+  contacts (``J_c v = 0``: they stay where they are); while walking they follow the
+  base: position tasks to the stand footprint under the commanded base on the terrain
+  surface (the feet glide, no stepping animation).
+
+The IK state is integrated open loop (``pinocchio.integrate``) and sent to the kinematic
+scene's ramp servos (:mod:`robots.b1z1.kinematic`): per IK interval the servo target
+starts at the previous IK configuration and ramps at the IK velocity (plus the servo's
+velocity lag ``kv / kp * v``), so ``mujoco.mj_step(model, data, n)`` runs the whole
+interval with interpolated targets. The gripper servo ramps at 3 rad/s toward open or
+closed under a 6 N m cap; gripper-object contact is simulated.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from hlc.lowlevel.base import LowLevel, LowLevelCommand, LowLevelStatus
+from hlc.lowlevel.command_frame import CommandFrame, ReachSet, rz
+from hlc.lowlevel.registry import register
+from robots.b1z1 import constants as c
+from robots.b1z1.kinematic import (
+    GRIPPER_SPEED,
+    SERVO_JOINTS,
+    build_kinematic_scene,
+)
+from robots.b1z1.model import Scene, load_pinocchio, stand_configuration
+from wbc_qp import (
+    BaseTask,
+    DifferentialIKQP,
+    FramePositionTask,
+    FrameTask,
+    PointContact,
+    PostureTask,
+    ProxQPSolver,
+    RobotModel,
+)
+
+
+@dataclass(frozen=True)
+class KinematicConfig:
+    """Settings of :class:`KinematicLowLevel` (SI units)."""
+
+    physics_dt: float = 0.005
+    """Physics step in [s] of the kinematic scene."""
+    ik_dt: float = 0.02
+    """Period in [s] of the differential-IK update (a multiple of ``physics_dt``)."""
+    ik_gain: float = 30.0
+    """Error feedback gain in [1/s] of the EE, base and feet tasks (``ik_gain * ik_dt``
+    of an error is corrected per update)."""
+    posture_gain: float = 2.0
+    """Error gain in [1/s] of the posture task."""
+    ee_weight: tuple[float, ...] = (30.0, 30.0, 30.0, 3.0, 3.0, 3.0)
+    """EE task weights ``[x, y, z, rx, ry, rz]`` (world rows)."""
+    base_weight: tuple[float, ...] = (10.0, 10.0, 0.3, 10.0, 0.3, 10.0)
+    """Base task weights ``[fwd, lat, z, roll, pitch, yaw]`` in full-body mode."""
+    locked_weight: float = 1000.0
+    """Base height and pitch weight when ``non_full_body`` locks them."""
+    foot_weight: float = 10.0
+    """Weight of the walking feet's position tasks."""
+    posture_weight: float = 0.02
+    """Posture task weight (legs and arm); the gripper joint is held by the IK."""
+    base_height: float = c.STAND_BASE_HEIGHT
+    """Nominal base height in [m] above the terrain."""
+    moving_threshold: float = 0.02
+    """``|v_x|`` [m/s] or ``|yaw_rate|`` [rad/s] above which the robot walks."""
+    reach: ReachSet = ReachSet((0.08, 0.8), (0.05, 1.0))
+    """Full-body reach set of the EE target (command frame, around the shoulder)."""
+    reach_locked: ReachSet = ReachSet((0.08, 0.55), (0.40, 1.0))
+    """Arm-only reach set (``non_full_body``): the workspace lower bound of SPEC.md."""
+
+    def __post_init__(self) -> None:
+        for name in ("physics_dt", "ik_dt", "ik_gain", "posture_gain", "base_height"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0; got {value}")
+        k = self.ik_dt / self.physics_dt
+        if abs(k - round(k)) > 1e-6 or round(k) < 1:
+            raise ValueError(
+                f"ik_dt must be a multiple of physics_dt ({self.physics_dt}); got {self.ik_dt}"
+            )
+
+
+class _KinematicsModel(RobotModel):
+    """RobotModel whose update computes kinematics and Jacobians only (no dynamics)."""
+
+    def update(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Compute frame placements and Jacobians at ``q`` (``v`` is stored)."""
+        self.q, self.v = q, v
+        m, d = self.model, self.data
+        pin.forwardKinematics(m, d, q)
+        pin.computeJointJacobians(m, d, q)
+        pin.updateFramePlacements(m, d)
+        self.tick += 1
+        self._jac.clear()
+        self._drift.clear()
+
+
+def _ypr(rot: np.ndarray) -> tuple[float, float, float]:
+    """Return ZYX Euler angles (yaw, pitch, roll) in [rad] of ``rot = Rz Ry Rx``."""
+    yaw = float(np.arctan2(rot[1, 0], rot[0, 0]))
+    pitch = float(np.arcsin(np.clip(-rot[2, 0], -1.0, 1.0)))
+    roll = float(np.arctan2(rot[2, 1], rot[2, 2]))
+    return yaw, pitch, roll
+
+
+@register
+class KinematicLowLevel(LowLevel):
+    """Ideal whole-body tracking (diff-IK posture, servo-driven kinematic scene).
+
+    Args:
+        config: settings; keyword arguments override its fields.
+    """
+
+    name = "kinematic"
+
+    def __init__(self, config: KinematicConfig | None = None, **overrides) -> None:
+        cfg = replace(config or KinematicConfig(), **overrides)
+        self.cfg = cfg
+        self.physics_dt = cfg.physics_dt
+        self._k = round(cfg.ik_dt / cfg.physics_dt)
+        pin_model = load_pinocchio()
+        robot = _KinematicsModel(pin_model, actuated_joints=c.ACTUATED_JOINTS)
+        self.robot = robot
+        self.q_stand = stand_configuration(pin_model)
+        robot.update(self.q_stand, np.zeros(robot.nv))
+        self.ee = FrameTask(
+            robot, c.GRIPPER_STATOR_FRAME, cfg.ee_weight[:3], cfg.ee_weight[3:], ik_gain=cfg.ik_gain
+        )
+        self.base = BaseTask(robot, c.BASE_FRAME, cfg.base_weight, ik_gain=cfg.ik_gain)
+        self.feet = [FramePositionTask(robot, f, 0.0, ik_gain=cfg.ik_gain) for f in c.FOOT_FRAMES]
+        w = np.full(robot.nv - 6, cfg.posture_weight)
+        self._grip_v = pin_model.joints[pin_model.getJointId(c.GRIPPER_JOINT)].idx_v
+        self._grip_q = pin_model.joints[pin_model.getJointId(c.GRIPPER_JOINT)].idx_q
+        w[self._grip_v - 6] = 100.0
+        self.posture = PostureTask(robot, w, ik_gain=cfg.posture_gain)
+        self.posture.set_target(self.q_stand)
+        contacts = []
+        for f in c.FOOT_FRAMES:
+            contact = PointContact(robot, f)
+            contacts.append(contact)
+        self.ik = DifferentialIKQP(
+            robot, [self.ee, self.base, self.posture, *self.feet], contacts, dt=cfg.ik_dt
+        )
+        self.solver = ProxQPSolver()
+        # Stand footprint: feet relative to the base, heading frame (x, y).
+        base0 = robot.frame_placement(robot.frame_id(c.BASE_FRAME)).translation
+        self._footprint = np.array(
+            [
+                robot.frame_placement(robot.frame_id(f)).translation[:2] - base0[:2]
+                for f in c.FOOT_FRAMES
+            ]
+        )
+        shoulder = robot.frame_placement(robot.frame_id("link01")).translation.copy()
+        shoulder[2] -= base0[2] - cfg.base_height
+        self.frame = CommandFrame(shoulder - np.r_[base0[:2], 0.0])
+        self._limb_q = np.array(
+            [pin_model.joints[pin_model.getJointId(j)].idx_q for j in SERVO_JOINTS[6:]]
+        )
+        self._bound: dict[int, tuple] = {}
+        self.q = self.q_stand.copy()
+        self.non_full_body = False
+        self._servo_q = np.zeros(len(SERVO_JOINTS))
+        self._height_at = None
+        self._v0 = np.zeros(robot.nv)
+        self._v_world = np.zeros(6)
+        self._eye3 = np.eye(3)
+        self._no_contacts: tuple[str, ...] = ()
+        self._walking = False
+
+    # ------------------------------------------------------------------ scene
+    def build_scene(
+        self, terrain: str, table_height: float, object_category: str | None, seed: int
+    ) -> Scene:
+        """Return the kinematic scene (:func:`robots.b1z1.kinematic.build_kinematic_scene`)."""
+        return build_kinematic_scene(
+            terrain, table_height, object_category, seed, timestep=self.physics_dt
+        )
+
+    def bind(self, scene: Scene) -> None:
+        """Bind to ``scene``'s model (addresses cached per model)."""
+        m = scene.model
+        if not scene.extras.get("kinematic"):
+            raise ValueError("KinematicLowLevel needs a scene from its build_scene")
+        if abs(m.opt.timestep - self.physics_dt) > 1e-12:
+            raise ValueError(
+                f"scene timestep {m.opt.timestep} differs from physics_dt {self.physics_dt}"
+            )
+        key = id(m)
+        if key not in self._bound:
+            acts = [m.actuator(j) for j in SERVO_JOINTS]
+            actadr = np.array([int(m.actuator_actadr[a.id]) for a in acts])
+            act_ids = np.array([a.id for a in acts])
+            lag = -m.actuator_biasprm[act_ids, 2] / m.actuator_gainprm[act_ids, 0]
+            qadr = np.array([int(m.joint(j).qposadr[0]) for j in SERVO_JOINTS])
+            vadr = np.array([int(m.joint(j).dofadr[0]) for j in SERVO_JOINTS])
+            grip = m.actuator(c.GRIPPER_JOINT).id
+            self._bound[key] = (m, act_ids, actadr, lag, qadr, vadr, grip)
+        (
+            self._model,
+            self._act_ids,
+            self._actadr,
+            self._lag,
+            self._qadr_s,
+            self._vadr_s,
+            self._grip_act,
+        ) = self._bound[key][:7]
+        self._bind_readouts(scene)
+        self._height_at = scene.info.terrain.height_at
+
+    # ------------------------------------------------------------------ helpers
+    def _servo_targets(self, q: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Write the servo joint targets (25,) of Pinocchio configuration ``q`` into ``out``."""
+        rot = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+        yaw, pitch, roll = _ypr(rot)
+        prev_yaw = out[3]
+        yaw = prev_yaw + (yaw - prev_yaw + np.pi) % (2 * np.pi) - np.pi  # unwrap
+        out[:3] = q[:3]
+        out[3:6] = yaw, pitch, roll
+        out[6:] = q[self._limb_q]
+        return out
+
+    def _ground(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.asarray(self._height_at(x, y), dtype=float)
+
+    def set_mode(self, non_full_body: bool) -> None:
+        """Lock (True) or free base height and pitch."""
+        self.non_full_body = bool(non_full_body)
+        w = np.array(self.cfg.base_weight, dtype=float)
+        if self.non_full_body:
+            w[2] = w[4] = self.cfg.locked_weight
+        self.base.set_weight(w)
+
+    # ------------------------------------------------------------------ contract
+    def reset(
+        self,
+        data: mujoco.MjData,
+        base_xy_yaw: tuple[float, float, float],
+        non_full_body: bool = False,
+    ) -> None:
+        """Stand the robot at ``(x, y, yaw)`` on the terrain, gripper open, EE target here."""
+        x, y, yaw = (float(v) for v in base_xy_yaw)
+        if not np.isfinite([x, y, yaw]).all():
+            raise ValueError(f"base_xy_yaw must be finite; got {base_xy_yaw}")
+        self.set_mode(non_full_body)
+        ground = float(self._ground(x, y))
+        q = self.q_stand.copy()
+        q[:3] = x, y, ground + self.cfg.base_height
+        quat = pin.Quaternion(rz(yaw))
+        q[3:7] = quat.x, quat.y, quat.z, quat.w
+        q[self._grip_q] = c.GRIPPER_OPEN
+        self.q = q
+        self.posture.set_target(q)
+        robot = self.robot
+        robot.update(q, np.zeros(robot.nv))
+        self.frame.reset(x, y, yaw, ground, robot.frame_placement(self.ee.frame_id))
+        self.ee.set_target(self.frame.ee_target())
+        self._servo_q[3] = yaw
+        self._servo_targets(q, self._servo_q)
+        m = self._model
+        data.qpos[self._qadr_s] = self._servo_q
+        data.qvel[self._vadr_s] = 0.0
+        data.qpos[self._gripper_qadr] = c.GRIPPER_OPEN
+        data.qvel[int(m.joint(c.GRIPPER_JOINT).dofadr[0])] = 0.0
+        data.act[self._actadr] = self._servo_q
+        data.act[int(m.actuator_actadr[self._grip_act])] = c.GRIPPER_OPEN
+        data.ctrl[:] = 0.0
+        data.ctrl[self._grip_act] = -GRIPPER_SPEED
+        self._walking = False
+        for task in self.feet:
+            task.set_weight(0.0)
+        self._ik_failures = 0
+        mujoco.mj_forward(m, data)
+
+    def _ik_update(self, command: LowLevelCommand, dt: float) -> bool:
+        """Advance the IK state by ``dt`` [s]; return whether the QP solved."""
+        # Targets at the interval's start with their velocity fed forward: the IK state
+        # then tracks a moving target without lag or lead; the frame moves on after.
+        cfg, robot, frame = self.cfg, self.robot, self.frame
+        walking = command.moving
+        robot.update(self.q, self._v0)
+        v_x, w = command.v_x, command.yaw_rate
+        cy, sy = np.cos(frame.yaw), np.sin(frame.yaw)
+        v_world = self._v_world
+        v_world[0], v_world[1], v_world[5] = v_x * cy, v_x * sy, w
+        heading = rz(frame.yaw)
+        # base: planar pose of the command frame, height over the terrain under the feet
+        rel = self._footprint @ heading[:2, :2].T
+        feet_xy = frame.xy + rel
+        feet_z = self._ground(feet_xy[:, 0], feet_xy[:, 1])
+        base_pos = np.array([frame.xy[0], frame.xy[1], float(np.mean(feet_z)) + cfg.base_height])
+        self.base.target = pin.SE3(heading, base_pos)
+        self.base.target_velocity_world = v_world
+        # end effector: target and its velocity under the command
+        ee = frame.ee_target()
+        self.ee.target = ee
+        r = ee.translation
+        tv = self.ee.target_velocity
+        tv[0] = v_world[0] - w * (r[1] - frame.xy[1])
+        tv[1] = v_world[1] + w * (r[0] - frame.xy[0])
+        tv[2:5] = 0.0
+        tv[5] = w
+        # feet: contacts while standing, glide with the base while walking
+        if walking != self._walking:
+            weight = cfg.foot_weight if walking else 0.0
+            for task in self.feet:
+                task.set_weight(weight)
+            self._walking = walking
+        if walking:
+            for i, task in enumerate(self.feet):
+                task.target = pin.SE3(
+                    self._eye3, np.array([feet_xy[i, 0], feet_xy[i, 1], feet_z[i] + c.FOOT_RADIUS])
+                )
+                fv = task.target_velocity
+                fv[0] = v_world[0] - w * rel[i, 1]
+                fv[1] = v_world[1] + w * rel[i, 0]
+                fv[2] = 0.0
+        sol = self.solver.solve(self.ik.build(self._no_contacts if walking else None))
+        frame.integrate(v_x, w, dt)
+        if not sol.ok:
+            return False
+        v = sol.x
+        v[self._grip_v] = 0.0
+        self.q = pin.integrate(robot.model, self.q, v * dt)
+        return True
+
+    def step(
+        self, data: mujoco.MjData, command: LowLevelCommand, duration: float
+    ) -> LowLevelStatus:
+        """Track ``command`` for ``duration`` [s]: IK every ``ik_dt``, servos in between."""
+        if not isinstance(command, LowLevelCommand):
+            raise TypeError(f"command must be a LowLevelCommand; got {type(command).__name__}")
+        n = self.n_steps(duration)
+        m = self._model
+        reach = self.cfg.reach_locked if self.non_full_body else self.cfg.reach
+        self.frame.apply_delta(command.ee_delta, reach)
+        data.ctrl[self._grip_act] = GRIPPER_SPEED if command.close_gripper else -GRIPPER_SPEED
+        failures = 0
+        done = 0
+        start = self._servo_q
+        nxt = start.copy()
+        while done < n:
+            k = min(self._k, n - done)
+            dt = k * self.physics_dt
+            if not self._ik_update(command, dt):
+                failures += 1
+            self._servo_targets(self.q, nxt)
+            vel = (nxt - start) / dt
+            data.ctrl[self._act_ids] = vel
+            data.act[self._actadr] = start + self._lag * vel
+            mujoco.mj_step(m, data, k)
+            start[:] = nxt
+            done += k
+        # the ramp ends at the last target (drop the lag offset, hold still)
+        data.act[self._actadr] = start
+        data.ctrl[self._act_ids] = 0.0
+        mujoco.mj_forward(m, data)
+        self._ik_failures += failures
+        info = {"ik_failures": failures, "walking": self._walking}
+        if self.fallen(data):
+            return LowLevelStatus(False, "fallen", info)
+        if failures:
+            return LowLevelStatus(False, "ik_failed", info)
+        return LowLevelStatus(True, "ok", info)
+
+    def ee_target(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return the accumulated EE target (world): position (3,) [m], rotation (3, 3)."""
+        t = self.frame.ee_target()
+        return t.translation.copy(), t.rotation.copy()
