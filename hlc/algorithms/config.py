@@ -61,7 +61,7 @@ class TeacherStudentConfig:
     """Whether the student encoder's head also reads the (normalized) proprioception."""
     obs_normalization: bool = True
     """Empirical normalization of the policy's proprioception input."""
-    critic_hidden_dims: tuple[int, ...] = (256, 256, 128)
+    critic_hidden_dims: tuple[int, ...] = (128, 128, 128)
     """Hidden layers of the critic MLP."""
     critic_obs_normalization: bool = True
     """Empirical normalization of the critic's inputs."""

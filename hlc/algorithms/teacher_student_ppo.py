@@ -251,7 +251,18 @@ class TeacherStudentPPO(PPO):
         return saved
 
     def load(self, loaded_dict: dict, load_cfg: dict | None, strict: bool) -> bool:
-        """Load like rsl-rl's PPO; ``load_cfg["rec_optimizer"]`` (default with optimizer) too."""
+        """Load like rsl-rl's PPO; ``load_cfg["rec_optimizer"]`` (default with optimizer) too.
+
+        A two-stage (rsl-rl Distillation) checkpoint loads its student model as the actor, or
+        its teacher with ``load_cfg={"two_stage_role": "teacher"}``; critic, optimizers and
+        iteration are then left as they are (for evaluation: set every env's role to match).
+        """
+        if "actor_state_dict" not in loaded_dict and "student_state_dict" in loaded_dict:
+            role = (load_cfg or {}).get("two_stage_role", "student")
+            if role not in ("student", "teacher"):
+                raise ValueError(f"two_stage_role must be 'student' or 'teacher', got {role!r}")
+            self._raw_actor.load_state_dict(loaded_dict[f"{role}_state_dict"], strict=strict)
+            return False
         load_iteration = super().load(loaded_dict, load_cfg, strict)
         want = (
             True

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import time
 
@@ -371,6 +370,19 @@ def test_runner_exporters_use_the_student_policy(tmp_path: object) -> None:
     obs = runner.env.get_observations()
     out = torch.jit.load(str(tmp_path / "policy.pt"))(*export_inputs(obs, "student"))  # type: ignore[operator]
     torch.testing.assert_close(out, eager_actions(actor, obs, 1.0))
+
+    from onnx.reference import ReferenceEvaluator
+
+    runner.export_policy_to_onnx(str(tmp_path), "policy.onnx")  # type: ignore[arg-type]
+    feeds = dict(
+        zip(["proprio", "points", "points_mask"], export_inputs(obs, "student"), strict=True)
+    )
+    (onnx_out,) = ReferenceEvaluator(str(tmp_path / "policy.onnx")).run(  # type: ignore[operator]
+        None, {k: v.numpy() for k, v in feeds.items()}
+    )
+    np.testing.assert_allclose(
+        onnx_out, eager_actions(actor, obs, 1.0).numpy(), rtol=1e-4, atol=1e-5
+    )
     with pytest.raises(ValueError, match="role"):
         make_export_policy(actor, "critic")
 
@@ -431,4 +443,12 @@ def test_two_stage_baseline_runs(tmp_path: object) -> None:
         if k.startswith("mlp.") and not torch.equal(t_actor[k], student["student_state_dict"][k])
     ]
     assert moved
-    assert copy.deepcopy(student["student_state_dict"]).keys() == t_actor.keys()
+    assert student["student_state_dict"].keys() == t_actor.keys()
+    # A concurrent-PPO runner (as `hlc eval` builds) loads the two-stage checkpoints.
+    runner = make_runner(cfg, num_envs=8)
+    runner.load(result.student_checkpoint)
+    state = runner.alg.get_policy().state_dict()
+    assert all(torch.equal(state[k], v) for k, v in student["student_state_dict"].items())
+    runner.load(result.teacher_checkpoint, load_cfg={"actor": True})
+    state = runner.alg.get_policy().state_dict()
+    assert all(torch.equal(state[k], v) for k, v in t_actor.items())
