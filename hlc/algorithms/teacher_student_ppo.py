@@ -8,7 +8,7 @@ from rsl_rl.algorithms import PPO
 from rsl_rl.env import VecEnv
 from rsl_rl.models import MLPModel
 from rsl_rl.storage import RolloutStorage
-from rsl_rl.utils import resolve_class, resolve_obs_groups
+from rsl_rl.utils import reduce_gradients_in_buckets, resolve_class, resolve_obs_groups
 from tensordict import TensorDict
 
 from hlc.algorithms.teacher_student_actor import ENCODER_SETS, TeacherStudentActor
@@ -26,6 +26,7 @@ class TeacherStudentPPO(PPO):
     ``L_rec = mean_rows ||l_student - stopgrad(l_teacher)||^2`` (squared norm summed over the
     latent, averaged over the rollout's rows) updates the student encoder only, with its own
     Adam optimizer. The group of a row is its ``role`` observation (0 teacher, 1 student).
+    The KL-adaptive learning rate and the normalizer updates use every row.
 
     Args (besides rsl-rl's PPO ones):
         normalize_advantage_per_group: Normalize advantages within each group (else over all).
@@ -235,6 +236,12 @@ class TeacherStudentPPO(PPO):
                 loss = self.reconstruction_loss(obs[idx])
                 self.rec_optimizer.zero_grad()
                 loss.backward()
+                if self.is_multi_gpu:
+                    reduce_gradients_in_buckets(
+                        actor.student_encoder.parameters(),
+                        self.gpu_world_size,
+                        self.grad_reduce_bucket_mb,
+                    )
                 self.rec_optimizer.step()
                 total += loss.item()
                 count += 1

@@ -86,6 +86,8 @@ def run_two_stage(
     out_dir: str,
     device: str = "cpu",
     log: bool = False,
+    runner_class: type[OnPolicyRunner] = OnPolicyRunner,
+    distillation_runner_class: type[OnPolicyRunner] = DistillationRunner,
 ) -> TwoStageResult:
     """Train the two-stage baseline and write both checkpoints under ``out_dir``.
 
@@ -98,6 +100,12 @@ def run_two_stage(
         out_dir: Folder of the checkpoints (and of the TensorBoard logs if ``log``).
         device: Torch device.
         log: Write rsl-rl logs and periodic checkpoints under ``out_dir/teacher|student``.
+        runner_class: Runner of stage 1 (an ``OnPolicyRunner`` subclass, e.g. with a
+            progress bar); constructed as ``runner_class(env, train_cfg, log_dir, device)``.
+        distillation_runner_class: Runner of stage 2 (rsl-rl's ``DistillationRunner`` or a
+            subclass with the same constructor).
+
+    The two final checkpoints are written atomically (temporary file, then rename).
     """
     if teacher_iterations < 1 or student_iterations < 1:
         raise ValueError(
@@ -109,21 +117,25 @@ def run_two_stage(
 
     torch.manual_seed(cfg.seed)
     teacher_env = make_env(1.0)
-    runner = OnPolicyRunner(
-        teacher_env, cfgs.teacher, os.path.join(out_dir, "teacher") if log else None, device
-    )
+    teacher_log = os.path.join(out_dir, "teacher") if log else None
+    runner = runner_class(teacher_env, cfgs.teacher, teacher_log, device)
     runner.learn(teacher_iterations)
-    teacher_ckpt = os.path.join(out_dir, "teacher.pt")
-    runner.save(teacher_ckpt)
+    teacher_ckpt = _save_atomic(runner, os.path.join(out_dir, "teacher.pt"))
 
     torch.manual_seed(cfg.seed)
     student_env = make_env(0.0)
-    distill = DistillationRunner(
-        student_env, cfgs.student, os.path.join(out_dir, "student") if log else None, device
-    )
+    student_log = os.path.join(out_dir, "student") if log else None
+    distill = distillation_runner_class(student_env, cfgs.student, student_log, device)
     distill.load(teacher_ckpt, map_location=device)
     init_student_from_teacher(distill.alg.get_policy(), distill.alg.teacher)  # type: ignore[arg-type]
     distill.learn(student_iterations)
-    student_ckpt = os.path.join(out_dir, "student.pt")
-    distill.save(student_ckpt)
+    student_ckpt = _save_atomic(distill, os.path.join(out_dir, "student.pt"))
     return TwoStageResult(teacher_ckpt, student_ckpt)
+
+
+def _save_atomic(runner: OnPolicyRunner, path: str) -> str:
+    """Save the runner's checkpoint to a temporary file, then rename it to ``path``."""
+    tmp = os.path.join(os.path.dirname(path), f".{os.path.basename(path)}.tmp{os.getpid()}")
+    runner.save(tmp)
+    os.replace(tmp, path)
+    return path
