@@ -6,6 +6,7 @@ physics). The environment and training code use only :class:`LowLevel`.
 """
 
 from hlc.lowlevel.base import (
+    ARM_READY,
     EE_SITE,
     V_X_RANGE,
     YAW_RATE_RANGE,
@@ -15,9 +16,11 @@ from hlc.lowlevel.base import (
 )
 from hlc.lowlevel.command_frame import CommandFrame, ReachSet
 from hlc.lowlevel.kinematic import KinematicConfig, KinematicLowLevel
+from hlc.lowlevel.qp import QPLowLevel
 from hlc.lowlevel.registry import LOWLEVELS, make_lowlevel, register
 
 __all__ = [
+    "ARM_READY",
     "EE_SITE",
     "LOWLEVELS",
     "V_X_RANGE",
@@ -28,6 +31,7 @@ __all__ = [
     "LowLevel",
     "LowLevelCommand",
     "LowLevelStatus",
+    "QPLowLevel",
     "ReachSet",
     "make_lowlevel",
     "register",

@@ -29,6 +29,11 @@ YAW_RATE_RANGE = (-1.0, 1.0)
 #: Frame whose pose :meth:`LowLevel.ee_pose` reports and the EE command moves: the
 #: gripper's fixed part (the upper jaw's motion does not move it).
 EE_SITE = c.GRIPPER_STATOR_FRAME
+#: Arm joint angles [rad] both backends reset to: the EE 0.57 m ahead of the base and
+#: 0.88 m above the ground, fingers pitched ~33 deg down, every joint away from its
+#: limits (the SRDF home pose folds the arm into a singular corner on two joint limits,
+#: out of which a differential IK cannot unfold it).
+ARM_READY = (0.0, 1.2, -0.6, 0.0, 0.0, 0.0)
 #: Fall rule: base origin below this height in [m] above the terrain under it, or base
 #: z axis tilted more than this angle in [rad] from the world's vertical.
 FALL_HEIGHT = 0.22
@@ -195,7 +200,7 @@ class LowLevel(ABC):
         mujoco.mj_objectVelocity(
             data.model,
             data,
-            mujoco.mjtObj.mjOBJ_BODY,
+            mujoco.mjtObj.mjOBJ_XBODY,  # the body frame (mjOBJ_BODY: inertial frame)
             self._base_body,
             self._vel6,
             1,

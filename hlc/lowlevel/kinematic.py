@@ -33,7 +33,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
-from hlc.lowlevel.base import LowLevel, LowLevelCommand, LowLevelStatus
+from hlc.lowlevel.base import ARM_READY, LowLevel, LowLevelCommand, LowLevelStatus
 from hlc.lowlevel.command_frame import CommandFrame, ReachSet, rz
 from hlc.lowlevel.registry import register
 from robots.b1z1 import constants as c
@@ -70,7 +70,7 @@ class KinematicConfig:
     """Error gain in [1/s] of the posture task."""
     ee_weight: tuple[float, ...] = (30.0, 30.0, 30.0, 3.0, 3.0, 3.0)
     """EE task weights ``[x, y, z, rx, ry, rz]`` (world rows)."""
-    base_weight: tuple[float, ...] = (10.0, 10.0, 0.3, 10.0, 0.3, 10.0)
+    base_weight: tuple[float, ...] = (100.0, 100.0, 0.3, 100.0, 0.3, 100.0)
     """Base task weights ``[fwd, lat, z, roll, pitch, yaw]`` in full-body mode."""
     locked_weight: float = 1000.0
     """Base height and pitch weight when ``non_full_body`` locks them."""
@@ -78,6 +78,8 @@ class KinematicConfig:
     """Weight of the walking feet's position tasks."""
     posture_weight: float = 0.02
     """Posture task weight (legs and arm); the gripper joint is held by the IK."""
+    arm_ready: tuple[float, ...] = ARM_READY
+    """Arm joint angles [rad] at reset (see :data:`hlc.lowlevel.base.ARM_READY`)."""
     base_height: float = c.STAND_BASE_HEIGHT
     """Nominal base height in [m] above the terrain."""
     moving_threshold: float = 0.02
@@ -172,10 +174,10 @@ class KinematicLowLevel(LowLevel):
         shoulder = robot.frame_placement(robot.frame_id("link01")).translation.copy()
         shoulder[2] -= base0[2] - cfg.base_height
         self.frame = CommandFrame(shoulder - np.r_[base0[:2], 0.0])
+        self._arm_q = [pin_model.joints[pin_model.getJointId(j)].idx_q for j in c.ARM_JOINTS]
         self._limb_q = np.array(
             [pin_model.joints[pin_model.getJointId(j)].idx_q for j in SERVO_JOINTS[6:]]
         )
-        self._bound: dict[int, tuple] = {}
         self.q = self.q_stand.copy()
         self.non_full_body = False
         self._servo_q = np.zeros(len(SERVO_JOINTS))
@@ -196,7 +198,7 @@ class KinematicLowLevel(LowLevel):
         )
 
     def bind(self, scene: Scene) -> None:
-        """Bind to ``scene``'s model (addresses cached per model)."""
+        """Bind to ``scene``'s model (a kinematic scene with this ``physics_dt``)."""
         m = scene.model
         if not scene.extras.get("kinematic"):
             raise ValueError("KinematicLowLevel needs a scene from its build_scene")
@@ -204,25 +206,18 @@ class KinematicLowLevel(LowLevel):
             raise ValueError(
                 f"scene timestep {m.opt.timestep} differs from physics_dt {self.physics_dt}"
             )
-        key = id(m)
-        if key not in self._bound:
-            acts = [m.actuator(j) for j in SERVO_JOINTS]
-            actadr = np.array([int(m.actuator_actadr[a.id]) for a in acts])
-            act_ids = np.array([a.id for a in acts])
-            lag = -m.actuator_biasprm[act_ids, 2] / m.actuator_gainprm[act_ids, 0]
-            qadr = np.array([int(m.joint(j).qposadr[0]) for j in SERVO_JOINTS])
-            vadr = np.array([int(m.joint(j).dofadr[0]) for j in SERVO_JOINTS])
-            grip = m.actuator(c.GRIPPER_JOINT).id
-            self._bound[key] = (m, act_ids, actadr, lag, qadr, vadr, grip)
-        (
-            self._model,
-            self._act_ids,
-            self._actadr,
-            self._lag,
-            self._qadr_s,
-            self._vadr_s,
-            self._grip_act,
-        ) = self._bound[key][:7]
+        # ~0.1 ms: redone on every bind (pooled scenes are copied per episode, so a
+        # cache keyed by model would grow without bound)
+        acts = [m.actuator(j) for j in SERVO_JOINTS]
+        self._model = m
+        self._act_ids = np.array([a.id for a in acts])
+        self._actadr = np.array([int(m.actuator_actadr[i]) for i in self._act_ids])
+        self._lag = -m.actuator_biasprm[self._act_ids, 2] / m.actuator_gainprm[self._act_ids, 0]
+        self._qadr_s = np.array([int(m.joint(j).qposadr[0]) for j in SERVO_JOINTS])
+        self._vadr_s = np.array([int(m.joint(j).dofadr[0]) for j in SERVO_JOINTS])
+        self._grip_act = m.actuator(c.GRIPPER_JOINT).id
+        self._grip_vadr = int(m.joint(c.GRIPPER_JOINT).dofadr[0])
+        self._grip_actadr = int(m.actuator_actadr[self._grip_act])
         self._bind_readouts(scene)
         self._height_at = scene.info.terrain.height_at
 
@@ -267,6 +262,8 @@ class KinematicLowLevel(LowLevel):
         quat = pin.Quaternion(rz(yaw))
         q[3:7] = quat.x, quat.y, quat.z, quat.w
         q[self._grip_q] = c.GRIPPER_OPEN
+        for idx, val in zip(self._arm_q, self.cfg.arm_ready, strict=True):
+            q[idx] = val
         self.q = q
         self.posture.set_target(q)
         robot = self.robot
@@ -279,9 +276,9 @@ class KinematicLowLevel(LowLevel):
         data.qpos[self._qadr_s] = self._servo_q
         data.qvel[self._vadr_s] = 0.0
         data.qpos[self._gripper_qadr] = c.GRIPPER_OPEN
-        data.qvel[int(m.joint(c.GRIPPER_JOINT).dofadr[0])] = 0.0
+        data.qvel[self._grip_vadr] = 0.0
         data.act[self._actadr] = self._servo_q
-        data.act[int(m.actuator_actadr[self._grip_act])] = c.GRIPPER_OPEN
+        data.act[self._grip_actadr] = c.GRIPPER_OPEN
         data.ctrl[:] = 0.0
         data.ctrl[self._grip_act] = -GRIPPER_SPEED
         self._walking = False
