@@ -111,7 +111,8 @@ class LowLevelStatus:
         status: ``"ok"``, ``"qp_failed"`` (a QP failed at least once; the backend used
             its safe fallback), ``"ik_failed"`` (kinematic backend: the IK QP failed, the
             posture was held) or ``"fallen"``.
-        info: backend diagnostics (counts, timings).
+        info: backend diagnostics: failure counts, ``body_contact`` (the trunk or a leg
+            touches something at the step's end, see :meth:`LowLevel.body_contact`).
     """
 
     ok: bool
@@ -184,6 +185,13 @@ class LowLevel(ABC):
         self._ee_site = m.site(EE_SITE).id
         self._height_at = scene.info.terrain.height_at if scene.info is not None else None
         self._vel6 = np.zeros(6)
+        # trunk, leg and foot geoms touching anything but the terrain: "body contacts"
+        names = [m.geom(i).name for i in range(m.ngeom)]
+        self._body_geom = np.array(
+            [n == "trunk_0" or n.split("_")[0] in c.LEGS for n in names] + [False]
+        )
+        terrain = set(scene.info.terrain.geom_names) if scene.info is not None else set()
+        self._terrain_geom = np.array([n in terrain for n in names] + [False])
 
     # ------------------------------------------------------------------ read-outs
     def joint_state(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
@@ -216,6 +224,20 @@ class LowLevel(ABC):
         """Return the gripper opening in [0, 1]: 0 closed, 1 at ``constants.GRIPPER_OPEN``."""
         q = float(data.qpos[self._gripper_qadr])
         return min(max((q - c.GRIPPER_CLOSED) / (c.GRIPPER_OPEN - c.GRIPPER_CLOSED), 0.0), 1.0)
+
+    def body_contact(self, data: mujoco.MjData) -> bool:
+        """Return whether the trunk, a leg or a foot touches anything but the terrain.
+
+        For example the robot walked into the table or pushes the object with a leg.
+        """
+        if data.ncon == 0:
+            return False
+        g = data.contact.geom  # (ncon, 2); -1 for flex contacts, hence the False pad
+        body, terrain = self._body_geom[g], self._terrain_geom[g]
+        hit = (body[:, 0] & ~terrain[:, 1] & ~body[:, 1]) | (
+            body[:, 1] & ~terrain[:, 0] & ~body[:, 0]
+        )
+        return bool(hit.any())
 
     def fallen(self, data: mujoco.MjData) -> bool:
         """Return whether the robot has fallen.

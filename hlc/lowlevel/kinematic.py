@@ -89,6 +89,10 @@ class KinematicConfig:
     reach_locked: ReachSet = ReachSet((0.08, 0.55), (0.40, 1.0))
     """Arm-only reach set (``non_full_body``): the workspace lower bound of SPEC.md."""
 
+    resync_tolerance: tuple[float, float] = (0.02, 0.1)
+    """Servo lag in [m] (base position) and [rad] (other joints) beyond which the IK
+    restarts from the measured configuration (see :meth:`KinematicLowLevel._resync`)."""
+
     def __post_init__(self) -> None:
         for name in ("physics_dt", "ik_dt", "ik_gain", "posture_gain", "base_height"):
             value = getattr(self, name)
@@ -114,6 +118,16 @@ class _KinematicsModel(RobotModel):
         self.tick += 1
         self._jac.clear()
         self._drift.clear()
+
+
+def _ry(a: float) -> np.ndarray:
+    c_, s_ = np.cos(a), np.sin(a)
+    return np.array([[c_, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c_]])
+
+
+def _rx(a: float) -> np.ndarray:
+    c_, s_ = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c_, -s_], [0.0, s_, c_]])
 
 
 def _ypr(rot: np.ndarray) -> tuple[float, float, float]:
@@ -287,6 +301,33 @@ class KinematicLowLevel(LowLevel):
         self._ik_failures = 0
         mujoco.mj_forward(m, data)
 
+    def _resync(self, data: mujoco.MjData, expected: np.ndarray) -> bool:
+        """Restart the IK from the measured joints where the servos were held back.
+
+        When a servo lags its target by more than ``resync_tolerance`` (the table stops
+        the base, the object blocks the arm), the IK state and the servo ramps restart
+        from the measured configuration and the command frame moves with the base, so
+        targets do not wind up behind an obstacle. Returns whether it resynced.
+        """
+        measured = data.qpos[self._qadr_s]
+        dev = measured - expected
+        tol_m, tol_rad = self.cfg.resync_tolerance
+        if np.abs(dev[:3]).max() <= tol_m and np.abs(dev[3:]).max() <= tol_rad:
+            return False
+        frame = self.frame
+        frame.xy = frame.xy + dev[:2]
+        frame.yaw += float(dev[3])
+        yaw, pitch, roll = measured[3:6]
+        rot = rz(yaw) @ _ry(pitch) @ _rx(roll)
+        quat = pin.Quaternion(rot)
+        q = self.q.copy()
+        q[:3] = measured[:3]
+        q[3:7] = quat.x, quat.y, quat.z, quat.w
+        q[self._limb_q] = measured[6:]
+        self.q = q
+        expected[:] = measured
+        return True
+
     def _ik_update(self, command: LowLevelCommand, dt: float) -> bool:
         """Advance the IK state by ``dt`` [s]; return whether the QP solved."""
         # Targets at the interval's start with their velocity fed forward: the IK state
@@ -354,9 +395,12 @@ class KinematicLowLevel(LowLevel):
         done = 0
         start = self._servo_q
         nxt = start.copy()
+        resyncs = 0
         while done < n:
             k = min(self._k, n - done)
             dt = k * self.physics_dt
+            if self._resync(data, start):
+                resyncs += 1
             if not self._ik_update(command, dt):
                 failures += 1
             self._servo_targets(self.q, nxt)
@@ -371,7 +415,12 @@ class KinematicLowLevel(LowLevel):
         data.ctrl[self._act_ids] = 0.0
         mujoco.mj_forward(m, data)
         self._ik_failures += failures
-        info = {"ik_failures": failures, "walking": self._walking}
+        info = {
+            "ik_failures": failures,
+            "resyncs": resyncs,
+            "walking": self._walking,
+            "body_contact": self.body_contact(data),
+        }
         if self.fallen(data):
             return LowLevelStatus(False, "fallen", info)
         if failures:

@@ -122,7 +122,11 @@ class QPLowLevel(LowLevel):
             self._target = out.ee_target
             projected = out.projected
         mujoco.mj_forward(m, data)
-        info = {"qp_failures": failures, "projected": projected}
+        info = {
+            "qp_failures": failures,
+            "projected": projected,
+            "body_contact": self.body_contact(data),
+        }
         if self.fallen(data):
             return LowLevelStatus(False, "fallen", info)
         if failures:

@@ -7,13 +7,14 @@ arguments, but
 - the base's free joint is replaced by six joints on the ``base`` body, in this order:
   slides along world x, y, z, then hinges yaw (z), pitch (y), roll (x), so the base
   rotation is ``Rz(yaw) Ry(pitch) Rx(roll)`` (:data:`BASE_JOINTS`);
-- every base, leg and arm joint has a stiff *ramp servo*: a MuJoCo integrator actuator
-  whose activation is the position target, ``ctrl`` its velocity [rad/s] or [m/s]
-  (``force = kp (act - q) - kv qdot``): a controller that sets ``act`` at the start of
-  an interval and ``ctrl`` to the interval's target velocity gets linearly
-  interpolated targets inside ``mj_step(model, data, n)``. Gains put every joint at
-  the natural frequency ``omega = servo_bandwidth / timestep`` (critically damped) on
-  the diagonal of the mass matrix at the stand pose;
+- every base, leg and arm joint has a stiff, force-limited *ramp servo*: a MuJoCo
+  integrator actuator whose activation is the position target and ``ctrl`` its
+  velocity [rad/s] or [m/s] (``force = kp (act - q) - kv qdot``); a controller that sets
+  ``act`` at the start of an interval and ``ctrl`` to the interval's target velocity
+  gets linearly interpolated targets inside ``mj_step(model, data, n)``. Gains put
+  every joint at the natural frequency ``omega = servo_bandwidth / timestep``
+  (critically damped) on the diagonal of the mass matrix at the stand pose; forces are
+  capped at the URDF effort limits (legs, arm) and :data:`BASE_FORCE_LIMITS`;
 - every robot body is gravity-compensated (``gravcomp = 1``): no sag under the servos;
 - the gripper keeps a torque-capped servo (cap :data:`robots.b1z1.gripper.SQUEEZE_TORQUE`)
   whose target ramps at :data:`GRIPPER_SPEED` between open and closed (``ctrl`` is
@@ -62,6 +63,10 @@ GRIPPER_SPEED = 3.0
 GRIPPER_KP, GRIPPER_KV = 20.0, 0.5
 #: Default physics step in [s] of the kinematic scene.
 TIMESTEP = 0.005
+#: Force limits of the base servos, [N] (x, y, z) and [N m] (yaw, pitch, roll): about
+#: what the B1's feet could push with, so a table or an object stops the base rather
+#: than being driven through. Leg and arm servos are capped at the URDF effort limits.
+BASE_FORCE_LIMITS = (400.0, 400.0, 1000.0, 200.0, 200.0, 200.0)
 
 
 @functools.cache
@@ -97,7 +102,7 @@ def _set_gains(act: mujoco.MjsActuator, kp: float, kv: float) -> None:
     act.biasprm = bias.tolist()
 
 
-def _kinematic_robot(spec: mujoco.MjSpec) -> None:
+def _kinematic_robot(spec: mujoco.MjSpec, base_force_limits: tuple[float, ...]) -> None:
     """Turn the free-base torque-driven robot in ``spec`` into the servo-driven one."""
     base = spec.body(c.BASE_BODY)
     spec.delete(base.first_joint())  # the free joint
@@ -117,9 +122,16 @@ def _kinematic_robot(spec: mujoco.MjSpec) -> None:
             j.limited = mujoco.mjtLimited.mjLIMITED_FALSE
     # Actuators: the motors become ramp servos; the base gets its own.
     motors = {a.name: a for a in spec.actuators}
+    limits = dict(zip(BASE_JOINT_NAMES, base_force_limits, strict=True))
     for name in SERVO_JOINTS:
-        act = motors.pop(name, None) or spec.add_actuator()
+        act = motors.pop(name, None)
+        if act is not None:
+            limits[name] = float(act.ctrlrange[1])  # the motor's effort limit
+        else:
+            act = spec.add_actuator()
         _ramp_servo(act, name)
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = [-limits[name], limits[name]]
     grip = motors.pop(c.GRIPPER_JOINT)
     _ramp_servo(grip, c.GRIPPER_JOINT)
     grip.actlimited = mujoco.mjtLimited.mjLIMITED_TRUE
@@ -165,6 +177,7 @@ def build_kinematic_scene(
     timestep: float = TIMESTEP,
     gripper: GripperParams | None = None,
     servo_bandwidth: float = 0.4,
+    base_force_limits: tuple[float, ...] = BASE_FORCE_LIMITS,
 ) -> Scene:
     """Build the kinematic B1 + Z1 scene (arguments as :func:`robots.b1z1.build_scene`).
 
@@ -178,6 +191,7 @@ def build_kinematic_scene(
         timestep: physics step in [s].
         gripper: jaw-pad contact parameters.
         servo_bandwidth: servo natural frequency times the timestep (stable below ~1).
+        base_force_limits: force limits of the six base servos, [N] and [N m].
 
     Returns:
         The scene; ``scene.bridge`` maps the limbs only (a fixed-base Pinocchio model),
@@ -195,13 +209,16 @@ def build_kinematic_scene(
     table_xy = tuple(check_finite("table_xy", table_xy).reshape(2).tolist())
     check_range("timestep", timestep, 1e-4, 0.02)
     check_range("servo_bandwidth", servo_bandwidth, 0.01, 1.0)
+    base_force_limits = tuple(check_finite("base_force_limits", base_force_limits).reshape(6))
+    if min(base_force_limits) <= 0:
+        raise ValueError(f"base_force_limits must be > 0; got {base_force_limits}")
 
     # The same sequence as build_scene, so the same seed gives the same scene content.
     rng = np.random.default_rng(seed)
     spec = robot_spec(gripper, timestep)
     spec.option.ccd_tolerance = 1e-8
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    _kinematic_robot(spec)
+    _kinematic_robot(spec, base_force_limits)
     info = scn.add_scene(
         spec,
         terrain=terrain,

@@ -131,6 +131,7 @@ def test_smoke_shapes_and_finite(backend):
         assert np.isfinite(x).all()
     assert 0.0 <= ll.gripper_opening(data) <= 1.0
     assert not ll.fallen(data)
+    assert status.info["body_contact"] is False
     with pytest.raises(ValueError, match="duration must be finite"):
         ll.step(data, LowLevelCommand(), math.nan)
 
@@ -262,3 +263,22 @@ def test_kinematic_grasps_and_lifts_an_object():
     _drive(ll, data, grasp + [0, 0, 0.10], rot, gripper=1.0, settle=10)
     assert data.xpos[body][2] - z0 == pytest.approx(0.10, abs=0.01)
     assert ll.gripper_opening(data) < 0.5
+
+
+def test_kinematic_table_stops_the_base():
+    # measured: the front feet meet the pedestal at base x ~0.5 m, the calves the top's
+    # edge (x 0.73 m) at ~0.72 m; without force-limited servos the base went through
+    ll = make_lowlevel("kinematic")
+    scene = ll.build_scene("plane", 0.3, None, 0)
+    ll.bind(scene)
+    data = _new_data(scene, ll)
+    contact = False
+    for _ in range(40):
+        status = ll.step(data, LowLevelCommand(v_x=0.4), 0.1)
+        contact |= status.info["body_contact"]
+    assert contact and status.info["resyncs"] > 0
+    pos, _ = ll.base_pose(data)
+    assert pos[0] < 0.8  # told to walk 1.6 m
+    # no wind-up: backing off moves the base back at once
+    _run(ll, data, LowLevelCommand(v_x=-0.4), 1.0)
+    assert ll.base_pose(data)[0][0] < pos[0] - 0.3
