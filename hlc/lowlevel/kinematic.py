@@ -1,6 +1,6 @@
 """KinematicLowLevel: ideal whole-body tracking from wbc_qp's differential IK.
 
-For fast, cheap high-level training. At ``ik_dt`` (50 Hz by default) a
+For fast, cheap high-level training. At ``ik_dt`` (40 Hz by default) a
 :class:`wbc_qp.DifferentialIKQP` over the floating-base model solves for the
 whole-body velocity with these tasks (base rows in the heading frame
 ``[fwd, lat, z, roll, pitch, yaw]``):
@@ -51,6 +51,7 @@ from wbc_qp import (
     PointContact,
     PostureTask,
     ProxQPSolver,
+    QPProblem,
     RobotModel,
 )
 
@@ -61,11 +62,12 @@ class KinematicConfig:
 
     physics_dt: float = 0.005
     """Physics step in [s] of the kinematic scene."""
-    ik_dt: float = 0.02
-    """Period in [s] of the differential-IK update (a multiple of ``physics_dt``)."""
-    ik_gain: float = 30.0
-    """Error feedback gain in [1/s] of the EE, base and feet tasks (``ik_gain * ik_dt``
-    of an error is corrected per update)."""
+    ik_dt: float = 0.025
+    """Period in [s] of the differential-IK update (a multiple of ``physics_dt``):
+    40 Hz, four updates per 0.1 s high-level step."""
+    ik_correction: float = 0.6
+    """Fraction of the EE, base and feet task errors corrected per IK update (the
+    tasks' error gain is ``ik_correction / ik_dt`` in [1/s])."""
     posture_gain: float = 2.0
     """Error gain in [1/s] of the posture task."""
     ee_weight: tuple[float, ...] = (30.0, 30.0, 30.0, 3.0, 3.0, 3.0)
@@ -94,7 +96,9 @@ class KinematicConfig:
     restarts from the measured configuration (see :meth:`KinematicLowLevel._resync`)."""
 
     def __post_init__(self) -> None:
-        for name in ("physics_dt", "ik_dt", "ik_gain", "posture_gain", "base_height"):
+        if not (0 < self.ik_correction <= 1):
+            raise ValueError(f"ik_correction must be in (0, 1]; got {self.ik_correction}")
+        for name in ("physics_dt", "ik_dt", "posture_gain", "base_height"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0; got {value}")
@@ -153,16 +157,17 @@ class KinematicLowLevel(LowLevel):
         self.cfg = cfg
         self.physics_dt = cfg.physics_dt
         self._k = round(cfg.ik_dt / cfg.physics_dt)
+        gain = cfg.ik_correction / cfg.ik_dt
         pin_model = load_pinocchio()
         robot = _KinematicsModel(pin_model, actuated_joints=c.ACTUATED_JOINTS)
         self.robot = robot
         self.q_stand = stand_configuration(pin_model)
         robot.update(self.q_stand, np.zeros(robot.nv))
         self.ee = FrameTask(
-            robot, c.GRIPPER_STATOR_FRAME, cfg.ee_weight[:3], cfg.ee_weight[3:], ik_gain=cfg.ik_gain
+            robot, c.GRIPPER_STATOR_FRAME, cfg.ee_weight[:3], cfg.ee_weight[3:], ik_gain=gain
         )
-        self.base = BaseTask(robot, c.BASE_FRAME, cfg.base_weight, ik_gain=cfg.ik_gain)
-        self.feet = [FramePositionTask(robot, f, 0.0, ik_gain=cfg.ik_gain) for f in c.FOOT_FRAMES]
+        self.base = BaseTask(robot, c.BASE_FRAME, cfg.base_weight, ik_gain=gain)
+        self.feet = [FramePositionTask(robot, f, 0.0, ik_gain=gain) for f in c.FOOT_FRAMES]
         w = np.full(robot.nv - 6, cfg.posture_weight)
         self._grip_v = pin_model.joints[pin_model.getJointId(c.GRIPPER_JOINT)].idx_v
         self._grip_q = pin_model.joints[pin_model.getJointId(c.GRIPPER_JOINT)].idx_q
@@ -173,9 +178,10 @@ class KinematicLowLevel(LowLevel):
         for f in c.FOOT_FRAMES:
             contact = PointContact(robot, f)
             contacts.append(contact)
-        self.ik = DifferentialIKQP(
-            robot, [self.ee, self.base, self.posture, *self.feet], contacts, dt=cfg.ik_dt
-        )
+        self._tasks_stand = [self.ee, self.base, self.posture]
+        self._tasks_walk = [*self._tasks_stand, *self.feet]
+        self.ik = DifferentialIKQP(robot, list(self._tasks_stand), contacts, dt=cfg.ik_dt)
+        self._kkt: dict[int, np.ndarray] = {}
         self.solver = ProxQPSolver()
         # Stand footprint: feet relative to the base, heading frame (x, y).
         base0 = robot.frame_placement(robot.frame_id(c.BASE_FRAME)).translation
@@ -298,6 +304,7 @@ class KinematicLowLevel(LowLevel):
         self._walking = False
         for task in self.feet:
             task.set_weight(0.0)
+        self.ik.tasks = self._tasks_stand
         self._ik_failures = 0
         mujoco.mj_forward(m, data)
 
@@ -327,6 +334,31 @@ class KinematicLowLevel(LowLevel):
         self.q = q
         expected[:] = measured
         return True
+
+    def _solve(self, problem: QPProblem) -> np.ndarray | None:
+        """Solve the IK QP: the equality-constrained optimum if it is inside the bounds.
+
+        That optimum is one linear solve of the KKT system (~50 us against ~100 us
+        for a warm-started ProxQP); when it violates a joint position or velocity
+        bound, ProxQP solves the bounded problem. Returns None when ProxQP fails.
+        """
+        n, m = problem.n, problem.A.shape[0]
+        if problem.C.shape[0] == 0:
+            K = self._kkt.get(m)
+            if K is None:
+                K = self._kkt[m] = np.zeros((n + m, n + m))
+            K[:n, :n] = problem.H
+            K[:n, n:] = problem.A.T
+            K[n:, :n] = problem.A
+            rhs = np.concatenate((-problem.g, problem.b))
+            try:
+                x = np.linalg.solve(K, rhs)[:n]
+            except np.linalg.LinAlgError:
+                x = None
+            if x is not None and (x >= problem.lb).all() and (x <= problem.ub).all():
+                return x
+        sol = self.solver.solve(problem)
+        return sol.x if sol.ok else None
 
     def _ik_update(self, command: LowLevelCommand, dt: float) -> bool:
         """Advance the IK state by ``dt`` [s]; return whether the QP solved."""
@@ -361,6 +393,7 @@ class KinematicLowLevel(LowLevel):
             weight = cfg.foot_weight if walking else 0.0
             for task in self.feet:
                 task.set_weight(weight)
+            self.ik.tasks = self._tasks_walk if walking else self._tasks_stand
             self._walking = walking
         if walking:
             for i, task in enumerate(self.feet):
@@ -371,11 +404,10 @@ class KinematicLowLevel(LowLevel):
                 fv[0] = v_world[0] - w * rel[i, 1]
                 fv[1] = v_world[1] + w * rel[i, 0]
                 fv[2] = 0.0
-        sol = self.solver.solve(self.ik.build(self._no_contacts if walking else None))
+        v = self._solve(self.ik.build(self._no_contacts if walking else None))
         frame.integrate(v_x, w, dt)
-        if not sol.ok:
+        if v is None:
             return False
-        v = sol.x
         v[self._grip_v] = 0.0
         self.q = pin.integrate(robot.model, self.q, v * dt)
         return True

@@ -18,6 +18,7 @@ from robots.b1z1 import constants as c
 from robots.b1z1 import gripper as gp
 
 BACKENDS = sorted(LOWLEVELS)
+CFG: dict[str, dict] = {}
 #: Per-backend tolerances: EE tracking after a 2 cm + 2 cm delta [m], base drift over
 #: 0.5 s standing after a 0.5 s settle [m], and forward distance of 1 s at 0.4 m/s [m].
 TOL = {
@@ -32,7 +33,7 @@ R_DOWN = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 @pytest.fixture(scope="module", params=BACKENDS)
 def backend(request):
     """A backend with its scene built and bound (plane, 0.3 m table, seeded object)."""
-    ll = make_lowlevel(request.param)
+    ll = make_lowlevel(request.param, **CFG.get(request.param, {}))
     scene = ll.build_scene("plane", 0.3, "cuboidal", 5)
     ll.bind(scene)
     return ll, scene
@@ -40,7 +41,7 @@ def backend(request):
 
 @pytest.fixture(scope="module")
 def kinematic():
-    ll = make_lowlevel("kinematic")
+    ll = make_lowlevel("kinematic", **CFG.get("kinematic", {}))
     scene = ll.build_scene("plane", 0.0, None, 0)
     ll.bind(scene)
     return ll, scene
@@ -232,7 +233,7 @@ def test_kinematic_low_target_needs_the_full_body(kinematic, non_full_body):
 def test_kinematic_grasps_and_lifts_an_object():
     # measured (seed 5, a 4.4 cm x 5.6 cm x 3.3 cm box of 0.22 kg): rise 0.099 m,
     # 1.7 mm slip in the hand over the lift; ~2 s
-    ll = make_lowlevel("kinematic")
+    ll = make_lowlevel("kinematic", **CFG.get("kinematic", {}))
     scene = ll.build_scene("plane", 0.3, "cuboidal", 5)
     ll.bind(scene)
     m = scene.model
@@ -268,7 +269,7 @@ def test_kinematic_grasps_and_lifts_an_object():
 def test_kinematic_table_stops_the_base():
     # measured: the front feet meet the pedestal at base x ~0.5 m, the calves the top's
     # edge (x 0.73 m) at ~0.72 m; without force-limited servos the base went through
-    ll = make_lowlevel("kinematic")
+    ll = make_lowlevel("kinematic", **CFG.get("kinematic", {}))
     scene = ll.build_scene("plane", 0.3, None, 0)
     ll.bind(scene)
     data = _new_data(scene, ll)
