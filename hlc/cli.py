@@ -1,7 +1,14 @@
-"""The ``hlc`` command line: typed config dataclasses turned into subcommands by tyro."""
+"""The ``hlc`` command line: typed config dataclasses turned into subcommands by tyro.
+
+- ``hlc train``: concurrent teacher-student PPO (or the two-stage baseline) on a backend;
+- ``hlc eval``: success tables (95 % intervals) by category, height, distance, terrain;
+- ``hlc play``: one episode to MP4/GIF, or the MuJoCo viewer;
+- ``hlc demo``: stand the robot in a scene and render it.
+"""
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 from typing import Annotated
@@ -9,24 +16,72 @@ from typing import Annotated
 import tyro
 
 from hlc.demo import DemoConfig
+from hlc.training.evaluate import EvalConfig
+from hlc.training.play import PlayConfig
+from hlc.training.train import TrainConfig
+
+
+def _print_eval(doc: dict) -> None:
+    o = doc["overall"]
+    lo, hi = o["ci95"]
+    print(
+        f"success {100 * o['success_rate']:.1f} % (95% CI {100 * lo:.1f}-{100 * hi:.1f}, "
+        f"n={o['n']}), lifted and held {100 * o['lifted_rate']:.1f} %"
+    )
+    for key, rows in doc["tables"].items():
+        cells = ", ".join(f"{r[key]}: {100 * r['success_rate']:.0f}%" for r in rows)
+        print(f"  by {key}: {cells}")
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``hlc`` console script."""
     # Headless rendering: EGL (software Mesa works); must be chosen before MuJoCo loads.
     os.environ.setdefault("MUJOCO_GL", "egl")
-    commands = Annotated[
-        DemoConfig,
-        tyro.conf.subcommand("demo", description="Stand the robot in a scene and render it."),
-    ]
-    cfg = tyro.cli(
-        commands | Annotated[None, tyro.conf.Suppress],
-        args=sys.argv[1:] if argv is None else argv,
-        prog="hlc",
-        description="Hierarchical loco-manipulation for the B1 + Z1.",
+    args = sys.argv[1:] if argv is None else argv
+    commands = (
+        Annotated[
+            TrainConfig,
+            tyro.conf.subcommand(
+                "train", description="Train teacher and student concurrently (PPO + L_rec)."
+            ),
+        ]
+        | Annotated[
+            EvalConfig,
+            tyro.conf.subcommand("eval", description="Evaluate a checkpoint; write tables."),
+        ]
+        | Annotated[
+            PlayConfig,
+            tyro.conf.subcommand("play", description="Render one episode to MP4/GIF."),
+        ]
+        | Annotated[
+            DemoConfig,
+            tyro.conf.subcommand("demo", description="Stand the robot in a scene and render it."),
+        ]
     )
     try:
-        if isinstance(cfg, DemoConfig):
+        cfg = tyro.cli(
+            commands | Annotated[None, tyro.conf.Suppress],
+            args=args,
+            prog="hlc",
+            description="Hierarchical loco-manipulation for the B1 + Z1.",
+        )
+        if isinstance(cfg, TrainConfig):
+            from hlc.training.train import run_train
+
+            summary = run_train(cfg, args[1:])
+            print(json.dumps(summary, indent=2, default=str))
+        elif isinstance(cfg, EvalConfig):
+            from hlc.training.evaluate import run_eval
+
+            doc = run_eval(cfg, args[1:])
+            _print_eval(doc)
+            print(f"wrote {cfg.out}/{cfg.name}.json, .md, _height.png")
+        elif isinstance(cfg, PlayConfig):
+            from hlc.training.play import run_play
+
+            result = run_play(cfg, args[1:])
+            print(json.dumps({k: v for k, v in result.items() if k != "command"}, default=str))
+        elif isinstance(cfg, DemoConfig):
             from hlc.demo import run_demo
 
             run_demo(cfg)

@@ -1,0 +1,146 @@
+"""Typed, frozen configuration of the loco-manipulation environment."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+from robots.scene import OBJECT_CATEGORIES, TERRAINS
+from robots.validation import check_choice, check_int, check_range, check_seed
+
+Backend = Literal["kinematic", "qp"]
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Weights of the staged reward ``r_state + r_varm + r_action`` (SPEC.md) and its helpers.
+
+    The staged terms follow the reference: approach ``min(d_min - d, 0)``, execution
+    ``min(D - D_max, 0)``, completion ``+1``, failure ``-1``. Because the printed staged
+    terms never reward progress (they are 0 at best), a progress term (the decrease of
+    ``d_min`` / increase of ``D_max`` this step, in [m]) is added with ``progress``.
+    """
+
+    approach: float = 1.0
+    """Weight of ``r_arrived = min(d_min - d, 0)`` (d: gripper-object distance in [m])."""
+    execution: float = 1.0
+    """Weight of ``r_doing = min(D - D_max, 0)`` (D: object displacement in [m])."""
+    progress: float = 10.0
+    """Weight of the per-step progress ``(d_min_prev - d_min) + (D_max - D_max_prev)`` in [m]."""
+    completion: float = 1.0
+    """Reward ``r_over`` on success."""
+    failure: float = -1.0
+    """Reward on failure (dropped object, fallen robot, exhausted budget)."""
+    arm_velocity_change: float = 0.02
+    """Weight of ``r_varm = 1 - exp(mean|v_arm,t-1 - v_arm,t|)`` (arm joints, [rad/s])."""
+    action_change: float = 0.02
+    """Weight of ``r_action = 1 - exp(mean|a_t-1 - a_t|)`` (normalized actions)."""
+    facing: float = 0.02
+    """Weight of the auxiliary ``cos`` of the angle between the base heading and the object."""
+    exp_clip: float = 3.0
+    """Clip of the exponent of ``r_varm`` and ``r_action`` (keeps them bounded)."""
+
+    def __post_init__(self) -> None:
+        for name in ("approach", "execution", "progress", "completion", "arm_velocity_change"):
+            check_range(f"rewards.{name}", getattr(self, name), 0.0, 1e3)
+        check_range("rewards.action_change", self.action_change, 0.0, 1e3)
+        check_range("rewards.facing", self.facing, 0.0, 1e3)
+        check_range("rewards.failure", self.failure, -1e3, 0.0)
+        check_range("rewards.exp_clip", self.exp_clip, 1e-3, 20.0)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The high-level task: walk to an object on a table and move it (SPEC.md)."""
+
+    num_envs: int = 16
+    """Number of parallel simulations."""
+    backend: Backend = "kinematic"
+    """Low-level backend that tracks the 9-D command (``hlc.lowlevel.LOWLEVELS``)."""
+    non_full_body: bool = False
+    """Ablation: the low level locks base height and pitch."""
+    seed: int = 0
+    """Seeds the scene pool, every episode's randomization and the sensors."""
+    control_dt: float = 0.1
+    """High-level period in [s] (10 Hz); the decimation is ``control_dt / physics_dt``."""
+    episode_steps: int = 100
+    """Step budget: high-level steps per episode (the reference's 100 attempts)."""
+    teacher_fraction: float = 0.75
+    """Fraction of the envs in the teacher group (the first ``round(f * N)``)."""
+    terrains: tuple[str, ...] = TERRAINS
+    """Terrain types drawn per episode."""
+    categories: tuple[str, ...] = OBJECT_CATEGORIES
+    """Object categories drawn per episode."""
+    table_height_range: tuple[float, float] = (0.0, 0.5)
+    """Table-top height in [m] (0 = object on the ground); 0.6 is the stretch setting."""
+    start_distance_range: tuple[float, float] = (0.0, 0.5)
+    """Distance in [m] of the start from the nominal approach pose."""
+    heading_range: float = 0.5236
+    """Start heading error in [rad] about facing the object (+-30 deg)."""
+    approach_distance: float = 0.75
+    """Nominal base-to-object horizontal distance in [m] of the approach pose."""
+    friction_range: tuple[float, float] = (0.7, 1.3)
+    """Scale on the sliding friction of terrain, table, object and feet."""
+    base_mass_range: tuple[float, float] = (0.9, 1.1)
+    """Scale on the trunk's mass and inertia."""
+    com_offset: float = 0.03
+    """Trunk centre-of-mass offset in [m], uniform in +-this per axis."""
+    pool_size: int = 36
+    """Distinct compiled scenes (terrain x object instance) episodes draw from."""
+    success_displacement: float = 0.1
+    """Object displacement in [m] that counts as success (moved)."""
+    lift_height: float = 0.05
+    """Stricter metric: the object held this high in [m] above its start ..."""
+    lift_hold_steps: int = 5
+    """... for this many consecutive high-level steps."""
+    grasp_distance: float = 0.06
+    """Gripper-object distance in [m] below which the execution stage starts."""
+    drop_depth: float = 0.1
+    """The object counts as dropped when it falls this far in [m] below the table top."""
+    points: int = 64
+    """Points in the student's object cloud."""
+    rewards: RewardConfig = field(default_factory=RewardConfig)
+    """Reward weights."""
+
+    def __post_init__(self) -> None:
+        check_int("num_envs", self.num_envs, 1, 4096)
+        check_choice("backend", self.backend, ("kinematic", "qp"))
+        check_seed("seed", self.seed)
+        check_range("control_dt", self.control_dt, 0.02, 0.5)
+        check_int("episode_steps", self.episode_steps, 1, 100_000)
+        check_range("teacher_fraction", self.teacher_fraction, 0.0, 1.0)
+        for name, values, allowed in (
+            ("terrains", self.terrains, TERRAINS),
+            ("categories", self.categories, OBJECT_CATEGORIES),
+        ):
+            if len(values) == 0:
+                raise ValueError(f"{name} must name at least one of {list(allowed)}")
+            for v in values:
+                check_choice(name, v, allowed)
+        for name, (low, high), bounds in (
+            ("table_height_range", self.table_height_range, (0.0, 0.6)),
+            ("start_distance_range", self.start_distance_range, (0.0, 1.0)),
+            ("friction_range", self.friction_range, (0.1, 5.0)),
+            ("base_mass_range", self.base_mass_range, (0.5, 2.0)),
+        ):
+            check_range(f"{name}[0]", low, *bounds)
+            check_range(f"{name}[1]", high, *bounds)
+            if low > high:
+                raise ValueError(f"{name} must be (low, high) with low <= high; got {(low, high)}")
+        check_range("heading_range", self.heading_range, 0.0, 3.1416)
+        check_range("approach_distance", self.approach_distance, 0.3, 1.5)
+        check_range("com_offset", self.com_offset, 0.0, 0.1)
+        check_int("pool_size", self.pool_size, 1, 10_000)
+        check_range("success_displacement", self.success_displacement, 0.01, 1.0)
+        check_range("lift_height", self.lift_height, 0.0, 0.5)
+        check_int("lift_hold_steps", self.lift_hold_steps, 1, 1000)
+        check_range("grasp_distance", self.grasp_distance, 0.0, 0.5)
+        check_range("drop_depth", self.drop_depth, 0.01, 1.0)
+        check_int("points", self.points, 1, 4096)
+        if not isinstance(self.rewards, RewardConfig):
+            raise ValueError(f"rewards must be a RewardConfig; got {self.rewards!r}")
+
+    @property
+    def num_teacher_envs(self) -> int:
+        """Envs ``[0, num_teacher_envs)`` are the teacher group, the rest the student group."""
+        return int(round(self.teacher_fraction * self.num_envs))

@@ -1,0 +1,458 @@
+"""LocoManipEnv: walk the B1 + Z1 to an object on a table and move it (an rsl-rl ``VecEnv``).
+
+N independent MuJoCo simulations, each driven by its own low-level backend instance
+(``hlc.lowlevel``); the high level acts every ``control_dt`` (10 Hz by default, i.e. a
+decimation of 50 physics steps of 2 ms). Actions are normalized: each of the 9
+components is clipped to [-1, 1] and scaled to the command (:data:`ACTION_SCALE`):
+end-effector deltas +-2 cm and +-0.06 rad per step, v_x +-0.6 m/s, yaw rate +-1 rad/s,
+gripper closed when the last component is > 0.
+
+Episode outcome (``extras["log"]`` when episodes end, and :attr:`last_episodes`):
+- success ("moved"): the object's displacement from its settled start exceeds
+  ``success_displacement`` while it is still on its support;
+- lifted and held (stricter): its lowest point ``lift_height`` above the start for
+  ``lift_hold_steps`` consecutive steps;
+- failures: ``dropped`` (fell ``drop_depth`` below the table top), ``fallen`` (the
+  backend's rule), ``invalid_spawn`` (the object did not settle on its support),
+  ``timeout`` (step budget exhausted; a terminal failure with reward ``failure``, not a
+  bootstrap time-out).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from hlc.env.config import EnvConfig
+from hlc.env.episode import EpisodeSampler, EpisodeSpec, default_sampler
+from hlc.env.observations import (
+    PRIVILEGED_TERMS,
+    ObsTerm,
+    RobotSnapshot,
+    fill,
+    group_dim,
+    proprio_terms,
+)
+from hlc.env.randomization import randomized_model
+from hlc.env.scene_pool import ScenePool
+from hlc.lowlevel import LowLevel, LowLevelCommand, make_lowlevel
+from robots.b1z1 import constants as c
+
+NUM_ACTIONS = 9
+#: Scale from a normalized action in [-1, 1] to the command's units.
+ACTION_SCALE = np.array([0.02, 0.02, 0.02, 0.06, 0.06, 0.06, 0.6, 1.0, 1.0])
+#: The object's settle time in [s] after reset, before its start pose is recorded.
+SETTLE_TIME = 0.04
+#: Horizontal clearance in [m] kept between the robot's start and the table's front edge.
+TABLE_CLEARANCE = 0.6
+OUTCOMES = ("success", "lifted", "dropped", "fallen", "invalid_spawn", "timeout")
+
+
+def _yaw_quat(yaw: float) -> np.ndarray:
+    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, a, b)
+    return out
+
+
+def _quat_mat(q: np.ndarray) -> np.ndarray:
+    m = np.zeros(9)
+    mujoco.mju_quat2Mat(m, np.asarray(q, dtype=float))
+    return m.reshape(3, 3)
+
+
+@dataclasses.dataclass
+class _EnvSlot:
+    """One simulation and its episode's bookkeeping."""
+
+    backend: LowLevel
+    spec: EpisodeSpec | None = None
+    model: mujoco.MjModel | None = None
+    data: mujoco.MjData | None = None
+    sensor: object | None = None
+    object_body: int = -1
+    object_geoms: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
+    support_z: float = 0.0
+    start_obj_pos: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    start_lowest: float = 0.0
+    start_base_xy: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    d_min: float = np.inf
+    disp_max: float = 0.0
+    executing: bool = False
+    lift_count: int = 0
+    moved: bool = False
+    lifted: bool = False
+    invalid: bool = False
+    prev_arm_vel: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
+
+
+class LocoManipEnv(VecEnv):
+    """The high-level loco-manipulation task over N MuJoCo simulations (SPEC.md).
+
+    Args:
+        cfg: the environment's configuration.
+        device: torch device of the returned tensors.
+        sampler: a factory ``sampler(cfg, pool)`` returning the ``(env_id, rng) ->
+            EpisodeSpec`` function called at every reset (default
+            :func:`~hlc.env.episode.default_sampler`: draw from ``cfg``); evaluation passes
+            one that fixes categories, heights and start distances.
+        terminate_on_success: end an episode as soon as it succeeds (training); with
+            False it runs to its budget or a failure, so "lifted and held" can be seen.
+        perception: build the student's depth-camera cloud sensors (False skips them:
+            the "points" group is then all zeros with mask 0). Only student-group envs
+            render: teacher rows never read "points" (and L_rec averages over student rows).
+    """
+
+    def __init__(
+        self,
+        cfg: EnvConfig,
+        device: str = "cpu",
+        sampler: Callable[[EnvConfig, ScenePool], EpisodeSampler] | None = None,
+        terminate_on_success: bool = True,
+        perception: bool = True,
+    ) -> None:
+        if not isinstance(cfg, EnvConfig):
+            raise ValueError(f"cfg must be an EnvConfig; got {cfg!r}")
+        self.cfg = cfg
+        self.device = torch.device(device)
+        self.num_envs = cfg.num_envs
+        self.num_actions = NUM_ACTIONS
+        self.max_episode_length = cfg.episode_steps
+        self.teacher_fraction = cfg.teacher_fraction
+        self.num_teacher_envs = cfg.num_teacher_envs
+        self.terminate_on_success = bool(terminate_on_success)
+        self.perception = bool(perception)
+        self._rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 1]))
+
+        self.slots = [_EnvSlot(make_lowlevel(cfg.backend)) for _ in range(self.num_envs)]
+        self.physics_dt = self.slots[0].backend.physics_dt
+        self.decimation = int(round(cfg.control_dt / self.physics_dt))
+        self.pool = ScenePool(
+            self.slots[0].backend,
+            cfg.terrains,
+            cfg.categories,
+            cfg.pool_size,
+            cfg.seed,
+        )
+        if sampler is not None and not callable(sampler):
+            raise ValueError(f"sampler must be callable (cfg, pool) -> sampler; got {sampler!r}")
+        self.sampler: EpisodeSampler = (sampler or default_sampler)(cfg, self.pool)
+        gripper = c.ACTUATED_JOINTS.index(c.GRIPPER_JOINT)
+        arm = [c.ACTUATED_JOINTS.index(j) for j in c.ARM_JOINTS]
+        self._arm_idx = np.array(arm)
+        self.proprio_terms: tuple[ObsTerm, ...] = proprio_terms(
+            len(c.ACTUATED_JOINTS), NUM_ACTIONS, gripper
+        ) + (ObsTerm("time_left", 1, lambda s: s.time_left),)
+        self.privileged_terms = PRIVILEGED_TERMS
+        self._latents = self._shape_latents()
+        n = self.num_envs
+        self._obs = {
+            "proprio": np.zeros((n, group_dim(self.proprio_terms)), np.float32),
+            "privileged": np.zeros((n, group_dim(self.privileged_terms)), np.float32),
+            "shape_latent": np.zeros((n, self._latent_dim), np.float32),
+            "points": np.zeros((n, cfg.points, 3), np.float32),
+            "points_mask": np.zeros((n, cfg.points), np.float32),
+            "role": (np.arange(n) >= self.num_teacher_envs).astype(np.float32)[:, None],
+        }
+        self.prev_actions = np.zeros((n, NUM_ACTIONS))
+        self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=self.device)
+        self.last_episodes: list[dict] = []
+        """Records of the episodes that ended during the last :meth:`step`."""
+        self.frame_hook: Callable[[int, _EnvSlot], None] | None = None
+        """If set, each step runs the low level in ``frame_slices`` slices and calls
+        ``frame_hook(env_id, slot)`` after each (``hlc play`` renders frames there)."""
+        self.frame_slices = 1
+        for i in range(n):
+            self._reset_env(i)
+        self._compute_observations()
+
+    # ----------------------------------------------------------------- set-up
+    def _shape_latents(self) -> list[np.ndarray]:
+        from hlc.perception import ShapeLatentCache, load_shape_encoder
+
+        cache = ShapeLatentCache(load_shape_encoder())
+        latents = [cache.get(e.key, e.scene.info.object) for e in self.pool.entries]
+        self._latent_dim = int(latents[0].shape[-1])
+        return latents
+
+    # ----------------------------------------------------------------- VecEnv
+    def get_observations(self) -> TensorDict:
+        """Return the current observations as a TensorDict of named groups."""
+        return TensorDict(
+            {k: torch.from_numpy(v.copy()).to(self.device) for k, v in self._obs.items()},
+            batch_size=[self.num_envs],
+            device=self.device,
+        )
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        """Apply normalized actions (N, 9) for one high-level step."""
+        a = np.asarray(actions.detach().cpu().numpy(), dtype=float)
+        if a.shape != (self.num_envs, NUM_ACTIONS):
+            raise ValueError(
+                f"actions must have shape {(self.num_envs, NUM_ACTIONS)}; got {a.shape}"
+            )
+        a = np.clip(np.nan_to_num(a, nan=0.0), -1.0, 1.0)
+        rewards = np.zeros(self.num_envs)
+        dones = np.zeros(self.num_envs, bool)
+        self.last_episodes = []
+        self.episode_length_buf += 1
+        steps = self.episode_length_buf.cpu().numpy()
+        for i, slot in enumerate(self.slots):
+            rewards[i], dones[i], outcome = self._step_env(i, slot, a[i], int(steps[i]))
+            self.prev_actions[i] = a[i]
+            if dones[i]:
+                self.last_episodes.append(self._record(i, slot, outcome, int(steps[i])))
+                self._reset_env(i)
+                self.episode_length_buf[i] = 0
+        self._compute_observations()
+        extras: dict = {
+            "time_outs": torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        }
+        if self.last_episodes:
+            extras["log"] = {
+                f"Episode/{k}": torch.tensor([float(e[k]) for e in self.last_episodes])
+                for k in ("success", "lifted")
+            } | {
+                f"Episode/fail_{k}": torch.tensor(
+                    [float(e["outcome"] == k) for e in self.last_episodes]
+                )
+                for k in OUTCOMES[2:]
+            }
+        obs = self.get_observations()
+        return (
+            obs,
+            torch.as_tensor(rewards, dtype=torch.float32, device=self.device),
+            torch.as_tensor(dones, dtype=torch.bool, device=self.device),
+            extras,
+        )
+
+    # ----------------------------------------------------------------- one env
+    def command(self, action: np.ndarray) -> LowLevelCommand:
+        """Return the low-level command of one normalized action (clipped to [-1, 1])."""
+        x = np.clip(np.asarray(action, dtype=float), -1.0, 1.0) * ACTION_SCALE
+        return LowLevelCommand(
+            ee_delta=x[:6], v_x=float(x[6]), yaw_rate=float(x[7]), gripper=float(x[8] > 0.0)
+        )
+
+    def _step_env(
+        self, i: int, slot: _EnvSlot, action: np.ndarray, t: int
+    ) -> tuple[float, bool, str]:
+        cfg, w = self.cfg, self.cfg.rewards
+        status = self._run_lowlevel(i, slot, self.command(action))
+        obj_pos, obj_rot = self._object_pose(slot)
+        d = self._gripper_distance(slot, obj_pos, obj_rot)
+        disp = float(np.linalg.norm(obj_pos - slot.start_obj_pos))
+        lowest = self._object_lowest(slot, obj_pos, obj_rot)
+        slot.lift_count = slot.lift_count + 1 if lowest > slot.start_lowest + cfg.lift_height else 0
+        slot.lifted = slot.lifted or slot.lift_count >= cfg.lift_hold_steps
+        outcome = ""
+        if slot.invalid:
+            outcome = "invalid_spawn"
+        elif obj_pos[2] < slot.support_z - cfg.drop_depth:
+            outcome = "dropped"
+        elif slot.backend.fallen(slot.data) or status.status == "fallen":
+            outcome = "fallen"
+        if outcome:
+            return w.failure, True, outcome
+        # Displacement counts up to the success threshold (no reward for flinging it).
+        disp_c = min(disp, cfg.success_displacement)
+        d_prev, disp_prev = slot.d_min, slot.disp_max
+        slot.d_min = min(slot.d_min, d)
+        slot.disp_max = max(slot.disp_max, disp_c)
+        slot.executing = slot.executing or slot.d_min < cfg.grasp_distance
+        if slot.executing:
+            r = w.execution * min(disp_c - slot.disp_max, 0.0)
+        else:
+            r = w.approach * min(slot.d_min - d, 0.0)
+        gain = (d_prev - slot.d_min if np.isfinite(d_prev) else 0.0) + slot.disp_max - disp_prev
+        r += w.progress * gain
+        _, v = slot.backend.joint_state(slot.data)
+        dv = float(np.mean(np.abs(v[self._arm_idx] - slot.prev_arm_vel)))
+        slot.prev_arm_vel = v[self._arm_idx].copy()
+        da = float(np.mean(np.abs(action - self.prev_actions[i])))
+        r += w.arm_velocity_change * (1.0 - np.exp(min(dv, w.exp_clip)))
+        r += w.action_change * (1.0 - np.exp(min(da, w.exp_clip)))
+        r += w.facing * self._facing(slot, obj_pos)
+        on_support = obj_pos[2] > slot.start_obj_pos[2] - 0.5 * cfg.drop_depth
+        if disp > cfg.success_displacement and on_support and not slot.moved:
+            slot.moved = True
+            r += w.completion
+            if self.terminate_on_success:
+                return r, True, "success"
+        if t >= cfg.episode_steps:
+            if slot.moved:
+                return r, True, "success"
+            return r + w.failure, True, "timeout"
+        return r, False, ""
+
+    def _run_lowlevel(self, i: int, slot: _EnvSlot, command: LowLevelCommand):
+        if self.frame_hook is None or self.frame_slices <= 1:
+            return slot.backend.step(slot.data, command, self.cfg.control_dt)
+        dt = self.cfg.control_dt / self.frame_slices
+        hold = dataclasses.replace(command, ee_delta=np.zeros(6))  # the delta counts once
+        for k in range(self.frame_slices):
+            status = slot.backend.step(slot.data, command if k == 0 else hold, dt)
+            self.frame_hook(i, slot)
+        return status
+
+    def _record(self, i: int, slot: _EnvSlot, outcome: str, steps: int) -> dict:
+        entry = self.pool[slot.spec.pool_index]
+        return {
+            "env": i,
+            "outcome": outcome,
+            "success": slot.moved and outcome in ("success", "timeout", ""),
+            "lifted": slot.lifted,
+            "steps": steps,
+            "category": entry.category,
+            "terrain": entry.terrain,
+            "table_height": slot.spec.params.table_height,
+            "start_distance": slot.spec.start_distance,
+            "role": "student" if i >= self.num_teacher_envs else "teacher",
+            "tag": slot.spec.tag,
+        }
+
+    def _reset_env(self, i: int) -> None:
+        slot = self.slots[i]
+        spec = self.sampler(i, self._rng)
+        if not isinstance(spec, EpisodeSpec) or not 0 <= spec.pool_index < len(self.pool):
+            raise ValueError(f"sampler returned an invalid EpisodeSpec: {spec!r}")
+        entry = self.pool[spec.pool_index]
+        model, support_z = randomized_model(entry.scene, spec.params)
+        scene = dataclasses.replace(entry.scene, model=model)
+        slot.backend.bind(scene)
+        data = mujoco.MjData(model)
+        mujoco.mj_resetDataKeyframe(model, data, model.key(c.STAND_KEY).id)
+        info = entry.scene.info
+        slot.object_body = model.body(info.object_body).id
+        slot.object_geoms = np.array([model.geom(g).id for g in info.object_geoms])
+        obj_xy = self._place_object(model, data, entry, spec, support_z)
+        base = self._start_pose(entry, obj_xy, spec)
+        slot.backend.reset(data, base, non_full_body=self.cfg.non_full_body)
+        slot.spec, slot.model, slot.data = spec, model, data
+        slot.support_z = support_z
+        # Let the object settle under the robot's stand command before recording its start.
+        hold = LowLevelCommand(np.zeros(6), 0.0, 0.0, 0.0)
+        slot.backend.step(data, hold, SETTLE_TIME)
+        pos, rot = self._object_pose(slot)
+        slot.start_obj_pos = pos.copy()
+        slot.start_lowest = self._object_lowest(slot, pos, rot)
+        slot.invalid = bool(slot.start_lowest < slot.support_z - 0.02)
+        slot.start_base_xy = np.array(base[:2])
+        slot.d_min, slot.disp_max = np.inf, 0.0
+        slot.executing = slot.moved = slot.lifted = False
+        slot.lift_count = 0
+        slot.prev_arm_vel = np.zeros(len(self._arm_idx))
+        self.prev_actions[i] = 0.0
+        student = i >= self.num_teacher_envs
+        slot.sensor = self._make_sensor(model, slot, i) if self.perception and student else None
+
+    def _make_sensor(self, model: mujoco.MjModel, slot: _EnvSlot, i: int):
+        from hlc.perception import ObjectCloudConfig, ObjectCloudSensor
+
+        seed = int(self._rng.integers(0, 2**31 - 1))
+        cfg = ObjectCloudConfig(num_points=self.cfg.points, seed=seed)
+        return ObjectCloudSensor(model, slot.object_geoms, cfg)
+
+    def _place_object(self, model, data, entry, spec: EpisodeSpec, support_z: float) -> np.ndarray:
+        info = entry.scene.info
+        table, place, shape = info.table, info.placement, info.object
+        margin = float(shape.radius) + 0.02
+        cx, cy = table.center
+        hx, hy = table.half_extents
+        front = cx - hx
+        x_lo, x_hi = front + margin, min(front + margin + 0.12, cx + hx - margin)
+        x = x_lo + spec.object_depth * max(x_hi - x_lo, 0.0)
+        y = cy + spec.object_lateral * max(hy - margin, 0.0)
+        quat = _quat_mul(_yaw_quat(spec.object_yaw), np.asarray(place.quat))
+        jnt = model.body_jntadr[model.body(info.object_body).id]
+        adr = model.jnt_qposadr[jnt]
+        # The rest pose is about the object's frame origin: keep its height above the support.
+        data.qpos[adr : adr + 3] = (x, y, place.pos[2] - place.support_z + support_z)
+        data.qpos[adr + 3 : adr + 7] = quat
+        return np.array([x, y])
+
+    def _start_pose(
+        self, entry, obj_xy: np.ndarray, spec: EpisodeSpec
+    ) -> tuple[float, float, float]:
+        table = entry.scene.info.table
+        nominal = obj_xy - np.array([self.cfg.approach_distance, 0.0])
+        offset = spec.start_distance * np.array(
+            [np.cos(spec.start_angle), np.sin(spec.start_angle)]
+        )
+        start = nominal + offset
+        limit = table.center[0] - table.half_extents[0] - TABLE_CLEARANCE
+        if start[0] > limit:
+            start[0] = nominal[0] - abs(offset[0])
+        to_obj = obj_xy - start
+        yaw = float(np.arctan2(to_obj[1], to_obj[0]) + spec.heading_error)
+        return float(start[0]), float(start[1]), yaw
+
+    # ----------------------------------------------------------------- read-outs
+    def _object_pose(self, slot: _EnvSlot) -> tuple[np.ndarray, np.ndarray]:
+        b = slot.object_body
+        return slot.data.xpos[b].copy(), slot.data.xmat[b].reshape(3, 3).copy()
+
+    def _object_lowest(self, slot: _EnvSlot, pos: np.ndarray, rot: np.ndarray) -> float:
+        shape = self.pool[slot.spec.pool_index].scene.info.object
+        return float(pos[2] - shape.support(rot.T @ np.array([0.0, 0.0, -1.0])))
+
+    def _gripper_distance(self, slot: _EnvSlot, obj_pos: np.ndarray, obj_rot: np.ndarray) -> float:
+        ee, _ = slot.backend.ee_pose(slot.data)
+        shape = self.pool[slot.spec.pool_index].scene.info.object
+        local = obj_rot.T @ (ee - obj_pos)
+        return float(max(shape.sdf(local[None])[0], 0.0))
+
+    def _facing(self, slot: _EnvSlot, obj_pos: np.ndarray) -> float:
+        pos, quat = slot.backend.base_pose(slot.data)
+        heading = _quat_mat(quat)[:2, 0]
+        to_obj = obj_pos[:2] - pos[:2]
+        n = np.linalg.norm(heading) * np.linalg.norm(to_obj)
+        return float(heading @ to_obj / n) if n > 1e-9 else 0.0
+
+    def snapshot(self, i: int) -> RobotSnapshot:
+        """Env ``i``'s state in its robot's base frame (terms read it)."""
+        slot = self.slots[i]
+        q, v = slot.backend.joint_state(slot.data)
+        pos, quat = slot.backend.base_pose(slot.data)
+        R = _quat_mat(quat)
+        lin, ang = slot.backend.base_velocity(slot.data)
+        ee_p, ee_R = slot.backend.ee_pose(slot.data)
+        tgt_p, _ = slot.backend.ee_target()
+        obj_p, obj_R = self._object_pose(slot)
+        t = int(self.episode_length_buf[i])
+        snap = RobotSnapshot(
+            joint_pos=q,
+            joint_vel=v,
+            ee_pos=R.T @ (ee_p - pos),
+            ee_rot=R.T @ ee_R,
+            ee_target_pos=R.T @ (tgt_p - pos),
+            base_lin_vel=lin,
+            base_ang_vel=ang,
+            gravity=R.T @ np.array([0.0, 0.0, -1.0]),
+            prev_action=self.prev_actions[i],
+            object_pos=R.T @ (obj_p - pos),
+            object_rot=R.T @ obj_R,
+            time_left=np.array([1.0 - t / self.cfg.episode_steps]),
+        )
+        return snap
+
+    def _compute_observations(self) -> None:
+        for i, slot in enumerate(self.slots):
+            snap = self.snapshot(i)
+            fill(self.proprio_terms, snap, self._obs["proprio"][i])
+            fill(self.privileged_terms, snap, self._obs["privileged"][i])
+            self._obs["shape_latent"][i] = self._latents[slot.spec.pool_index]
+            if slot.sensor is not None:
+                pos, quat = slot.backend.base_pose(slot.data)
+                pts, mask = slot.sensor.observe(slot.data, pos, quat)
+                self._obs["points"][i] = pts
+                self._obs["points_mask"][i] = mask

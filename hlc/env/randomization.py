@@ -1,0 +1,104 @@
+"""Per-episode physical randomization written into a copy of a compiled scene's model."""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from robots import conventions as cv
+from robots.b1z1 import constants as c
+from robots.b1z1.model import Scene
+
+
+@dataclass(frozen=True)
+class EpisodeParams:
+    """The physical parameters drawn for one episode."""
+
+    friction_scale: float
+    base_mass_scale: float
+    com_offset: tuple[float, float, float]
+    table_height: float
+    """Table-top height in [m] above the ground; below ``NO_TABLE`` the table is removed."""
+
+
+#: Table heights in [m] below this remove the table: the object lies on the ground.
+NO_TABLE = 0.02
+
+
+def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
+    i = mujoco.mj_name2id(model, kind, name)
+    if i < 0:
+        raise ValueError(f"the scene has no {kind.name[6:].lower()} named {name!r}")
+    return i
+
+
+def randomized_model(scene: Scene, params: EpisodeParams) -> tuple[mujoco.MjModel, float]:
+    """Return a copy of ``scene.model`` with ``params`` applied, and the support height.
+
+    The pooled model is untouched. The table top moves to ``params.table_height`` (its
+    pedestal stretches, its bottom stays buried); below ``NO_TABLE`` the table's geoms
+    stop colliding and are hidden from cameras, and the support is the ground.
+
+    Friction scales the sliding friction of every static colliding geom (terrain, table),
+    the object's geoms and the feet; the trunk's mass and inertia scale together and its
+    centre of mass moves by ``com_offset`` in [m] (trunk frame).
+    """
+    m = copy.copy(scene.model)
+    base = _id(m, mujoco.mjtObj.mjOBJ_BODY, c.BASE_BODY)
+    m.body_mass[base] *= params.base_mass_scale
+    m.body_inertia[base] *= params.base_mass_scale
+    m.body_ipos[base] += np.asarray(params.com_offset)
+    colliding = (m.geom_contype | m.geom_conaffinity) != 0
+    static = m.body_weldid[m.geom_bodyid] == 0
+    obj_body = scene.info.object_body if scene.info is not None else None
+    on_obj = np.zeros(m.ngeom, bool)
+    if obj_body is not None:
+        obj = _id(m, mujoco.mjtObj.mjOBJ_BODY, obj_body)
+        on_obj = m.geom_bodyid == obj
+    feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{leg}_foot_0") for leg in c.LEGS]
+    is_foot = np.isin(np.arange(m.ngeom), [f for f in feet if f >= 0])
+    geoms = np.flatnonzero(colliding & (static | on_obj | is_foot))
+    m.geom_friction[geoms, 0] *= params.friction_scale
+    return m, _set_table(m, scene, params.table_height)
+
+
+def _set_table(m: mujoco.MjModel, scene: Scene, height: float) -> float:
+    table = scene.info.table
+    ground = float(scene.info.terrain.height_at(*table.center))
+    if not table.present:
+        if height >= NO_TABLE:
+            raise ValueError("table_height: this scene was built without a table")
+        return float(scene.info.placement.support_z)
+    top, pedestal = (m.geom(n).id for n in table.geom_names[:2])
+    if height < NO_TABLE:
+        for g in (top, pedestal):
+            m.geom_contype[g] = m.geom_conaffinity[g] = 0
+            m.geom_group[g] = cv.GROUP_HIDDEN
+            m.geom_rgba[g, 3] = 0.0
+        return ground
+    dz = ground + height - table.top_z
+    if m.geom_size[pedestal, 2] + dz / 2 <= 0.0:
+        raise ValueError(f"table_height {height} is too low for the table's pedestal")
+    m.geom_pos[top, 2] += dz
+    m.geom_pos[pedestal, 2] += dz / 2
+    m.geom_size[pedestal, 2] += dz / 2
+    return ground + height
+
+
+def draw_params(
+    rng: np.random.Generator,
+    friction_range: tuple[float, float],
+    base_mass_range: tuple[float, float],
+    com_offset: float,
+    table_height_range: tuple[float, float],
+) -> EpisodeParams:
+    """Draw uniformly from the ranges (same generator state, same parameters)."""
+    return EpisodeParams(
+        float(rng.uniform(*friction_range)),
+        float(rng.uniform(*base_mass_range)),
+        tuple(float(x) for x in rng.uniform(-com_offset, com_offset, 3)),
+        float(rng.uniform(*table_height_range)),
+    )

@@ -1,0 +1,143 @@
+"""Success tables (with 95 % Wilson intervals) by category, height, distance and terrain."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from hlc.evaluation.stats import wilson_interval
+from hlc.io import atomic_write_bytes, atomic_write_json
+
+#: Table-height bins in [m] of the success-vs-height table and plot.
+HEIGHT_BINS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
+FAILURES = ("dropped", "fallen", "invalid_spawn", "timeout")
+
+
+def _height_bin(h: float) -> str:
+    i = int(np.clip(np.searchsorted(HEIGHT_BINS, h, side="right") - 1, 0, len(HEIGHT_BINS) - 2))
+    return f"{HEIGHT_BINS[i]:.1f}-{HEIGHT_BINS[i + 1]:.1f}"
+
+
+def breakdown(records: Sequence[dict], key: str) -> list[dict]:
+    """Rows of success statistics of ``records`` grouped by ``key``.
+
+    ``key`` is a record field, or ``"height_bin"`` (the table height binned by
+    :data:`HEIGHT_BINS`). Each row: value, n, successes, success rate and its 95 % interval,
+    lifted-and-held rate, failure rate and the count of each failure outcome.
+    """
+    groups: dict[str, list[dict]] = {}
+    for r in records:
+        value = _height_bin(r["table_height"]) if key == "height_bin" else r[key]
+        if isinstance(value, float):
+            value = f"{value:.2f}"
+        groups.setdefault(str(value), []).append(r)
+    rows = []
+    for value in sorted(groups):
+        rs = groups[value]
+        n = len(rs)
+        s = sum(bool(r["success"]) for r in rs)
+        lo, hi = wilson_interval(s, n)
+        row = {
+            key: value,
+            "n": n,
+            "successes": s,
+            "success_rate": s / n,
+            "ci95": [lo, hi],
+            "lifted_rate": sum(bool(r["lifted"]) for r in rs) / n,
+            "failure_rate": 1.0 - s / n,
+        }
+        row |= {f"fail_{f}": sum(r["outcome"] == f for r in rs) for f in FAILURES}
+        rows.append(row)
+    return rows
+
+
+def _markdown(title: str, key: str, rows: list[dict]) -> str:
+    head = f"| {key} | n | success % (95% CI) | lifted+held % | " + " | ".join(FAILURES) + " |"
+    sep = "|" + "---|" * (4 + len(FAILURES))
+    lines = [f"### {title}", "", head, sep]
+    for r in rows:
+        lo, hi = r["ci95"]
+        fails = " | ".join(str(r[f"fail_{f}"]) for f in FAILURES)
+        lines.append(
+            f"| {r[key]} | {r['n']} | {100 * r['success_rate']:.1f} ({100 * lo:.1f}-{100 * hi:.1f})"
+            f" | {100 * r['lifted_rate']:.1f} | {fails} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+TABLES = (
+    ("Success by object category", "category"),
+    ("Success by table height [m]", "height_bin"),
+    ("Success by start distance [m]", "start_distance"),
+    ("Success and failures by terrain", "terrain"),
+)
+
+
+def write_report(
+    records: Sequence[dict], out_dir: str | Path, header: dict, name: str = "eval"
+) -> dict:
+    """Write ``<name>.json``, ``<name>.md`` and ``<name>_height.png`` into ``out_dir``.
+
+    Args:
+        records: one dict per episode (``LocoManipEnv.last_episodes`` entries).
+        out_dir: output folder (created).
+        header: what produced the records (command, checkpoint, backend, machine...),
+            written at the top of both files.
+        name: file stem.
+
+    Returns:
+        The JSON document.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    n = len(records)
+    s = sum(bool(r["success"]) for r in records)
+    overall = {"n": n, "successes": s, "success_rate": s / n if n else 0.0}
+    overall["ci95"] = list(wilson_interval(s, n))
+    overall["lifted_rate"] = sum(bool(r["lifted"]) for r in records) / n if n else 0.0
+    tables = {key: breakdown(records, key) for _, key in TABLES}
+    doc = {"header": header, "overall": overall, "tables": tables, "episodes": list(records)}
+    atomic_write_json(out / f"{name}.json", doc)
+    md = [f"# {header.get('title', 'Evaluation')}", ""]
+    md += [f"- {k}: `{v}`" for k, v in header.items() if k != "title"]
+    lo, hi = overall["ci95"]
+    md += [
+        "",
+        f"Overall success: {100 * overall['success_rate']:.1f} % ({100 * lo:.1f}-{100 * hi:.1f}, "
+        f"n = {n}); lifted and held: {100 * overall['lifted_rate']:.1f} %",
+        "",
+    ]
+    for title, key in TABLES:
+        md.append(_markdown(title, key, tables[key]))
+    atomic_write_bytes(out / f"{name}.md", "\n".join(md).encode())
+    _plot_height(tables["height_bin"], out / f"{name}_height.png", header.get("title", ""))
+    return doc
+
+
+def _plot_height(rows: list[dict], path: Path, title: str) -> None:
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.2), dpi=100)
+    x = np.arange(len(rows))
+    rate = np.array([100 * r["success_rate"] for r in rows])
+    lo = np.array([100 * r["ci95"][0] for r in rows])
+    hi = np.array([100 * r["ci95"][1] for r in rows])
+    ax.bar(x, rate, color="#4477aa")
+    ax.errorbar(x, rate, yerr=[rate - lo, hi - rate], fmt="none", ecolor="k", capsize=3)
+    ax.set_xticks(x, [r["height_bin"] for r in rows])
+    ax.set_xlabel("table height [m]")
+    ax.set_ylabel("success [%]")
+    ax.set_ylim(0, 100)
+    ax.set_title(title or "Success vs. table height", fontsize=9)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    atomic_write_bytes(path, buf.getvalue())

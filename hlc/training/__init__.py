@@ -1,0 +1,1 @@
+"""Training and evaluation drivers behind ``hlc train``, ``hlc eval`` and ``hlc play``."""

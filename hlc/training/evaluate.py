@@ -1,0 +1,110 @@
+"""``hlc eval``: run a trained policy on a seeded episode protocol and write the tables."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import torch
+
+from hlc.algorithms import TeacherStudentConfig, make_train_cfg
+from hlc.evaluation import EvalProtocol, EvalSampler, write_report
+from hlc.training.run_config import load_run_config
+from hlc.training.train import CONFIG_FILE, machine, make_env
+from robots.validation import check_int
+
+Role = Literal["student", "teacher"]
+Backend = Literal["kinematic", "qp"]
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Evaluate a checkpoint: success by category, table height, start distance, terrain."""
+
+    checkpoint: Path = Path("hlc/assets/policy/latest.pt")
+    """A checkpoint (``model_<it>.pt`` / ``latest.pt``) next to its run's ``config.json``."""
+    protocol: EvalProtocol = field(default_factory=EvalProtocol)
+    """Which episodes: per category, terrains, start distances, table heights, seed."""
+    backend: Backend | None = None
+    """Low level to evaluate on (default: the one the policy was trained on)."""
+    role: Role = "student"
+    """Which policy acts: the deployable ``student`` (cameras) or the ``teacher``."""
+    num_envs: int = 8
+    """Parallel simulations."""
+    out: Path = Path("eval")
+    """Output folder: ``eval.json``, ``eval.md``, ``eval_height.png``."""
+    name: str = "eval"
+    """File stem of the outputs."""
+    run_to_budget: bool = False
+    """Keep episodes running after success (so "lifted and held" can still happen)."""
+    device: str = "cpu"
+    """Torch device."""
+
+    def __post_init__(self) -> None:
+        if not Path(self.checkpoint).is_file():
+            raise ValueError(f"checkpoint: no file at {self.checkpoint}")
+        if not (Path(self.checkpoint).parent / CONFIG_FILE).is_file():
+            raise ValueError(f"checkpoint: no {CONFIG_FILE} next to {self.checkpoint}")
+        check_int("num_envs", self.num_envs, 1, 4096)
+
+
+def load_policy(checkpoint: Path, env, algo: TeacherStudentConfig, device: str = "cpu"):
+    """Return the checkpoint's actor, in eval mode, built for ``env``'s observations."""
+    from hlc.training.runner import HlcRunner
+
+    train_cfg = make_train_cfg(algo)
+    runner = HlcRunner(env, train_cfg, None, device, progress=False)
+    runner.load(str(checkpoint), map_location=device)
+    return runner.get_inference_policy(device)
+
+
+def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
+    """Run the protocol; write and return the report."""
+    env_cfg, algo, record = load_run_config(cfg.checkpoint)
+    env_cfg = dataclasses.replace(
+        env_cfg,
+        num_envs=cfg.num_envs,
+        backend=cfg.backend or env_cfg.backend,
+        teacher_fraction=1.0 if cfg.role == "teacher" else 0.0,
+        terrains=tuple(dict.fromkeys(env_cfg.terrains + cfg.protocol.terrains)),
+        categories=tuple(dict.fromkeys(env_cfg.categories + cfg.protocol.categories)),
+        pool_size=max(env_cfg.pool_size, len(cfg.protocol.terrains) * len(cfg.protocol.categories)),
+    )
+    sampler = EvalSampler(cfg.protocol)
+    t0 = time.time()
+    env = make_env(
+        env_cfg,
+        device=cfg.device,
+        sampler=sampler,
+        terminate_on_success=not cfg.run_to_budget,
+    )
+    policy = load_policy(cfg.checkpoint, env, algo, cfg.device)
+    records: dict[int, dict] = {}
+    obs = env.get_observations()
+    total = cfg.protocol.num_episodes
+    with torch.inference_mode():
+        while len(records) < total:
+            obs, _, _, _ = env.step(policy(obs))
+            for e in env.last_episodes:
+                if e["tag"] >= 0:
+                    records[e["tag"]] = e
+    episodes = [records[k] for k in sorted(records)]
+    header = {
+        "title": f"hlc eval: {cfg.role} on the {env_cfg.backend} backend",
+        "command": "hlc eval " + " ".join(sys.argv[1:] if argv is None else argv),
+        "checkpoint": str(cfg.checkpoint),
+        "trained_with": record.get("command"),
+        "trained_backend": load_run_config(cfg.checkpoint)[0].backend,
+        "backend": env_cfg.backend,
+        "role": cfg.role,
+        "episodes": total,
+        "protocol": dataclasses.asdict(cfg.protocol),
+        "success_displacement_m": env_cfg.success_displacement,
+        "wall_time_s": round(time.time() - t0, 1),
+        "machine": machine(),
+    }
+    return write_report(episodes, cfg.out, header, cfg.name)

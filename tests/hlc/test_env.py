@@ -1,0 +1,114 @@
+import dataclasses
+
+import mujoco
+import numpy as np
+import pytest
+import torch
+
+from hlc.env import EnvConfig, LocoManipEnv, group_dim
+from hlc.env.randomization import NO_TABLE
+
+SMALL = dict(
+    num_envs=2,
+    pool_size=2,
+    teacher_fraction=0.5,
+    terrains=("plane",),
+    categories=("cuboidal", "spherical"),
+)
+
+
+@pytest.fixture(scope="module")
+def env():
+    return LocoManipEnv(EnvConfig(**SMALL, episode_steps=4, seed=3))
+
+
+def test_observation_groups_match_terms(env):
+    obs = env.get_observations()
+    n = env.num_envs
+    assert obs["proprio"].shape == (n, group_dim(env.proprio_terms))
+    assert obs["privileged"].shape == (n, group_dim(env.privileged_terms))
+    assert obs["points"].shape == (n, env.cfg.points, 3)
+    assert obs["points_mask"].shape == (n, env.cfg.points)
+    assert obs["shape_latent"].shape[0] == n
+    assert obs["role"][:, 0].tolist() == [0.0, 1.0]
+    for v in obs.values():
+        assert torch.isfinite(v).all()
+
+
+def test_step_shapes_and_timeout(env):
+    rng = np.random.default_rng(0)
+    ended = []
+    for _ in range(4):
+        a = torch.as_tensor(rng.uniform(-0.3, 0.3, (env.num_envs, 9)), dtype=torch.float32)
+        obs, rew, done, extras = env.step(a)
+        assert rew.shape == (env.num_envs,) and torch.isfinite(rew).all()
+        assert done.dtype == torch.bool
+        ended += env.last_episodes
+    # The budget is 4 steps: every env ended exactly once by the 4th step.
+    assert sorted(e["env"] for e in ended) == [0, 1]
+    for e in ended:
+        assert e["outcome"] in ("success", "timeout", "dropped", "fallen", "invalid_spawn")
+        assert e["steps"] <= 4
+    assert "log" in extras and "Episode/success" in extras["log"]
+
+
+def test_bad_actions_and_config_raise(env):
+    with pytest.raises(ValueError, match="actions must have shape"):
+        env.step(torch.zeros(env.num_envs, 8))
+    with pytest.raises(ValueError, match="teacher_fraction"):
+        EnvConfig(teacher_fraction=1.5)
+    with pytest.raises(ValueError, match="terrains"):
+        EnvConfig(terrains=("lava",))
+    with pytest.raises(ValueError, match="table_height_range"):
+        EnvConfig(table_height_range=(0.4, 0.2))
+
+
+def test_same_seed_same_numbers():
+    cfg = EnvConfig(**SMALL, seed=11, episode_steps=10)
+    a, b = LocoManipEnv(cfg), LocoManipEnv(cfg)
+    act = torch.full((2, 9), 0.2)
+    for _ in range(2):
+        oa, ra, _, _ = a.step(act)
+        ob, rb, _, _ = b.step(act)
+    for k in oa.keys():
+        assert torch.equal(oa[k], ob[k]), k
+    assert torch.equal(ra, rb)
+
+
+def test_table_height_and_object_on_it(env):
+    slot = env.slots[0]
+    h = slot.spec.params.table_height
+    m, d = slot.model, slot.data
+    obj = d.xpos[slot.object_body]
+    if h >= NO_TABLE:
+        top = m.geom("table_top").id
+        top_z = d.geom_xpos[top, 2] + m.geom_size[top, 2]
+        assert top_z == pytest.approx(h, abs=1e-6)
+        assert slot.support_z == pytest.approx(h, abs=1e-6)
+    assert obj[2] > slot.support_z - 0.01
+
+
+def test_moving_the_object_counts_as_success():
+    env = LocoManipEnv(EnvConfig(**SMALL, seed=5, episode_steps=50), perception=False)
+    slot = env.slots[0]
+    jnt = slot.model.body_jntadr[slot.object_body]
+    adr = slot.model.jnt_qposadr[jnt]
+    slot.data.qpos[adr] += 0.15  # slide the object 15 cm along the table
+    slot.data.qpos[adr + 2] += 0.005
+    mujoco.mj_forward(slot.model, slot.data)
+    _, rew, done, _ = env.step(torch.zeros(2, 9))
+    assert bool(done[0])
+    assert env.last_episodes[0]["outcome"] == "success"
+    assert rew[0] > 0.5
+
+
+def test_dropping_the_object_is_a_failure():
+    cfg = dataclasses.replace(EnvConfig(**SMALL, seed=6), table_height_range=(0.3, 0.4))
+    env = LocoManipEnv(cfg, perception=False)
+    slot = env.slots[1]
+    adr = slot.model.jnt_qposadr[slot.model.body_jntadr[slot.object_body]]
+    slot.data.qpos[adr : adr + 3] = (2.5, 2.5, 0.1)  # off the table, on the floor
+    mujoco.mj_forward(slot.model, slot.data)
+    _, rew, done, _ = env.step(torch.zeros(2, 9))
+    assert bool(done[1]) and env.last_episodes[-1]["outcome"] == "dropped"
+    assert rew[1] < -0.5

@@ -1,0 +1,73 @@
+import json
+
+import numpy as np
+import pytest
+
+from hlc.evaluation import breakdown, wilson_interval, write_report
+from hlc.evaluation.protocol import EvalProtocol
+
+
+def test_wilson_interval_known_values():
+    # Reference values (Wilson score, z = 1.96): 8/10 -> (0.4902, 0.9433).
+    lo, hi = wilson_interval(8, 10)
+    assert lo == pytest.approx(0.4902, abs=1e-3)
+    assert hi == pytest.approx(0.9433, abs=1e-3)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+    lo, hi = wilson_interval(0, 50)
+    assert lo == 0.0 and 0.0 < hi < 0.1
+    with pytest.raises(ValueError, match="successes must be in"):
+        wilson_interval(3, 2)
+
+
+def _records(n=60, seed=0):
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        success = bool(rng.uniform() < 0.6)
+        out.append(
+            {
+                "tag": i,
+                "outcome": "success" if success else ("dropped" if i % 2 else "timeout"),
+                "success": success,
+                "lifted": success and i % 3 == 0,
+                "category": ("spherical", "cuboidal")[i % 2],
+                "terrain": ("plane", "heightfield", "trimesh")[i % 3],
+                "table_height": float(rng.uniform(0, 0.6)),
+                "start_distance": (0.1, 0.3, 0.5)[i % 3],
+            }
+        )
+    return out
+
+
+def test_breakdown_counts_add_up():
+    recs = _records()
+    for key in ("category", "terrain", "start_distance", "height_bin"):
+        rows = breakdown(recs, key)
+        assert sum(r["n"] for r in rows) == len(recs)
+        assert sum(r["successes"] for r in rows) == sum(r["success"] for r in recs)
+        for r in rows:
+            assert r["ci95"][0] <= r["success_rate"] <= r["ci95"][1]
+            fails = sum(r[f"fail_{f}"] for f in ("dropped", "fallen", "invalid_spawn", "timeout"))
+            assert fails == r["n"] - r["successes"]
+    bins = [r["height_bin"] for r in breakdown(recs, "height_bin")]
+    assert bins == sorted(bins) and all("-" in b for b in bins)
+
+
+def test_write_report_files(tmp_path):
+    recs = _records()
+    doc = write_report(recs, tmp_path, {"title": "t", "command": "x"}, name="e")
+    saved = json.loads((tmp_path / "e.json").read_text())
+    assert saved["overall"]["n"] == len(recs) == doc["overall"]["n"]
+    md = (tmp_path / "e.md").read_text()
+    assert "Success by object category" in md and "spherical" in md
+    assert (tmp_path / "e_height.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_protocol_validation():
+    with pytest.raises(ValueError, match="categories"):
+        EvalProtocol(categories=("bananas",))
+    with pytest.raises(ValueError, match="episodes_per_category"):
+        EvalProtocol(episodes_per_category=0)
+    with pytest.raises(ValueError, match="table_height_range"):
+        EvalProtocol(table_height_range=(0.3, 0.1))
+    assert EvalProtocol(episodes_per_category=4).num_episodes == 24
