@@ -21,6 +21,7 @@ from hlc.lowlevel.registry import register
 from robots.b1z1 import constants as c
 from robots.b1z1.model import Scene, build_scene, load_pinocchio, stand_configuration
 from robots.b1z1.wbc import B1Z1WholeBodyController
+from wbc_qp.controllers import LeggedManipulatorController, b1z1_config
 
 
 @register
@@ -28,17 +29,22 @@ class QPLowLevel(LowLevel):
     """Whole-body inverse-dynamics QP (Pinocchio + ProxQP) tracking the command.
 
     Args:
-        physics_dt: physics and control step in [s].
+        physics_dt: physics step in [s].
+        decimation: physics steps per controller tick (torques held in between); 1 runs
+            the QP every physics step, the controller's design rate.
         **controller_config: overrides of :func:`wbc_qp.controllers.b1z1_config`
             (``base_height`` defaults to the stand pose's, ``constants.STAND_BASE_HEIGHT``).
     """
 
     name = "qp"
 
-    def __init__(self, physics_dt: float = 0.002, **controller_config) -> None:
+    def __init__(self, physics_dt: float = 0.002, decimation: int = 1, **controller_config) -> None:
         if not (np.isfinite(physics_dt) and 0 < physics_dt <= 0.005):
             raise ValueError(f"physics_dt must be in (0, 0.005]; got {physics_dt}")
+        if int(decimation) != decimation or not 1 <= decimation <= 4:
+            raise ValueError(f"decimation must be an integer in [1, 4]; got {decimation}")
         self.physics_dt = float(physics_dt)
+        self.decimation = int(decimation)
         # nominal height: the stand pose's (the preset's 0.50 m would squat 2.8 cm first)
         self.controller_config = {"base_height": c.STAND_BASE_HEIGHT, **controller_config}
         pin_model = load_pinocchio()
@@ -91,6 +97,9 @@ class QPLowLevel(LowLevel):
         self.wbc = B1Z1WholeBodyController(
             self._model, non_full_body=non_full_body, q0=q, **self.controller_config
         )
+        if self.decimation > 1:  # the glue sets dt to the model's timestep: rebuild
+            cfg = b1z1_config(dt=self.physics_dt * self.decimation, **self.controller_config)
+            self.wbc.controller = LeggedManipulatorController(self.wbc.robot, cfg, q, non_full_body)
         robot = self.wbc.robot
         self._target = robot.frame_placement(self.wbc.controller.ee.frame_id).copy()
         mujoco.mj_forward(self._model, data)
@@ -113,11 +122,12 @@ class QPLowLevel(LowLevel):
         m = self._model
         failures = 0
         projected = False
-        for _ in range(n):
+        k = self.decimation
+        for i in range(0, n, k):
             out = self.wbc.step(data)
             if out.status != "ok":
                 failures += 1
-            mujoco.mj_step(m, data)
+            mujoco.mj_step(m, data, min(k, n - i))
         if n:
             self._target = out.ee_target
             projected = out.projected

@@ -283,3 +283,17 @@ def test_kinematic_table_stops_the_base():
     # no wind-up: backing off moves the base back at once
     _run(ll, data, LowLevelCommand(v_x=-0.4), 1.0)
     assert ll.base_pose(data)[0][0] < pos[0] - 0.3
+
+
+# ---------------------------------------------------------------------- qp
+def test_qp_options_non_full_body_and_decimation():
+    ll = make_lowlevel("qp", decimation=2)
+    scene = ll.build_scene("plane", 0.0, None, 0)
+    ll.bind(scene)
+    data = _new_data(scene, ll, non_full_body=True)
+    assert ll.wbc.controller.non_full_body
+    status = _run(ll, data, LowLevelCommand(v_x=0.3), 0.5)
+    assert status.ok and status.info["qp_failures"] == 0
+    assert ll.base_pose(data)[0][0] > 0.05
+    with pytest.raises(ValueError, match=r"decimation must be an integer in \[1, 4\]"):
+        make_lowlevel("qp", decimation=0)
