@@ -1,13 +1,20 @@
 """The student's object point cloud from the robot's two depth cameras.
 
-Each frame, both ray-cast depth cameras render with geom-id segmentation and noise; the
-pixels that see the object's geoms (a segmenter's output, allowed on a real robot) are
+Each frame, both ray-cast depth cameras cast a coarse image with geom-id segmentation
+and noise; the pixels that see the object's geoms (a segmenter's output, allowed on a
+real robot) are cast again in a zoomed window (:class:`FoveatedCamera`) and
 back-projected into the base frame through the cameras' mounting (forward kinematics:
 camera pose relative to the base body). No simulator ground truth of the object's pose
 is read. Points of the last few frames are kept in a ring buffer in the world frame of
 the robot's own odometry (the base pose the caller passes, from proprioception) and
-re-expressed in the current base frame, so old points move with the robot, then
-subsampled to a fixed count with a validity mask.
+re-expressed in the current base frame, so old points move with the robot; the buffer
+also places the windows when a coarse image misses the object. The output is a random
+subset of fixed size with a validity mask.
+
+Measured on the B1 + Z1 scene (object straight ahead, stand pose): with the defaults (48x36 coarse,
+zoom up to 4) one frame gives ~20-60 object points at 1.2 m and 50-200 at 0.8 m for
+table heights 0-0.5 m, against 2-12 for the coarse image alone. Closer than ~0.5 m from
+the base the object is below the body camera's view and only the wrist camera can see it.
 """
 
 from __future__ import annotations

@@ -1,10 +1,11 @@
 """Pre-train the shape encoder on procedural objects, then freeze and ship it.
 
 Objects come from ``make_object`` over all categories and many seeds, with a random size
-scale; each gets a pool of surface points once. A training sample is a random subset of
-its pool, randomly rotated (SO(3)); two heads on the latent predict the category and the
-log of the object's radius. Held-out objects (other seeds) give the accuracy and the size
-error written into the JSON metadata beside the checkpoint.
+scale; each gets a few surface clouds once, with the encoder's sampling and grouping
+indices (they do not change under rotation, so they are computed once). A training
+sample is one of these clouds, randomly rotated (SO(3)); two heads on the latent predict
+the category and the log of the object's radius. Held-out objects (other seeds) give the
+accuracy and the size error written into the JSON metadata beside the checkpoint.
 
 Run ``python -m hlc.perception.pretrain --out hlc/assets/shape_encoder.pt --seed 0``.
 """
@@ -26,7 +27,7 @@ from torch import nn
 
 from hlc.io import atomic_write_json
 from hlc.perception.encoder_io import DEFAULT_ENCODER_PATH, save_shape_checkpoint
-from hlc.perception.shape_encoder import ShapeEncoder, ShapeEncoderConfig
+from hlc.perception.shape_encoder import Grouping, ShapeEncoder, ShapeEncoderConfig
 from robots.scene.objects import OBJECT_CATEGORIES, make_object
 
 #: Held-out objects use seeds from here on (training seeds are below).
@@ -41,7 +42,7 @@ class PretrainConfig:
     """Checkpoint path; the metadata goes to the same path with a ``.json`` suffix."""
     seed: int = 0
     """Seed of objects, sampling, rotations and initial weights."""
-    steps: int = 1500
+    steps: int = 2000
     """Optimizer steps."""
     batch_size: int = 64
     """Clouds per step."""
@@ -49,12 +50,12 @@ class PretrainConfig:
     """Peak AdamW learning rate (cosine decay to 5 % of it)."""
     weight_decay: float = 1e-4
     """AdamW weight decay."""
-    train_objects: int = 600
+    train_objects: int = 800
     """Training objects per category."""
     test_objects: int = 100
     """Held-out objects per category."""
-    pool_points: int = 512
-    """Surface points drawn once per object; samples take ``num_points`` of them."""
+    views: int = 2
+    """Surface clouds drawn per training object (each is rotated anew at every use)."""
     size_scale: tuple[float, float] = (0.7, 1.4)
     """Range of ``make_object``'s size scale (uniform)."""
     size_weight: float = 1.0
@@ -63,14 +64,12 @@ class PretrainConfig:
     """Torch CPU threads (1: on a shared 2-core machine, 2 threads spin and run 10x slower)."""
 
     def __post_init__(self) -> None:
-        for name in ("steps", "batch_size", "train_objects", "test_objects", "threads"):
+        for name in ("steps", "batch_size", "train_objects", "test_objects", "views", "threads"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1; got {value!r}")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
             raise ValueError(f"seed must be an integer >= 0; got {self.seed!r}")
-        if self.pool_points < ShapeEncoderConfig().num_points:
-            raise ValueError(f"pool_points must be >= num_points; got {self.pool_points}")
         lo, hi = self.size_scale
         if not 0.0 < lo <= hi:
             raise ValueError(f"size_scale must be (low, high) with 0 < low <= high; got {lo, hi}")
@@ -96,42 +95,63 @@ class ShapeHeads(nn.Module):
 
 @dataclass(frozen=True)
 class ShapeDataset:
-    """Point pools of procedural objects and their labels."""
+    """Surface clouds of procedural objects, their labels and their grouping indices."""
 
     points: np.ndarray
-    """(M, P, 3) float32 surface points in [m], object frame."""
+    """(M, N, 3) float32 surface points in [m], object frame."""
     labels: np.ndarray
     """(M,) int64 index into ``OBJECT_CATEGORIES``."""
     log_radius: np.ndarray
     """(M,) float32 log of ``ObjectShape.radius`` in [m]."""
+    grouping: Grouping | None = None
+    """The encoder's sampling/grouping indices of every cloud (rotation invariant)."""
 
 
 def make_dataset(
-    per_category: int, seed_offset: int, pool_points: int, size_scale: tuple[float, float]
+    per_category: int,
+    seed_offset: int,
+    num_points: int,
+    size_scale: tuple[float, float],
+    views: int = 1,
 ) -> ShapeDataset:
-    """Draw ``per_category`` objects of every category; object ``i`` uses seed offset + i."""
+    """Draw ``per_category`` objects of every category, ``views`` clouds of each.
+
+    Object ``i`` of category ``c`` uses the generator seeded ``[seed_offset + i, c]``.
+    """
     points, labels, log_radius = [], [], []
     for label, category in enumerate(OBJECT_CATEGORIES):
         for i in range(per_category):
             rng = np.random.default_rng([seed_offset + i, label])
             shape = make_object(category, rng, float(rng.uniform(*size_scale)))
-            points.append(shape.sample_surface(pool_points, rng).astype(np.float32))
-            labels.append(label)
-            log_radius.append(math.log(shape.radius))
+            for _ in range(views):
+                points.append(shape.sample_surface(num_points, rng).astype(np.float32))
+                labels.append(label)
+                log_radius.append(math.log(shape.radius))
     return ShapeDataset(
         np.stack(points), np.array(labels, np.int64), np.array(log_radius, np.float32)
     )
 
 
+def with_grouping(data: ShapeDataset, encoder: ShapeEncoder, chunk: int = 256) -> ShapeDataset:
+    """Return ``data`` with ``encoder``'s grouping indices of every cloud (int16)."""
+    parts = []
+    for start in range(0, len(data.labels), chunk):
+        g = encoder.grouping(torch.from_numpy(data.points[start : start + chunk]))
+        parts.append([t.to(torch.int16) for t in g])
+    grouping = Grouping(*(torch.cat(p) for p in zip(*parts, strict=True)))
+    return ShapeDataset(data.points, data.labels, data.log_radius, grouping)
+
+
 def sample_batch(
-    data: ShapeDataset, idx: np.ndarray, num_points: int, rng: np.random.Generator
-) -> torch.Tensor:
-    """Return (len(idx), num_points, 3) random subsets of the pools, randomly rotated."""
-    pool = data.points.shape[1]
-    pick = np.argsort(rng.random((len(idx), pool)), axis=1)[:, :num_points]
-    clouds = np.take_along_axis(data.points[idx], pick[..., None], axis=1)
+    data: ShapeDataset, idx: np.ndarray, rng: np.random.Generator
+) -> tuple[torch.Tensor, Grouping | None]:
+    """Return the clouds ``idx`` (B, N, 3), each randomly rotated, and their grouping."""
     rot = Rotation.random(len(idx), rng=rng).as_matrix().astype(np.float32)
-    return torch.from_numpy(np.einsum("bij,bnj->bni", rot, clouds))
+    clouds = torch.from_numpy(np.einsum("bij,bnj->bni", rot, data.points[idx]))
+    if data.grouping is None:
+        return clouds, None
+    rows = torch.from_numpy(idx)
+    return clouds, Grouping(*(t[rows].long() for t in data.grouping))
 
 
 @torch.no_grad()
@@ -145,7 +165,8 @@ def evaluate(
     preds, log_r = [], []
     for start in range(0, len(data.labels), 128):
         idx = np.arange(start, min(start + 128, len(data.labels)))
-        logits, lr = heads(encoder(sample_batch(data, idx, encoder.config.num_points, rng)))
+        clouds, _ = sample_batch(data, idx, rng)
+        logits, lr = heads(encoder(clouds))  # the encoder's own grouping, as in use
         preds.append(logits.argmax(1).numpy())
         log_r.append(lr.numpy())
     pred, log_r = np.concatenate(preds), np.concatenate(log_r)
@@ -166,11 +187,13 @@ def pretrain(cfg: PretrainConfig, command: str | None = None) -> dict:
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     enc_cfg = ShapeEncoderConfig()
-    train = make_dataset(cfg.train_objects, cfg.seed * 10_000, cfg.pool_points, cfg.size_scale)
-    test_offset = HELD_OUT_SEED_OFFSET + cfg.seed * 10_000
-    test = make_dataset(cfg.test_objects, test_offset, cfg.pool_points, cfg.size_scale)
-    t_data = time.perf_counter() - t0
+    n = enc_cfg.num_points
     encoder, heads = ShapeEncoder(enc_cfg), ShapeHeads(enc_cfg.latent_dim)
+    train = make_dataset(cfg.train_objects, cfg.seed * 10_000, n, cfg.size_scale, cfg.views)
+    train = with_grouping(train, encoder)
+    test_offset = HELD_OUT_SEED_OFFSET + cfg.seed * 10_000
+    test = make_dataset(cfg.test_objects, test_offset, n, cfg.size_scale)
+    t_data = time.perf_counter() - t0
     params = [*encoder.parameters(), *heads.parameters()]
     opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.OneCycleLR(
@@ -184,7 +207,8 @@ def pretrain(cfg: PretrainConfig, command: str | None = None) -> dict:
         encoder.train()
         heads.train()
         idx = rng.integers(len(train.labels), size=cfg.batch_size)
-        logits, pred_lr = heads(encoder(sample_batch(train, idx, enc_cfg.num_points, rng)))
+        clouds, grouping = sample_batch(train, idx, rng)
+        logits, pred_lr = heads(encoder(clouds, grouping))
         loss_cls = nn.functional.cross_entropy(logits, labels[idx])
         # Log-radius error in units of 0.2 (~20 %), so both losses start near 1.
         loss_size = ((pred_lr - log_radius[idx]) / 0.2).square().mean()

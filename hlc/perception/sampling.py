@@ -82,14 +82,23 @@ def ball_query(
     n = points.shape[1]
     if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= n:
         raise ValueError(f"k must be an integer in [1, {n}]; got {k!r}")
-    d2 = (centroids[:, :, None, :] - points[:, None, :, :]).square().sum(-1)  # (B, M, N)
+    d2 = squared_distances(centroids, points)
     order = torch.arange(n, device=points.device).expand_as(d2)
     # Out-of-ball points get index n, so sorting puts in-ball ones first, in index order.
     keyed = torch.where(d2 <= radius * radius, order, torch.full_like(order, n))
-    group = keyed.sort(dim=-1).values[..., :k]
+    group = keyed.topk(k, dim=-1, largest=False, sorted=True).values
     first = group[..., :1]
     first = torch.where(first == n, d2.argmin(dim=-1, keepdim=True), first)
     return torch.where(group == n, first.expand_as(group), group)
+
+
+def squared_distances(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Squared distances (B, M, N) in [m^2] between (B, M, 3) and (B, N, 3) points.
+
+    ``|a|^2 + |b|^2 - 2 a.b`` (one batched matmul; exact to rounding), clamped at 0.
+    """
+    sq = a.square().sum(-1)[:, :, None] + b.square().sum(-1)[:, None, :]
+    return (sq - 2.0 * torch.bmm(a, b.transpose(1, 2))).clamp_min_(0.0)
 
 
 def gather_points(values: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:

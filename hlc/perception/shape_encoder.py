@@ -9,6 +9,7 @@ shape latent is cached), so it favours clarity over speed.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
+from typing import NamedTuple
 
 import torch
 from torch import nn
@@ -100,22 +101,53 @@ def _mlp(sizes: list[int]) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+class Grouping(NamedTuple):
+    """Sampling and grouping indices of both set-abstraction levels for a batch.
+
+    They depend only on distances between points, so they hold for any rotation (or
+    translation) of the same clouds: training computes them once per cloud.
+    """
+
+    centres1: torch.Tensor
+    """(B, M1) level-1 centroid indices into the N input points."""
+    groups1: torch.Tensor
+    """(B, M1, k1) level-1 neighbour indices into the N input points."""
+    centres2: torch.Tensor
+    """(B, M2) level-2 centroid indices into the M1 level-1 centroids."""
+    groups2: torch.Tensor
+    """(B, M2, k2) level-2 neighbour indices into the M1 level-1 centroids."""
+
+
 class SetAbstraction(nn.Module):
     """One set-abstraction level: FPS centroids, ball-query groups, MLP, max pool."""
 
-    def __init__(self, centroids: int, radius: float, k: int, in_features: int, widths) -> None:
+    def __init__(
+        self, centroids: int, radius: float, k: int, in_features: int, widths: tuple[int, ...]
+    ) -> None:
         """Build a level of ``centroids`` groups of ``k`` points within ``radius`` [m]."""
         super().__init__()
         self.centroids, self.radius, self.k = centroids, radius, k
         self.mlp = _mlp([in_features + 3, *widths])
 
+    def group(self, xyz: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Centroid (B, M) and neighbour (B, M, k) indices of (B, N, 3) positions [m]."""
+        with torch.no_grad():
+            centres = farthest_point_sample(xyz, self.centroids)
+            groups = ball_query(xyz, gather_points(xyz, centres), self.radius, self.k)
+        return centres, groups
+
     def forward(
-        self, xyz: torch.Tensor, features: torch.Tensor | None
+        self,
+        xyz: torch.Tensor,
+        features: torch.Tensor | None,
+        indices: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Map (B, N, 3) positions [m] and (B, N, C) features to (B, M, 3), (B, M, C')."""
-        centre_idx = farthest_point_sample(xyz.detach(), self.centroids)
+        """Map (B, N, 3) positions [m] and (B, N, C) features to (B, M, 3), (B, M, C').
+
+        ``indices`` are :meth:`group`'s output for ``xyz`` (None: computed here).
+        """
+        centre_idx, group_idx = self.group(xyz) if indices is None else indices
         centres = gather_points(xyz, centre_idx)
-        group_idx = ball_query(xyz.detach(), centres.detach(), self.radius, self.k)
         local = (gather_points(xyz, group_idx) - centres[:, :, None, :]) / self.radius
         if features is not None:
             local = torch.cat([local, gather_points(features, group_idx)], dim=-1)
@@ -140,16 +172,32 @@ class ShapeEncoder(nn.Module):
         self.global_mlp = _mlp([w2[-1] + 3, *wg])
         self.head = nn.Linear(wg[-1], config.latent_dim)
 
-    def forward(self, points: torch.Tensor) -> torch.Tensor:
+    def _check(self, points: torch.Tensor) -> None:
+        n = self.config.num_points
+        if points.dim() != 3 or points.shape[1:] != (n, 3):
+            raise ValueError(f"points must have shape (B, {n}, 3); got {tuple(points.shape)}")
+
+    def grouping(self, points: torch.Tensor) -> Grouping:
+        """Both levels' sampling and grouping indices of (B, N, 3) clouds in [m]."""
+        self._check(points)
+        c1, g1 = self.sa1.group(points)
+        c2, g2 = self.sa2.group(gather_points(points, c1))
+        return Grouping(c1, g1, c2, g2)
+
+    def forward(self, points: torch.Tensor, grouping: Grouping | None = None) -> torch.Tensor:
         """Encode (B, N, 3) clouds in [m], object frame, into (B, latent_dim) latents.
+
+        Args:
+            points: the clouds.
+            grouping: :meth:`grouping` of the same clouds (or of rigidly moved copies);
+                None computes it.
 
         Raises:
             ValueError: if ``points`` is not (B, num_points, 3).
         """
-        n = self.config.num_points
-        if points.dim() != 3 or points.shape[1:] != (n, 3):
-            raise ValueError(f"points must have shape (B, {n}, 3); got {tuple(points.shape)}")
-        xyz, feats = self.sa1(points, None)
-        xyz, feats = self.sa2(xyz, feats)
+        self._check(points)
+        g = self.grouping(points) if grouping is None else grouping
+        xyz, feats = self.sa1(points, None, (g.centres1, g.groups1))
+        xyz, feats = self.sa2(xyz, feats, (g.centres2, g.groups2))
         pooled = self.global_mlp(torch.cat([xyz * self.config.position_scale, feats], -1))
         return self.head(pooled.amax(dim=1))

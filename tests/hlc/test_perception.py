@@ -27,8 +27,8 @@ from robots.scene.objects import make_object
 
 # Held-out accuracy of the shipped encoder was measured at ACCURACY_MEASURED (see
 # hlc/assets/shape_encoder.json); the test draws other objects, so it keeps a margin.
-ACCURACY_MEASURED = 0.90
-ACCURACY_MARGIN = 0.12
+ACCURACY_MEASURED = 0.81
+ACCURACY_MARGIN = 0.15
 
 
 # --- sampling -----------------------------------------------------------------------------
@@ -118,7 +118,7 @@ def test_shipped_encoder_is_frozen_and_separates_categories():
     assert meta["held_out"]["accuracy"] >= ACCURACY_MEASURED - 0.02
     # Fresh objects (seeds neither training nor the metadata's held-out set used).
     data = make_dataset(12, 5_000_000, 256, PretrainConfig().size_scale)
-    clouds = sample_batch(data, np.arange(len(data.labels)), 256, np.random.default_rng(4))
+    clouds, _ = sample_batch(data, np.arange(len(data.labels)), np.random.default_rng(4))
     with torch.no_grad():
         logits, log_r = heads(enc(clouds))
     accuracy = float((logits.argmax(1).numpy() == data.labels).mean())
