@@ -54,6 +54,9 @@ from wbc_qp import (
     QPProblem,
     RobotModel,
 )
+from wbc_qp.controllers import b1z1_config
+
+_QP = b1z1_config()
 
 
 @dataclass(frozen=True)
@@ -86,10 +89,11 @@ class KinematicConfig:
     """Nominal base height in [m] above the terrain."""
     moving_threshold: float = 0.02
     """``|v_x|`` [m/s] or ``|yaw_rate|`` [rad/s] above which the robot walks."""
-    reach: ReachSet = ReachSet((0.08, 0.8), (0.05, 1.0))
-    """Full-body reach set of the EE target (command frame, around the shoulder)."""
-    reach_locked: ReachSet = ReachSet((0.08, 0.55), (0.40, 1.0))
-    """Arm-only reach set (``non_full_body``): the workspace lower bound of SPEC.md."""
+    reach: ReachSet = ReachSet(_QP.reach_radius, _QP.reach_height)
+    """Full-body reach set of the EE target (command frame, around the shoulder); the
+    qp backend's (``wbc_qp.controllers.b1z1_config``), so both clip alike."""
+    reach_locked: ReachSet = ReachSet(_QP.reach_radius_locked, _QP.reach_height_locked)
+    """Arm-only reach set (``non_full_body``), the qp backend's."""
 
     resync_tolerance: tuple[float, float] = (0.02, 0.1)
     """Servo lag in [m] (base position) and [rad] (other joints) beyond which the IK

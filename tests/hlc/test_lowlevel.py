@@ -211,7 +211,7 @@ def test_kinematic_turns_with_the_yaw_rate(kinematic):
 @pytest.mark.parametrize("non_full_body", [False, True])
 def test_kinematic_low_target_needs_the_full_body(kinematic, non_full_body):
     # measured: full body reaches it within 4 mm, base at 0.35 m pitched 0.10 rad;
-    # arm only stops at the reach set's 0.40 m floor, base at 0.5277 m, pitch 0
+    # arm only stops at the reach set's 0.50 m floor, base at 0.5277 m, pitch 0
     ll, scene = kinematic
     data = _new_data(scene, ll, non_full_body=non_full_body)
     goal = np.array([0.6, 0.0, 0.15])
@@ -220,7 +220,7 @@ def test_kinematic_low_target_needs_the_full_body(kinematic, non_full_body):
     ee, _ = ll.ee_pose(data)
     pos, quat = ll.base_pose(data)
     if non_full_body:
-        assert ee[2] > 0.35
+        assert ee[2] > 0.45
         assert pos[2] == pytest.approx(c.STAND_BASE_HEIGHT, abs=0.01)
         assert abs(_pitch(quat)) < 0.02
     else:
