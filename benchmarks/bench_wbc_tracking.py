@@ -58,6 +58,7 @@ class Run:
         self.buffer: deque = deque([np.zeros(self.model.nu)] * delay_steps)
         self.fell = False
         self.qp_failures = 0
+        self.relaxed_ticks = 0
         self.failing_ticks = 0  # consecutive
         self.max_torque_ratio = 0.0
         self.max_pitch = 0.0
@@ -71,13 +72,15 @@ class Run:
         t0 = time.perf_counter()
         out = self.wbc.step(d)
         self.tick_time += time.perf_counter() - t0
+        self.relaxed_ticks += out.relaxed > 0
         if out.status != "ok":
             self.qp_failures += 1
             self.failing_ticks += 1
         else:
             self.failing_ticks = 0
-        self.max_torque_ratio = max(self.max_torque_ratio,
-                                    float(np.max(np.abs(out.tau) / self.limits)))
+        self.max_torque_ratio = max(
+            self.max_torque_ratio, float(np.max(np.abs(out.tau) / self.limits))
+        )
         if self.buffer:
             self.buffer.append(d.ctrl.copy())
             d.ctrl[:] = self.buffer.popleft()
@@ -107,8 +110,10 @@ class Run:
         ref = self.ctl.ee.target
         pos = self.data.site_xpos[self.site]
         rot = self.data.site_xmat[self.site].reshape(3, 3)
-        return (float(np.linalg.norm(ref.translation - pos)),
-                float(np.linalg.norm(pin.log3(ref.rotation @ rot.T))))
+        return (
+            float(np.linalg.norm(ref.translation - pos)),
+            float(np.linalg.norm(pin.log3(ref.rotation @ rot.T))),
+        )
 
 
 def _rms(x) -> float:
@@ -126,8 +131,10 @@ def tracking(seconds: float, seed: int, segment: float = 4.0, **run_kw) -> dict:
         walking = k % 2 == 1
         vx = float(rng.uniform(-0.6, 0.6)) if walking else 0.0
         wz = float(rng.uniform(-1.0, 1.0)) if walking else 0.0
-        target = pin.SE3(np.eye(3), np.array([rng.uniform(0.55, 0.7), rng.uniform(-0.15, 0.15),
-                                              rng.uniform(0.5, 0.85)]))
+        target = pin.SE3(
+            np.eye(3),
+            np.array([rng.uniform(0.55, 0.7), rng.uniform(-0.15, 0.15), rng.uniform(0.5, 0.85)]),
+        )
         run.ctl.set_command(v_x=vx, yaw_rate=wz, ee_target=target)
         for i in range(int(segment / dt)):
             run.step()
@@ -156,8 +163,11 @@ def tracking(seconds: float, seed: int, segment: float = 4.0, **run_kw) -> dict:
         "ee_rot_err_walk_deg": float(np.degrees(_rms(rot_walk))),
         "fell": run.fell,
         "qp_failures": run.qp_failures,
+        "qp_relaxed_ticks": run.relaxed_ticks,
         "aborted_qp_failing": run.failing_ticks > 50,
-        "qp_failure_handling": "safe command (joint PD + nonlinear effects), status reported",
+        "qp_failure_handling": "infeasible: re-solved with state bounds relaxed "
+        "(qp_relaxed_ticks); still failing: safe command (joint PD + nonlinear effects), "
+        "status reported",
         "peak_torque_over_limit": max(0.0, run.max_torque_ratio - 1.0),
         "max_pitch_deg": run.max_pitch,
         "controller_tick_us": 1e6 * run.tick_time / max(1, int(seconds / dt)),
@@ -181,10 +191,15 @@ def walk_row(seconds: float, push_at: float | None = None, **run_kw) -> dict:
             ee.append(run.ee_errors()[0])
         if run.done:
             break
-    return {"forward_rmse_mps": _rms(vx_err), "ee_pos_err_walk_mm": 1e3 * _rms(ee),
-            "fell": run.fell, "qp_failures": run.qp_failures,
-            "aborted_qp_failing": run.failing_ticks > 50,
-            "realtime_factor": seconds / max(run.tick_time + run.sim_time, 1e-9)}
+    return {
+        "forward_rmse_mps": _rms(vx_err),
+        "ee_pos_err_walk_mm": 1e3 * _rms(ee),
+        "fell": run.fell,
+        "qp_failures": run.qp_failures,
+        "qp_relaxed_ticks": run.relaxed_ticks,
+        "aborted_qp_failing": run.failing_ticks > 50,
+        "realtime_factor": seconds / max(run.tick_time + run.sim_time, 1e-9),
+    }
 
 
 def payload_row(mass: float = 3.0) -> dict:
@@ -202,10 +217,15 @@ def payload_row(mass: float = 3.0) -> dict:
         if run.done:
             break
     sag = float(target.translation[2] - run.data.site_xpos[run.site][2])
-    return {"payload_kg": mass, "ee_sag_mm": 1e3 * sag, "ee_pos_err_stand_mm":
-            1e3 * float(np.linalg.norm(target.translation - run.data.site_xpos[run.site])),
-            "fell": run.fell, "qp_failures": run.qp_failures,
-            "aborted_qp_failing": run.failing_ticks > 50}
+    return {
+        "payload_kg": mass,
+        "ee_sag_mm": 1e3 * sag,
+        "ee_pos_err_stand_mm": 1e3
+        * float(np.linalg.norm(target.translation - run.data.site_xpos[run.site])),
+        "fell": run.fell,
+        "qp_failures": run.qp_failures,
+        "aborted_qp_failing": run.failing_ticks > 50,
+    }
 
 
 def reach_rows(quick: bool) -> list[dict]:
@@ -223,11 +243,19 @@ def reach_rows(quick: bool) -> list[dict]:
                     if run.done:
                         break
                 err = float(np.linalg.norm(target.translation - run.data.site_xpos[run.site]))
-                row = {"mode": "non_full_body" if nfb else "whole_body", "height_m": z,
-                       "x_m": x, "err_mm": 1e3 * err, "max_pitch_deg": run.max_pitch,
-                       "fell": run.fell, "qp_failures": run.qp_failures}
-                if best is None or (not row["fell"], -row["err_mm"]) > (not best["fell"],
-                                                                       -best["err_mm"]):
+                row = {
+                    "mode": "non_full_body" if nfb else "whole_body",
+                    "height_m": z,
+                    "x_m": x,
+                    "err_mm": 1e3 * err,
+                    "max_pitch_deg": run.max_pitch,
+                    "fell": run.fell,
+                    "qp_failures": run.qp_failures,
+                }
+                if best is None or (not row["fell"], -row["err_mm"]) > (
+                    not best["fell"],
+                    -best["err_mm"],
+                ):
                     best = row
             rows.append(best)
     return rows
@@ -257,6 +285,7 @@ def main() -> None:
         def edit(model):
             model.body_mass[model.body(c.BASE_BODY).id] *= scale
             model.body_inertia[model.body(c.BASE_BODY).id] *= scale
+
         return edit
 
     def friction(model):
@@ -271,33 +300,59 @@ def main() -> None:
     meta = {
         "command": shlex.join(sys.orig_argv),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "machine": {"processor": platform.processor() or platform.machine(),
-                    "cpu_count": os.cpu_count(), "platform": platform.platform(),
-                    "python": platform.python_version(), "mujoco": mujoco.__version__,
-                    "pinocchio": pin.__version__, "loadavg": list(os.getloadavg())},
-        "goals": {"forward_rmse_mps": 0.02, "yaw_rmse_radps": 0.03, "ee_stand_mm": 2.0,
-                  "ee_walk_mm": 5.0, "falls": 0, "payload_sag_mm": 10.0,
-                  "realtime_factor": 20.0},
+        "machine": {
+            "processor": platform.processor() or platform.machine(),
+            "cpu_count": os.cpu_count(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "mujoco": mujoco.__version__,
+            "pinocchio": pin.__version__,
+            "loadavg": list(os.getloadavg()),
+        },
+        "goals": {
+            "forward_rmse_mps": 0.02,
+            "yaw_rmse_radps": 0.03,
+            "ee_stand_mm": 2.0,
+            "ee_walk_mm": 5.0,
+            "falls": 0,
+            "payload_sag_mm": 10.0,
+            "realtime_factor": 20.0,
+        },
     }
-    lines = ["# wbc_qp closed-loop benchmark (B1 + Z1, MuJoCo, 2 ms step, controller 500 Hz)",
-             "", f"- command: `{meta['command']}`", f"- date: {meta['date']}",
-             f"- machine: {meta['machine']}", "", "| row | metrics |", "|---|---|"]
+    lines = [
+        "# wbc_qp closed-loop benchmark (B1 + Z1, MuJoCo, 2 ms step, controller 500 Hz)",
+        "",
+        f"- command: `{meta['command']}`",
+        f"- date: {meta['date']}",
+        f"- machine: {meta['machine']}",
+        "",
+        "| row | metrics |",
+        "|---|---|",
+    ]
     for name, r in rows.items():
-        cells = ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
-                          for k, v in r.items())
+        cells = ", ".join(
+            f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}" for k, v in r.items()
+        )
         lines.append(f"| {name} | {cells} |")
-    lines += ["", "Reach (best x in 0.55-0.75 m ahead of the base origin, 3 s hold):", "",
-              "| mode | height [m] | x [m] | error [mm] | max pitch [deg] | fell |",
-              "|---|---:|---:|---:|---:|---|"]
+    lines += [
+        "",
+        "Reach (best x in 0.55-0.75 m ahead of the base origin, 3 s hold):",
+        "",
+        "| mode | height [m] | x [m] | error [mm] | max pitch [deg] | fell |",
+        "|---|---:|---:|---:|---:|---|",
+    ]
     for r in reach:
-        lines.append(f"| {r['mode']} | {r['height_m']:.2f} | {r['x_m']:.2f} | "
-                     f"{r['err_mm']:.1f} | {r['max_pitch_deg']:.1f} | {r['fell']} |")
+        lines.append(
+            f"| {r['mode']} | {r['height_m']:.2f} | {r['x_m']:.2f} | "
+            f"{r['err_mm']:.1f} | {r['max_pitch_deg']:.1f} | {r['fell']} |"
+        )
     lines.append("")
     md = "\n".join(lines)
     print(md)
     RESULTS.mkdir(parents=True, exist_ok=True)
-    _write(RESULTS / "wbc_tracking.json", json.dumps({**meta, "rows": rows, "reach": reach},
-                                                     indent=2))
+    _write(
+        RESULTS / "wbc_tracking.json", json.dumps({**meta, "rows": rows, "reach": reach}, indent=2)
+    )
     _write(RESULTS / "wbc_tracking.md", md)
 
 

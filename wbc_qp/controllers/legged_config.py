@@ -89,6 +89,15 @@ class LeggedManipulatorConfig:
     """Weight of base height in full-body mode (low: traded for reach)."""
     full_body_pitch_weight: float = 1.0
     """Weight of base pitch in full-body mode (low: traded for reach)."""
+    walking_height_weight: float = 20.0
+    """Weight of base height while walking (full-body mode): a base that squats for
+    reach while trotting fast runs into the knee and height bounds."""
+    walking_pitch_weight: float = 20.0
+    """Weight of base pitch while walking (full-body mode)."""
+    walking_ee_weight_scale: float = 0.1
+    """Factor on the EE task's weights while walking: at full weight the EE target
+    (fixed in the command frame) overrides the base velocity task and the trot loses its
+    speed and height."""
     locked_weight: float = 500.0
     """Weight of base height and pitch when ``non_full_body`` locks them."""
     swing: TaskGains = TaskGains(100.0, 1000.0, 60.0)
@@ -124,6 +133,9 @@ class LeggedManipulatorConfig:
     """Full-body EE target height bounds in [m] above the ground."""
     reach_height_locked: tuple[float, float] = (0.50, 1.0)
     """Arm-only EE target height bounds in [m]."""
+    command_frame_max_error: tuple[float, float] = (0.0, 0.0)
+    """While walking, the largest distance in [m] and yaw difference in [rad] of the
+    command frame (the EE target's frame) from the base reference."""
     v_x_range: tuple[float, float] = (-0.6, 0.6)
     """Forward velocity command range in [m/s] (clipped)."""
     yaw_rate_range: tuple[float, float] = (-1.0, 1.0)

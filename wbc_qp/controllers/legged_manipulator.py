@@ -30,13 +30,18 @@ locks them to nominal with a high weight and uses the arm-only reach set, for th
 paper's ablation. While standing, the base is anchored over the feet and the CoM is kept
 inside the support polygon.
 
-When the QP fails (solver failure after a cold retry), :meth:`compute` returns
+When the QP is infeasible, the state bounds (base height and pitch, knee and hip
+heights, support polygon; then the joint-limit bounds) are relaxed and the QP re-solved
+(``ControlOutput.relaxed``): a bound that cannot be met within one look-ahead, e.g. a
+knee's after a hard touch-down, must not cost the robot its balance controller. When
+even that fails (solver failure after a cold retry), :meth:`compute` returns
 ``status="qp_failed"`` and a safe command: joint PD toward the last good posture plus
 the nonlinear-effects torque; a caller (the RL fallback) can act on the status.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,6 +88,10 @@ class ControlOutput:
         ee_target: the (projected) world end-effector target this tick.
         projected: whether the requested target was moved onto the reachable set.
         cold_retry: whether the QP needed a cold re-solve.
+        relaxed: 0 when every constraint held; 1 when the state bounds (base height and
+            pitch, knee and hip heights, support polygon) were relaxed to make the QP
+            feasible, 2 when the joint-limit bounds were relaxed too (see
+            :meth:`InverseDynamicsQP.build`). The torques are a solved QP's either way.
     """
 
     tau: np.ndarray
@@ -91,6 +100,7 @@ class ControlOutput:
     ee_target: pin.SE3
     projected: bool
     cold_retry: bool
+    relaxed: int = 0
 
 
 class LeggedManipulatorController:
@@ -230,12 +240,27 @@ class LeggedManipulatorController:
     def set_mode(self, non_full_body: bool) -> None:
         """Switch between full-body (legs help reach) and locked base height/pitch."""
         self.non_full_body = bool(non_full_body)
-        w = np.array(self.cfg.base.weight, dtype=float)
+        cfg = self.cfg
+        w = np.array(cfg.base.weight, dtype=float)
         if self.non_full_body:
-            w[2] = w[4] = self.cfg.locked_weight
+            w[2] = w[4] = cfg.locked_weight
         else:
-            w[2], w[4] = self.cfg.full_body_height_weight, self.cfg.full_body_pitch_weight
-        self.base.set_weight(w)
+            w[2], w[4] = cfg.full_body_height_weight, cfg.full_body_pitch_weight
+        self._stand_weights = w
+        w = w.copy()
+        if not self.non_full_body:
+            w[2], w[4] = cfg.walking_height_weight, cfg.walking_pitch_weight
+        self._walk_weights = w
+        self._walking = None
+        self._apply_base_weights(False)
+
+    def _apply_base_weights(self, walking: bool) -> None:
+        """Low base height/pitch weights standing (full body); ``walking_*`` ones walking."""
+        if walking is not self._walking:
+            self._walking = walking
+            self.base.set_weight(self._walk_weights if walking else self._stand_weights)
+            w = np.array(self.cfg.ee.weight, dtype=float)
+            self.ee.set_weight(w * self.cfg.walking_ee_weight_scale if walking else w)
 
     def set_command(
         self,
@@ -276,6 +301,23 @@ class LeggedManipulatorController:
             dx, dy = v * dt * np.cos(self.cmd_yaw), v * dt * np.sin(self.cmd_yaw)
         self.cmd_xy = self.cmd_xy + np.array([dx, dy])
         self.cmd_yaw += w * dt
+
+    def _hold_command_frame(self) -> None:
+        """Keep the command frame near the base reference while walking.
+
+        Integrated open loop, the command frame runs away from a base that lags (turning
+        while walking backward, a push): the EE target, fixed in that frame, then leaves
+        the arm's reach and drags the whole body after it. The base reference itself is
+        held near the measured base, so the frame is clamped to it.
+        """
+        lim_p, lim_yaw = self.cfg.command_frame_max_error
+        d = self.cmd_xy - self.ref_xy
+        n = math.hypot(d[0], d[1])
+        if n > lim_p:
+            self.cmd_xy = self.ref_xy + d * (lim_p / n)
+        dy = self.cmd_yaw - self.ref_yaw
+        if abs(dy) > lim_yaw:
+            self.cmd_yaw = self.ref_yaw + math.copysign(lim_yaw, dy)
 
     def _project(self, rel: pin.SE3) -> tuple[pin.SE3, bool]:
         cfg = self.cfg
@@ -342,6 +384,10 @@ class LeggedManipulatorController:
             feet = np.array([robot.frame_placement(fid).translation[:2] for fid in self._foot_ids])
             self.ref_xy = feet.mean(axis=0) + _rz(self.ref_yaw)[:2, :2] @ self.base_offset
             self.base_ref.reset(self.ref_xy, self.ref_yaw)
+            self._apply_base_weights(False)
+        else:
+            self._hold_command_frame()
+            self._apply_base_weights(True)
         height = cfg.base_height + self.ground
         self.base.set_target(
             pin.SE3(_rz(self.ref_yaw), np.array([self.ref_xy[0], self.ref_xy[1], height])),
@@ -403,16 +449,25 @@ class LeggedManipulatorController:
         self.support.set_stance(robot, [cfg.feet[leg] for leg in stance])
         problem = self.qp.build(stance, copy=False)
         sol = self.solver.solve(problem)
+        relaxed = 0
+        while not sol.ok and relaxed < 2:
+            # Infeasible state bounds (a knee or hip height, the pitch, the support polygon
+            # or a joint's velocity limit that cannot be met within the look-ahead, e.g.
+            # right after a hard touch-down): re-solve with them relaxed, physics kept.
+            relaxed += 1
+            sol = self.solver.solve(self.qp.build(stance, copy=False, relax=relaxed))
         if not sol.ok:
             return ControlOutput(
-                self.safe_torques(), "qp_failed", stance, ee_world, projected, sol.cold_retry
+                self.safe_torques(), "qp_failed", stance, ee_world, projected, True, relaxed
             )
         tau = self.qp.recover(sol.x).tau
         idx = robot.actuated_v
         tau = tau + robot.model.damping[idx] * v[idx]  # simulated viscous joint damping
         tau = tau + self._arm_friction_feedforward()
         tau = np.clip(tau, -robot.tau_max[idx], robot.tau_max[idx])
-        return ControlOutput(tau, "ok", stance, ee_world, projected, sol.cold_retry)
+        return ControlOutput(
+            tau, "ok", stance, ee_world, projected, sol.cold_retry or relaxed > 0, relaxed
+        )
 
     def _arm_friction_feedforward(self) -> np.ndarray:
         """``friction * tanh(v_ref / 0.02)`` on the arm joints (na,).

@@ -157,7 +157,9 @@ class InverseDynamicsQP:
         self._contact_sets[key] = contacts
         return contacts
 
-    def build(self, active: Sequence[str] | None = None, copy: bool = True) -> QPProblem:
+    def build(
+        self, active: Sequence[str] | None = None, copy: bool = True, relax: int = 0
+    ) -> QPProblem:
         """Return the QP at the robot's current state with contacts ``active`` (all if None).
 
         The matrices are filled in place into buffers kept per structure (active contacts,
@@ -168,6 +170,12 @@ class InverseDynamicsQP:
             copy: return arrays of the problem's own (True). False returns the
                 formulation's buffers themselves (faster, for a controller that solves at
                 once): the next :meth:`build` with the same structure overwrites them.
+            relax: 0 builds every constraint. 1 leaves out the extra ``inequalities``
+                (their rows stay, unbounded, so the structure and its warm start are
+                kept); 2 also leaves out the joint-limit box. A caller whose QP is
+                infeasible re-solves with these state bounds (look-ahead heights, pitch,
+                support polygon, joint limits) relaxed: the physics rows (dynamics,
+                contacts, friction, torque limits) always stay.
         """
         robot = self.robot
         nv, nb = robot.nv, robot.n_base
@@ -217,8 +225,12 @@ class InverseDynamicsQP:
         for C_a, lo_e, hi_e in extra:
             k = C_a.shape[0]
             C[r0 : r0 + k, :nv] = C_a
-            lo[r0 : r0 + k] = lo_e
-            hi[r0 : r0 + k] = hi_e
+            if relax >= 1:
+                lo[r0 : r0 + k] = -np.inf
+                hi[r0 : r0 + k] = np.inf
+            else:
+                lo[r0 : r0 + k] = lo_e
+                hi[r0 : r0 + k] = hi_e
             r0 += k
         for i, c in enumerate(contacts):
             if ws.friction[i] is not c.friction_matrix:
@@ -229,8 +241,10 @@ class InverseDynamicsQP:
             r = slice(5 * nc, 5 * nc + ws.n_tau)
             self.torque_limits.rows(robot, Jc, C[r], lo[r], hi[r])
         # box: joint limits on accelerations
-        if self.joint_limits is not None:
+        if self.joint_limits is not None and relax < 2:
             lb[:nv], ub[:nv] = self.joint_limits.bounds(robot)
+        else:
+            lb[:nv], ub[:nv] = -np.inf, np.inf
         self._last = (contacts, Jc)
         if copy:
             self._last = (contacts, Jc.copy())
