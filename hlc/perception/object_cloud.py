@@ -11,10 +11,13 @@ re-expressed in the current base frame, so old points move with the robot; the b
 also places the windows when a coarse image misses the object. The output is a random
 subset of fixed size with a validity mask.
 
-Measured on the B1 + Z1 scene (object straight ahead, stand pose): with the defaults (48x36 coarse,
-zoom up to 4) one frame gives ~20-60 object points at 1.2 m and 50-200 at 0.8 m for
-table heights 0-0.5 m, against 2-12 for the coarse image alone. Closer than ~0.5 m from
-the base the object is below the body camera's view and only the wrist camera can see it.
+Measured on the B1 + Z1 scene (object straight ahead, stand pose, table 0-0.5 m, all six
+categories): with the defaults (48x36 coarse images, zoom up to 4) one frame gives on
+average 220 / 116 / 65 / 40 object points at 0.6 / 0.8 / 1.0 / 1.2 m from the base (10th
+percentile 89 / 53 / 29 / 17), as many as a 192x144 image at a twelfth of its rays,
+against 16 / 8 / 4 / 3 for the coarse images alone; ~2 ms per frame for both cameras on
+this loaded 2-core machine. Closer than ~0.5 m from the base the object is below the body
+camera's view, and the wrist camera sees it only when the gripper hovers above it.
 """
 
 from __future__ import annotations

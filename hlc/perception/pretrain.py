@@ -43,7 +43,7 @@ class PretrainConfig:
     seed: int = 0
     """Seed of objects, sampling, rotations and initial weights."""
     steps: int = 2000
-    """Optimizer steps."""
+    """Optimizer steps, >= 4 (one-cycle schedule: 5 % warm-up, cosine decay)."""
     batch_size: int = 64
     """Clouds per step."""
     lr: float = 2e-3
@@ -64,7 +64,9 @@ class PretrainConfig:
     """Torch CPU threads (1: on a shared 2-core machine, 2 threads spin and run 10x slower)."""
 
     def __post_init__(self) -> None:
-        for name in ("steps", "batch_size", "train_objects", "test_objects", "views", "threads"):
+        if isinstance(self.steps, bool) or not isinstance(self.steps, int) or self.steps < 4:
+            raise ValueError(f"steps must be an integer >= 4; got {self.steps!r}")
+        for name in ("batch_size", "train_objects", "test_objects", "views", "threads"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be an integer >= 1; got {value!r}")
@@ -197,7 +199,11 @@ def pretrain(cfg: PretrainConfig, command: str | None = None) -> dict:
     params = [*encoder.parameters(), *heads.parameters()]
     opt = torch.optim.AdamW(params, lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = torch.optim.lr_scheduler.OneCycleLR(
-        opt, cfg.lr, total_steps=cfg.steps, pct_start=0.05, final_div_factor=20.0
+        opt,
+        cfg.lr,
+        total_steps=cfg.steps,
+        pct_start=max(0.05, 2.0 / cfg.steps),
+        final_div_factor=20.0,
     )
     labels, log_radius = torch.from_numpy(train.labels), torch.from_numpy(train.log_radius)
     mean_log_r = float(train.log_radius.mean())

@@ -254,3 +254,18 @@ def test_object_cloud_rejects_bad_config(scene):
     data = scene.make_data()
     with pytest.raises(ValueError, match="base_quat_wxyz"):
         _sensor(scene).observe(data, np.zeros(3), np.zeros(4))
+
+
+def test_pretrain_writes_a_loadable_checkpoint_and_metadata(tmp_path):
+    from hlc.perception.pretrain import main
+
+    out = tmp_path / "enc.pt"
+    main(["--out", str(out), "--steps", "4", "--train-objects", "3", "--test-objects", "2"])
+    meta = json.loads(out.with_suffix(".json").read_text())
+    assert meta["command"].startswith("python -m hlc.perception.pretrain --out")
+    assert meta["seed"] == 0 and 0.0 <= meta["held_out"]["accuracy"] <= 1.0
+    assert meta["encoder_config"] == ShapeEncoderConfig().to_dict()
+    assert load_shape_encoder(out).config == ShapeEncoderConfig()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temp left
+    with pytest.raises(ValueError, match="steps"):
+        PretrainConfig(steps=2)
