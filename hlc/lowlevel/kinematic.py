@@ -1,6 +1,6 @@
 """KinematicLowLevel: ideal whole-body tracking from wbc_qp's differential IK.
 
-For fast, cheap high-level training. At ``ik_dt`` (40 Hz by default) a
+For fast, cheap high-level training. At ``ik_dt`` (20 Hz by default) a
 :class:`wbc_qp.DifferentialIKQP` over the floating-base model solves for the
 whole-body velocity with these tasks (base rows in the heading frame
 ``[fwd, lat, z, roll, pitch, yaw]``):
@@ -65,10 +65,14 @@ class KinematicConfig:
 
     physics_dt: float = 0.005
     """Physics step in [s] of the kinematic scene."""
-    ik_dt: float = 0.025
+    ik_dt: float = 0.05
     """Period in [s] of the differential-IK update (a multiple of ``physics_dt``):
-    40 Hz, four updates per 0.1 s high-level step."""
-    ik_correction: float = 0.6
+    20 Hz, two updates per 0.1 s high-level step. Measured per 0.1 s step (CPU time,
+    this 2-core machine, no contacts but the feet): 0.9 ms at 10 Hz (with
+    ``ik_correction=1``), 1.3 ms at 20 Hz, 2.0 ms at 40 Hz, 2.3 ms at 50 Hz; EE errors
+    after a 2 cm + 2 cm step: 0.7, 0.4, 0.07 and 0.8 mm after 0.1 s, < 0.1 mm after
+    0.5 s."""
+    ik_correction: float = 0.8
     """Fraction of the EE, base and feet task errors corrected per IK update (the
     tasks' error gain is ``ik_correction / ik_dt`` in [1/s])."""
     posture_gain: float = 2.0
@@ -98,6 +102,10 @@ class KinematicConfig:
     resync_tolerance: tuple[float, float] = (0.02, 0.1)
     """Servo lag in [m] (base position) and [rad] (other joints) beyond which the IK
     restarts from the measured configuration (see :meth:`KinematicLowLevel._resync`)."""
+
+    frame_lead: tuple[float, float] = (0.05, 0.1)
+    """How far in [m] and [rad] the command frame may lead the measured base after a
+    resync (a blocked base stops the frame too, so the EE target stays reachable)."""
 
     def __post_init__(self) -> None:
         if not (0 < self.ik_correction <= 1):
@@ -317,17 +325,25 @@ class KinematicLowLevel(LowLevel):
 
         When a servo lags its target by more than ``resync_tolerance`` (the table stops
         the base, the object blocks the arm), the IK state and the servo ramps restart
-        from the measured configuration and the command frame moves with the base, so
-        targets do not wind up behind an obstacle. Returns whether it resynced.
+        from the measured configuration and the command frame (the base target) is
+        pulled to within ``frame_lead`` of the measured base, so targets do not wind up
+        behind an obstacle. Returns whether it resynced.
         """
         measured = data.qpos[self._qadr_s]
         dev = measured - expected
         tol_m, tol_rad = self.cfg.resync_tolerance
         if np.abs(dev[:3]).max() <= tol_m and np.abs(dev[3:]).max() <= tol_rad:
             return False
+        # the command frame (the base target) stays within frame_lead of the base
         frame = self.frame
-        frame.xy = frame.xy + dev[:2]
-        frame.yaw += float(dev[3])
+        lead = frame.xy - measured[:2]
+        dist = float(np.linalg.norm(lead))
+        max_m, max_rad = self.cfg.frame_lead
+        if dist > max_m:
+            frame.xy = measured[:2] + lead * (max_m / dist)
+        dyaw = (frame.yaw - measured[3] + np.pi) % (2 * np.pi) - np.pi
+        if abs(dyaw) > max_rad:
+            frame.yaw = float(measured[3] + np.clip(dyaw, -max_rad, max_rad))
         yaw, pitch, roll = measured[3:6]
         rot = rz(yaw) @ _ry(pitch) @ _rx(roll)
         quat = pin.Quaternion(rot)
@@ -383,6 +399,10 @@ class KinematicLowLevel(LowLevel):
         base_pos = np.array([frame.xy[0], frame.xy[1], float(np.mean(feet_z)) + cfg.base_height])
         self.base.target = pin.SE3(heading, base_pos)
         self.base.target_velocity_world = v_world
+        # BaseTask refreshes its heading-frame target velocity inside compute_error,
+        # which Task.velocity_reference calls *after* reading target_velocity: refresh
+        # it here, or the IK feeds the previous update's velocity forward
+        self.base.compute_error(robot)
         # end effector: target and its velocity under the command
         ee = frame.ee_target()
         self.ee.target = ee
