@@ -2,12 +2,14 @@
 
 ``make_lowlevel("kinematic")`` (ideal diff-IK tracking, for fast training) and
 ``make_lowlevel("qp")`` (wbc_qp's inverse-dynamics controller with its gait, 2 ms
-physics). The environment and training code use only :class:`LowLevel`.
+physics). The environment and training code use only :class:`LowLevel`. New backends
+(``rl``, ``qp+rl``) subclass it and register with :func:`register`.
 """
 
 from hlc.lowlevel.base import (
     ARM_READY,
     EE_SITE,
+    GRASP_POINT,
     V_X_RANGE,
     YAW_RATE_RANGE,
     LowLevel,
@@ -22,6 +24,7 @@ from hlc.lowlevel.registry import LOWLEVELS, make_lowlevel, register
 __all__ = [
     "ARM_READY",
     "EE_SITE",
+    "GRASP_POINT",
     "LOWLEVELS",
     "V_X_RANGE",
     "YAW_RATE_RANGE",

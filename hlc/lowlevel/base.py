@@ -21,6 +21,7 @@ import mujoco
 import numpy as np
 
 from robots.b1z1 import constants as c
+from robots.b1z1 import gripper as gp
 from robots.b1z1.model import Scene
 
 #: Command ranges (SPEC.md): forward velocity in [m/s], yaw rate in [rad/s].
@@ -34,6 +35,13 @@ EE_SITE = c.GRIPPER_STATOR_FRAME
 #: limits (the SRDF home pose folds the arm into a singular corner on two joint limits,
 #: out of which a differential IK cannot unfold it).
 ARM_READY = (0.0, 1.2, -0.6, 0.0, 0.0, 0.0)
+#: Point between the jaw pads in the :data:`EE_SITE` frame, [m]: halfway along the pads
+#: (palm front to tips) and halfway up the design gap (see robots.b1z1.gripper).
+GRASP_POINT = (
+    0.5 * (gp.PALM_FRONT_X + gp.TIP_X),
+    0.0,
+    gp.LOWER_PAD_Z + 0.5 * gp.GripperParams().parallel_gap,
+)
 #: Fall rule: base origin below this height in [m] above the terrain under it, or base
 #: z axis tilted more than this angle in [rad] from the world's vertical.
 FALL_HEIGHT = 0.22
@@ -219,6 +227,11 @@ class LowLevel(ABC):
         """Return the end-effector (:data:`EE_SITE`) position (3,) [m] and rotation (3, 3)."""
         s = self._ee_site
         return data.site_xpos[s].copy(), data.site_xmat[s].reshape(3, 3).copy()
+
+    def grasp_point(self, data: mujoco.MjData) -> np.ndarray:
+        """Return the world position (3,) [m] of :data:`GRASP_POINT`, between the jaws."""
+        s = self._ee_site
+        return data.site_xpos[s] + data.site_xmat[s].reshape(3, 3) @ np.asarray(GRASP_POINT)
 
     def gripper_opening(self, data: mujoco.MjData) -> float:
         """Return the gripper opening in [0, 1]: 0 closed, 1 at ``constants.GRIPPER_OPEN``."""

@@ -66,12 +66,12 @@ class QPLowLevel(LowLevel):
     def bind(self, scene: Scene) -> None:
         """Bind to ``scene``'s model (the controller is built at :meth:`reset`)."""
         m = scene.model
+        if scene.bridge.free_q is None:
+            raise ValueError("QPLowLevel needs a free-base scene (robots.b1z1.build_scene)")
         if abs(m.opt.timestep - self.physics_dt) > 1e-12:
             raise ValueError(
                 f"scene timestep {m.opt.timestep} differs from physics_dt {self.physics_dt}"
             )
-        if scene.bridge.free_q is None:
-            raise ValueError("QPLowLevel needs a free-base scene (robots.b1z1.build_scene)")
         self._model = m
         self._bridge = scene.bridge
         self._bind_readouts(scene)

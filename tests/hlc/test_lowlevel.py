@@ -297,3 +297,32 @@ def test_qp_options_non_full_body_and_decimation():
     assert ll.base_pose(data)[0][0] > 0.05
     with pytest.raises(ValueError, match=r"decimation must be an integer in \[1, 4\]"):
         make_lowlevel("qp", decimation=0)
+
+
+def test_grasp_point_lies_between_the_jaws(backend):
+    ll, scene = backend
+    data = _new_data(scene, ll)
+    m = scene.model
+    p = ll.grasp_point(data)
+    lower = data.geom_xpos[m.geom("gripper_lower_jaw").id]
+    ee, R = ll.ee_pose(data)
+    local = R.T @ (p - ee)
+    assert local == pytest.approx([0.1185, 0.0, 0.021], abs=1e-6)
+    assert np.linalg.norm(p - lower) < 0.05
+
+
+def test_kinematic_is_deterministic_and_checks_its_scene(kinematic):
+    ll, scene = kinematic
+    runs = []
+    for _ in range(2):
+        data = _new_data(scene, ll, (0.1, 0.0, 0.1))
+        cmd = LowLevelCommand(np.full(6, 0.01), 0.3, 0.2, 1.0)
+        _run(ll, data, cmd, 0.5)
+        runs.append(data.qpos.copy())
+    assert np.array_equal(runs[0], runs[1])
+    qp_scene = make_lowlevel("qp").build_scene("plane", 0.0, None, 0)
+    with pytest.raises(ValueError, match="needs a scene from its build_scene"):
+        ll.bind(qp_scene)
+    with pytest.raises(ValueError, match="needs a free-base scene"):
+        make_lowlevel("qp").bind(scene)
+    ll.bind(scene)
