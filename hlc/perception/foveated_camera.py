@@ -52,11 +52,11 @@ class FoveatedCamera:
         self._coarse_rays = camera_rays(config)
         self._fine_rays = {
             z: camera_rays(replace(config, width=config.width * z, height=config.height * z))
-            for z in range(2, zoom + 1)
+            for z in range(1, zoom + 1)
         }
         self._rng = np.random.default_rng([config.seed, 1])
-        self.last_rays = 0
-        """Rays cast by the last call (coarse plus window)."""
+        self.rays = 0
+        """Rays cast (coarse plus window) since the caller last zeroed it."""
 
     def points(
         self,
@@ -65,6 +65,7 @@ class FoveatedCamera:
         base_pos: np.ndarray,
         base_mat: np.ndarray,
         prior: np.ndarray | None = None,
+        acquire: bool = True,
     ) -> np.ndarray:
         """Return the object's points (n, 3) in [m] in the base frame seen this frame.
 
@@ -73,24 +74,40 @@ class FoveatedCamera:
             geom_ids: the object's geom ids (sorted int32).
             base_pos: base body world position from ``data`` (forward kinematics), (3,).
             base_mat: base body world rotation from ``data``, (3, 3).
-            prior: earlier object points (m, 3) in the current base frame used to place
-                the window when the coarse image misses the object; None for none.
+            prior: earlier object points (m, 3) in the current base frame; they place
+                the window too (where the coarse image misses the object).
+            acquire: cast the coarse image. False only tracks: one window placed from
+                ``prior`` alone (nothing where the prior projects outside the image).
+
+        Adds the rays it casts to :attr:`rays` (the caller zeroes it).
         """
+        site = self.camera.site_id
+        pose = Pose(data.site_xpos[site].copy(), data.site_xmat[site].reshape(3, 3).copy())
+        rot = base_mat.T @ pose.mat  # camera -> base
+        trans = base_mat.T @ (pose.pos - base_pos)
+        if not acquire:
+            box = self._box(np.zeros((0, 0), bool), prior, rot, trans)
+            if box is None:
+                return np.zeros((0, 3))
+            return self._window(data, pose, geom_ids, box, self._zoom(box)) @ rot.T + trans
         image = self.camera.render(self.model, data)
-        rot = base_mat.T @ image.pose.mat  # camera -> base
-        trans = base_mat.T @ (image.pose.pos - base_pos)
-        self.last_rays = image.depth.size
+        self.rays += image.depth.size
         seen = np.isin(image.geom_id, geom_ids)
         box = self._box(seen, prior, rot, trans)
         if box is None:
             return np.zeros((0, 3))
-        r0, r1, c0, c1 = box
-        zoom = min(self.zoom, math.isqrt(self.window_rays // ((r1 - r0) * (c1 - c0))))
+        zoom = self._zoom(box)
         if zoom > 1:
             pts_cam = self._window(data, image.pose, geom_ids, box, zoom)
         else:
             pts_cam = self._coarse_rays[seen] * image.depth[seen][:, None].astype(np.float64)
         return pts_cam @ rot.T + trans
+
+    def _zoom(self, box: tuple[int, int, int, int]) -> int:
+        """Return the window zoom: the largest within ``zoom`` and the ray budget (>= 1)."""
+        r0, r1, c0, c1 = box
+        area = (r1 - r0) * (c1 - c0)
+        return max(1, min(self.zoom, math.isqrt(self.window_rays // area)))
 
     def _box(
         self, seen: np.ndarray, prior: np.ndarray | None, rot: np.ndarray, trans: np.ndarray
@@ -143,7 +160,7 @@ class FoveatedCamera:
             self.model, data, pose.pos, vec.reshape(-1), RAYCAST_GROUPS, 1, -1,
             geom, dist, None, nray, cutoff,
         )  # fmt: skip
-        self.last_rays += nray
+        self.rays += nray
         depth = dist / norm
         keep = np.isin(geom, geom_ids) & (depth >= cfg.near) & (depth <= cfg.far)
         if cfg.dropout > 0.0:

@@ -12,19 +12,22 @@ also places the windows when a coarse image misses the object. The output is a r
 subset of fixed size with a validity mask.
 
 Measured on the B1 + Z1 scene (object straight ahead, stand pose, table 0-0.5 m, all six
-categories): with the defaults (48x36 coarse images, zoom up to 4) one frame gives on
-average 220 / 116 / 65 / 40 object points at 0.6 / 0.8 / 1.0 / 1.2 m from the base (10th
-percentile 89 / 53 / 29 / 17), as many as a 192x144 image at a twelfth of its rays,
-against 16 / 8 / 4 / 3 for the coarse images alone; ~2 ms per frame for both cameras on
-this loaded 2-core machine. Closer than ~0.5 m from the base the object is below the body
-camera's view, and the wrist camera sees it only when the gripper hovers above it.
+categories): a frame of 48x36 coarse images plus windows (zoom up to 4) gives on average
+220 / 116 / 65 / 40 object points at 0.6 / 0.8 / 1.0 / 1.2 m from the base (10th
+percentile 89 / 53 / 29 / 17), as many as 192x144 images at a twelfth of the rays,
+against 16 / 8 / 4 / 3 for the coarse images alone. Walking in from 0.8-1.2 m, the
+K = 64 output holds >= 30 points in 92-99 % of frames. One frame costs ~2.4 ms with
+coarse images every frame and ~1.5 ms with the default ``acquire_every = 3`` (this
+loaded 2-core machine, both cameras). Closer than ~0.5 m from the base the object is
+below the body camera's view, and the wrist camera sees it only when the gripper hovers
+above it.
 """
 
 from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -60,6 +63,10 @@ class ObjectCloudConfig:
     object's box grows."""
     track: bool = True
     """Place the window also from the accumulated points of earlier frames."""
+    acquire_every: int = 3
+    """Cast the coarse images every this many frames, >= 1; in between, while earlier
+    points exist, only the window placed from them is cast (needs ``track``), with the
+    coarse image as a fallback when it sees nothing."""
     front_site: str = FRONT_CAMERA
     """Site of the body camera."""
     wrist_site: str = WRIST_CAMERA
@@ -73,7 +80,8 @@ class ObjectCloudConfig:
     max_points_per_frame: int = 128
     """Points stored per frame at most (a random subset beyond), >= 1."""
     seed: int = 0
-    """Seed of the subsampling generator, >= 0."""
+    """Seed of the subsampling generator, >= 0; each camera's noise is seeded from it and
+    the camera configuration's own seed, so sensors of different seeds differ."""
 
     def __post_init__(self) -> None:
         for name in ("front_camera", "wrist_camera"):
@@ -90,6 +98,7 @@ class ObjectCloudConfig:
             ("zoom", 1),
             ("window_margin", 0),
             ("window_rays", 1),
+            ("acquire_every", 1),
         )
         for name, low in checks:
             _check_int(name, getattr(self, name), low)
@@ -102,6 +111,12 @@ def _check_int(name: str, value: object, low: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
         raise ValueError(f"{name} must be an integer >= {low}; got {value!r}")
     return int(value)
+
+
+def _seeded(camera: DepthCameraConfig, seed: int) -> DepthCameraConfig:
+    """Return ``camera`` with its noise seed mixed with the sensor's ``seed``."""
+    mixed = int(np.random.SeedSequence([seed, camera.seed]).generate_state(1, np.uint64)[0])
+    return replace(camera, seed=mixed >> 1)
 
 
 def quat_to_mat(quat_wxyz: np.ndarray) -> np.ndarray:
@@ -158,7 +173,14 @@ class ObjectCloudSensor:
             if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site) < 0:
                 raise ValueError(f"{name} {site!r} is not a site of the model")
         self.cameras = tuple(
-            FoveatedCamera(model, site, cam, config.zoom, config.window_margin, config.window_rays)
+            FoveatedCamera(
+                model,
+                site,
+                _seeded(cam, config.seed),
+                config.zoom,
+                config.window_margin,
+                config.window_rays,
+            )  # fmt: skip
             for site, cam in (
                 (config.front_site, config.front_camera),
                 (config.wrist_site, config.wrist_camera),
@@ -166,10 +188,13 @@ class ObjectCloudSensor:
         )
         self._frames: deque[np.ndarray] = deque(maxlen=config.history)
         self._rng = np.random.default_rng(config.seed)
+        self._frame = 0
+        self._last_rays = 0
 
     def reset(self) -> None:
         """Forget every stored frame (a new episode); the noise streams continue."""
         self._frames.clear()
+        self._frame = 0
 
     @property
     def stored_points(self) -> int:
@@ -179,22 +204,30 @@ class ObjectCloudSensor:
     @property
     def last_rays(self) -> int:
         """Rays both cameras cast in the last frame (coarse images plus windows)."""
-        return sum(cam.last_rays for cam in self.cameras)
+        return self._last_rays
 
-    def frame_points(self, data: mujoco.MjData, prior: np.ndarray | None = None) -> np.ndarray:
+    def frame_points(
+        self, data: mujoco.MjData, prior: np.ndarray | None = None, acquire: bool = True
+    ) -> np.ndarray:
         """Render both cameras and return this frame's object points (n, 3) in the base frame.
 
         Camera poses relative to the base come from ``data``'s kinematics of the robot
         (``xpos``/``xmat`` of the base body, ``site_xpos``/``site_xmat`` of the cameras):
         forward kinematics, which a real robot has too. ``prior`` (m, 3), earlier points
         in the current base frame, places the zoomed windows when a coarse image misses.
+        ``acquire`` False casts only the windows placed from ``prior``, and falls back to
+        the coarse images if they see nothing.
         """
         base_pos = data.xpos[self.base_id]
         base_mat = data.xmat[self.base_id].reshape(3, 3)
-        out = [
-            cam.points(data, self.object_geom_ids, base_pos, base_mat, prior)
-            for cam in self.cameras
-        ]
+        ids = self.object_geom_ids
+        for cam in self.cameras:
+            cam.rays = 0
+        acquire = acquire or prior is None or len(prior) == 0
+        out = [cam.points(data, ids, base_pos, base_mat, prior, acquire) for cam in self.cameras]
+        if not acquire and not any(len(o) for o in out):
+            out = [cam.points(data, ids, base_pos, base_mat, prior) for cam in self.cameras]
+        self._last_rays = sum(cam.rays for cam in self.cameras)
         return np.vstack(out)
 
     def observe(
@@ -218,7 +251,9 @@ class ObjectCloudSensor:
         prior = None
         if self.config.track and self._frames:
             prior = (np.vstack(self._frames) - pos) @ mat
-        pts = self.frame_points(data, prior)
+        acquire = self._frame % self.config.acquire_every == 0
+        self._frame += 1
+        pts = self.frame_points(data, prior, acquire)
         cap = self.config.max_points_per_frame
         if len(pts) > cap:
             pts = pts[self._rng.choice(len(pts), cap, replace=False)]

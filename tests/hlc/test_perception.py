@@ -269,3 +269,27 @@ def test_pretrain_writes_a_loadable_checkpoint_and_metadata(tmp_path):
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temp left
     with pytest.raises(ValueError, match="steps"):
         PretrainConfig(steps=2)
+
+
+def test_tracking_frames_cast_only_the_window(scene):
+    data = scene.make_data()
+    sensor = _sensor(scene, acquire_every=3)
+    coarse = sum(c.config.width * c.config.height for c in sensor.cameras)
+    rays, counts = [], []
+    for f in range(4):
+        pos, quat = _place_robot(scene, data, 1.0 - 0.03 * f)
+        _, mask = sensor.observe(data, pos, quat)
+        rays.append(sensor.last_rays)
+        counts.append(int(mask.sum()))
+    assert rays[0] > coarse and rays[3] > coarse  # acquisition frames
+    assert 0 < rays[1] < coarse and 0 < rays[2] < coarse  # window only
+    assert min(counts) >= 30
+
+
+def test_sensor_seed_changes_the_noise(scene):
+    data = scene.make_data()
+    pos, quat = _place_robot(scene, data, 0.8)
+    a = _sensor(scene, seed=1).frame_points(data)
+    b = _sensor(scene, seed=1).frame_points(data)
+    c = _sensor(scene, seed=2).frame_points(data)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
