@@ -17,7 +17,8 @@ from hlc.lowlevel.base import (
     LowLevelStatus,
 )
 from hlc.lowlevel.command_frame import CommandFrame, ReachSet
-from hlc.lowlevel.kinematic import KinematicConfig, KinematicLowLevel
+from hlc.lowlevel.kinematic import KinematicLowLevel
+from hlc.lowlevel.kinematic_config import KinematicConfig
 from hlc.lowlevel.qp import QPLowLevel
 from hlc.lowlevel.registry import LOWLEVELS, make_lowlevel, register
 

@@ -24,6 +24,26 @@ def rz(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def ry(a: float) -> np.ndarray:
+    """Return the rotation matrix (3, 3) about y by ``a`` [rad]."""
+    c_, s_ = np.cos(a), np.sin(a)
+    return np.array([[c_, 0.0, s_], [0.0, 1.0, 0.0], [-s_, 0.0, c_]])
+
+
+def rx(a: float) -> np.ndarray:
+    """Return the rotation matrix (3, 3) about x by ``a`` [rad]."""
+    c_, s_ = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c_, -s_], [0.0, s_, c_]])
+
+
+def ypr(rot: np.ndarray) -> tuple[float, float, float]:
+    """Return ZYX Euler angles (yaw, pitch, roll) in [rad] of ``rot = Rz Ry Rx``."""
+    yaw = float(np.arctan2(rot[1, 0], rot[0, 0]))
+    pitch = float(np.arcsin(np.clip(-rot[2, 0], -1.0, 1.0)))
+    roll = float(np.arctan2(rot[2, 1], rot[2, 2]))
+    return yaw, pitch, roll
+
+
 @dataclass(frozen=True)
 class ReachSet:
     """Where the EE target may be, in the command frame.

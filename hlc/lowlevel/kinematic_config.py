@@ -1,0 +1,76 @@
+"""KinematicConfig: the settings of the kinematic low level (frozen, SI units)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hlc.lowlevel.base import ARM_READY
+from hlc.lowlevel.command_frame import ReachSet
+from robots.b1z1 import constants as c
+from wbc_qp.controllers import b1z1_config
+
+_QP = b1z1_config()
+
+
+@dataclass(frozen=True)
+class KinematicConfig:
+    """Settings of :class:`KinematicLowLevel` (SI units)."""
+
+    physics_dt: float = 0.005
+    """Physics step in [s] of the kinematic scene."""
+    ik_dt: float = 0.05
+    """Period in [s] of the differential-IK update (a multiple of ``physics_dt``):
+    20 Hz, two updates per 0.1 s high-level step. Measured per 0.1 s step (CPU time,
+    this 2-core machine, no contacts but the feet): 0.9 ms at 10 Hz (with
+    ``ik_correction=1``), 1.3 ms at 20 Hz, 2.0 ms at 40 Hz, 2.3 ms at 50 Hz; EE errors
+    after a 2 cm + 2 cm step: 0.7, 0.4, 0.07 and 0.8 mm after 0.1 s, < 0.1 mm after
+    0.5 s."""
+    ik_correction: float = 0.8
+    """Fraction of the EE, base and feet task errors corrected per IK update (the
+    tasks' error gain is ``ik_correction / ik_dt`` in [1/s])."""
+    posture_gain: float = 2.0
+    """Error gain in [1/s] of the posture task."""
+    ee_weight: tuple[float, ...] = (30.0, 30.0, 30.0, 3.0, 3.0, 3.0)
+    """EE task weights ``[x, y, z, rx, ry, rz]`` (world rows)."""
+    base_weight: tuple[float, ...] = (100.0, 100.0, 0.3, 100.0, 0.3, 100.0)
+    """Base task weights ``[fwd, lat, z, roll, pitch, yaw]`` in full-body mode."""
+    locked_weight: float = 1000.0
+    """Base height and pitch weight when ``non_full_body`` locks them."""
+    foot_weight: float = 10.0
+    """Weight of the walking feet's position tasks."""
+    posture_weight: float = 0.02
+    """Posture task weight (legs and arm); the gripper joint is held by the IK."""
+    arm_ready: tuple[float, ...] = ARM_READY
+    """Arm joint angles [rad] at reset (see :data:`hlc.lowlevel.base.ARM_READY`)."""
+    base_height: float = c.STAND_BASE_HEIGHT
+    """Nominal base height in [m] above the terrain."""
+    moving_threshold: float = 0.02
+    """``|v_x|`` [m/s] or ``|yaw_rate|`` [rad/s] above which the robot walks."""
+    reach: ReachSet = ReachSet(_QP.reach_radius, _QP.reach_height)
+    """Full-body reach set of the EE target (command frame, around the shoulder); the
+    qp backend's (``wbc_qp.controllers.b1z1_config``), so both clip alike."""
+    reach_locked: ReachSet = ReachSet(_QP.reach_radius_locked, _QP.reach_height_locked)
+    """Arm-only reach set (``non_full_body``), the qp backend's."""
+
+    resync_tolerance: tuple[float, float] = (0.02, 0.1)
+    """Servo lag in [m] (base position) and [rad] (other joints) beyond which the IK
+    restarts from the measured configuration (see :meth:`KinematicLowLevel._resync`)."""
+
+    frame_lead: tuple[float, float] = (0.05, 0.1)
+    """How far in [m] and [rad] the command frame may lead the measured base after a
+    resync (a blocked base stops the frame too, so the EE target stays reachable)."""
+
+    def __post_init__(self) -> None:
+        if not (0 < self.ik_correction <= 1):
+            raise ValueError(f"ik_correction must be in (0, 1]; got {self.ik_correction}")
+        for name in ("physics_dt", "ik_dt", "posture_gain", "base_height"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be finite and > 0; got {value}")
+        k = self.ik_dt / self.physics_dt
+        if abs(k - round(k)) > 1e-6 or round(k) < 1:
+            raise ValueError(
+                f"ik_dt must be a multiple of physics_dt ({self.physics_dt}); got {self.ik_dt}"
+            )
