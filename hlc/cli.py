@@ -59,12 +59,17 @@ def main(argv: list[str] | None = None) -> int:
         ]
     )
     try:
+        # tyro reports parse and validation errors (our configs' ValueErrors, naming the
+        # field) on stderr and exits with 2; hand that code back to the caller.
         cfg = tyro.cli(
             commands | Annotated[None, tyro.conf.Suppress],
             args=args,
             prog="hlc",
             description="Hierarchical loco-manipulation for the B1 + Z1.",
         )
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else 0
+    try:
         if isinstance(cfg, TrainConfig):
             from hlc.training.train import run_train
 

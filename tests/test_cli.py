@@ -22,3 +22,121 @@ def test_demo_rejects_bad_input_before_writing(tmp_path, capsys):
     assert main(["demo", "--table-height", "0.9", "--out", str(out)]) == 2
     assert "table_height must be in [0.0, 0.6]" in capsys.readouterr().err
     assert not out.exists()
+
+
+TINY_ENV = [
+    "--env.num-envs",
+    "2",
+    "--env.pool-size",
+    "2",
+    "--env.teacher-fraction",
+    "0.5",
+    "--env.terrains",
+    "plane",
+    "--env.categories",
+    "cuboidal",
+    "spherical",
+    "--env.episode-steps",
+    "6",
+]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    root = tmp_path_factory.mktemp("runs")
+    args = [
+        "train",
+        *TINY_ENV,
+        "--iterations",
+        "2",
+        "--algo.num-steps-per-env",
+        "4",
+        "--log-root",
+        str(root),
+        "--run-name",
+        "r",
+        "--save-interval",
+        "1",
+        "--no-progress",
+    ]
+    assert main(args) == 0
+    return root / "r"
+
+
+def test_train_writes_config_checkpoints_and_logs(tiny_run):
+    cfg = json.loads((tiny_run / "config.json").read_text())
+    assert cfg["command"].startswith("hlc train")
+    assert cfg["config"]["env"]["num_envs"] == 2
+    assert (tiny_run / "latest.pt").is_file() and (tiny_run / "model_1.pt").is_file()
+    assert list(tiny_run.glob("events.out.tfevents.*"))
+    hist = json.loads((tiny_run / "history.json").read_text())
+    assert [h["iteration"] for h in hist] == [0, 1]
+    assert not list(tiny_run.glob(".*.tmp*"))  # atomic writes left no temp files
+
+
+def test_resume_continues_iterations(tiny_run, tmp_path):
+    import shutil
+
+    run = tmp_path / "r"
+    shutil.copytree(tiny_run, run)
+    assert main(["train", "--resume", str(run), "--iterations", "1", "--no-progress"]) == 0
+    hist = json.loads((run / "history.json").read_text())
+    assert [h["iteration"] for h in hist] == [0, 1, 2]
+    cfg = json.loads((run / "config.json").read_text())
+    assert cfg["config"]["env"]["num_envs"] == 2  # the run's own config, not the defaults
+    assert len(cfg["resumed"]) == 1
+
+
+def test_eval_writes_tables(tiny_run, tmp_path, capsys):
+    out = tmp_path / "ev"
+    args = [
+        "eval",
+        "--checkpoint",
+        str(tiny_run / "latest.pt"),
+        "--num-envs",
+        "2",
+        "--protocol.episodes-per-category",
+        "2",
+        "--protocol.categories",
+        "cuboidal",
+        "spherical",
+        "--protocol.terrains",
+        "plane",
+        "--out",
+        str(out),
+    ]
+    assert main(args) == 0
+    doc = json.loads((out / "eval.json").read_text())
+    assert doc["overall"]["n"] == 4
+    assert {r["category"] for r in doc["tables"]["category"]} == {"cuboidal", "spherical"}
+    assert sorted(e["tag"] for e in doc["episodes"]) == [0, 1, 2, 3]
+    assert (out / "eval_height.png").is_file() and "success" in capsys.readouterr().out
+
+
+def test_play_writes_gif(tiny_run, tmp_path):
+    out = tmp_path / "ep.gif"
+    args = [
+        "play",
+        "--checkpoint",
+        str(tiny_run / "latest.pt"),
+        "--out",
+        str(out),
+        "--steps",
+        "2",
+        "--width",
+        "64",
+        "--height",
+        "48",
+        "--frames-per-step",
+        "2",
+    ]
+    assert main(args) == 0
+    assert out.read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+
+
+def test_cli_rejects_bad_input(tmp_path, capsys):
+    assert main(["train", "--env.num-envs", "0", "--log-root", str(tmp_path)]) == 2
+    assert "num_envs" in capsys.readouterr().err
+    assert main(["eval", "--checkpoint", str(tmp_path / "missing.pt")]) == 2
+    assert "checkpoint" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())

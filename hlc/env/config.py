@@ -31,13 +31,13 @@ class RewardConfig:
     """Reward ``r_over`` on success."""
     failure: float = -1.0
     """Reward on failure (dropped object, fallen robot, exhausted budget)."""
-    arm_velocity_change: float = 0.02
+    arm_velocity_change: float = 0.002
     """Weight of ``r_varm = 1 - exp(mean|v_arm,t-1 - v_arm,t|)`` (arm joints, [rad/s])."""
-    action_change: float = 0.02
+    action_change: float = 0.01
     """Weight of ``r_action = 1 - exp(mean|a_t-1 - a_t|)`` (normalized actions)."""
     facing: float = 0.02
     """Weight of the auxiliary ``cos`` of the angle between the base heading and the object."""
-    exp_clip: float = 3.0
+    exp_clip: float = 2.0
     """Clip of the exponent of ``r_varm`` and ``r_action`` (keeps them bounded)."""
 
     def __post_init__(self) -> None:

@@ -40,7 +40,7 @@ from hlc.env.observations import (
     proprio_terms,
 )
 from hlc.env.randomization import randomized_model
-from hlc.env.scene_pool import ScenePool
+from hlc.env.scene_pool import ScenePool, set_table_height
 from hlc.lowlevel import LowLevel, LowLevelCommand, make_lowlevel
 from robots.b1z1 import constants as c
 
@@ -326,11 +326,12 @@ class LocoManipEnv(VecEnv):
         if not isinstance(spec, EpisodeSpec) or not 0 <= spec.pool_index < len(self.pool):
             raise ValueError(f"sampler returned an invalid EpisodeSpec: {spec!r}")
         entry = self.pool[spec.pool_index]
-        model, support_z = randomized_model(entry.scene, spec.params)
+        model = randomized_model(entry.scene, spec.params)
         scene = dataclasses.replace(entry.scene, model=model)
         slot.backend.bind(scene)
         data = mujoco.MjData(model)
         mujoco.mj_resetDataKeyframe(model, data, model.key(c.STAND_KEY).id)
+        support_z = set_table_height(model, data, entry.scene, spec.params.table_height)
         info = entry.scene.info
         slot.object_body = model.body(info.object_body).id
         slot.object_geoms = np.array([model.geom(g).id for g in info.object_geoms])

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from robots import conventions as cv
 from robots.b1z1 import constants as c
 from robots.b1z1.model import Scene
 
@@ -24,8 +23,6 @@ class EpisodeParams:
     """Table-top height in [m] above the ground; below ``NO_TABLE`` the table is removed."""
 
 
-#: Table heights in [m] below this remove the table: the object lies on the ground.
-NO_TABLE = 0.02
 
 
 def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
@@ -35,12 +32,11 @@ def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
     return i
 
 
-def randomized_model(scene: Scene, params: EpisodeParams) -> tuple[mujoco.MjModel, float]:
-    """Return a copy of ``scene.model`` with ``params`` applied, and the support height.
+def randomized_model(scene: Scene, params: EpisodeParams) -> mujoco.MjModel:
+    """Return a copy of ``scene.model`` with ``params``' physics applied.
 
-    The pooled model is untouched. The table top moves to ``params.table_height`` (its
-    pedestal stretches, its bottom stays buried); below ``NO_TABLE`` the table's geoms
-    stop colliding and are hidden from cameras, and the support is the ground.
+    The pooled model is untouched. (The table height is set on the data:
+    :func:`hlc.env.scene_pool.set_table_height`.)
 
     Friction scales the sliding friction of every static colliding geom (terrain, table),
     the object's geoms and the feet; the trunk's mass and inertia scale together and its
@@ -62,30 +58,7 @@ def randomized_model(scene: Scene, params: EpisodeParams) -> tuple[mujoco.MjMode
     is_foot = np.isin(np.arange(m.ngeom), [f for f in feet if f >= 0])
     geoms = np.flatnonzero(colliding & (static | on_obj | is_foot))
     m.geom_friction[geoms, 0] *= params.friction_scale
-    return m, _set_table(m, scene, params.table_height)
-
-
-def _set_table(m: mujoco.MjModel, scene: Scene, height: float) -> float:
-    table = scene.info.table
-    ground = float(scene.info.terrain.height_at(*table.center))
-    if not table.present:
-        if height >= NO_TABLE:
-            raise ValueError("table_height: this scene was built without a table")
-        return float(scene.info.placement.support_z)
-    top, pedestal = (m.geom(n).id for n in table.geom_names[:2])
-    if height < NO_TABLE:
-        for g in (top, pedestal):
-            m.geom_contype[g] = m.geom_conaffinity[g] = 0
-            m.geom_group[g] = cv.GROUP_HIDDEN
-            m.geom_rgba[g, 3] = 0.0
-        return ground
-    dz = ground + height - table.top_z
-    if m.geom_size[pedestal, 2] + dz / 2 <= 0.0:
-        raise ValueError(f"table_height {height} is too low for the table's pedestal")
-    m.geom_pos[top, 2] += dz
-    m.geom_pos[pedestal, 2] += dz / 2
-    m.geom_size[pedestal, 2] += dz / 2
-    return ground + height
+    return m
 
 
 def draw_params(

@@ -84,9 +84,9 @@ def run_play(cfg: PlayConfig, argv: list[str] | None = None) -> dict:
     policy = load_policy(cfg.checkpoint, env, algo)
     slot = env.slots[0]
     if cfg.viewer:
-        import mujoco.viewer
+        from mujoco import viewer as mj_viewer
 
-        with mujoco.viewer.launch_passive(slot.model, slot.data) as view:
+        with mj_viewer.launch_passive(slot.model, slot.data) as view:
             obs = env.get_observations()
             while view.is_running():
                 with torch.inference_mode():

@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from hlc.env import EnvConfig, LocoManipEnv, group_dim
-from hlc.env.randomization import NO_TABLE
+from hlc.env.scene_pool import NO_TABLE
 
 SMALL = dict(
     num_envs=2,
