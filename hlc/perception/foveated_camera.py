@@ -49,9 +49,10 @@ class FoveatedCamera:
         self.camera = DepthCamera(model, site, config)
         self.config = config
         self.zoom, self.margin, self.window_rays = zoom, margin, window_rays
-        self._coarse_rays = camera_rays(config)
+        optics = replace(config, seed=0)  # rays do not depend on the noise seed: shared cache
+        self._coarse_rays = camera_rays(optics)
         self._fine_rays = {
-            z: camera_rays(replace(config, width=config.width * z, height=config.height * z))
+            z: camera_rays(replace(optics, width=config.width * z, height=config.height * z))
             for z in range(1, zoom + 1)
         }
         self._rng = np.random.default_rng([config.seed, 1])
