@@ -326,3 +326,17 @@ def test_kinematic_is_deterministic_and_checks_its_scene(kinematic):
     with pytest.raises(ValueError, match="needs a free-base scene"):
         make_lowlevel("qp").bind(scene)
     ll.bind(scene)
+
+
+def test_benchmark_reports_cost_and_accuracy():
+    from hlc.lowlevel.benchmark import measure
+
+    result = measure("kinematic", steps=2)
+    assert set(result) == {
+        "stand ms/step",
+        "walk ms/step",
+        "delta err 0.1 s mm",
+        "delta err 0.5 s mm",
+        "walk 1 s err mm",
+    }
+    assert result["delta err 0.5 s mm"] < 1.0 and abs(result["walk 1 s err mm"]) < 5.0
