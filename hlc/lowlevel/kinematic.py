@@ -132,6 +132,8 @@ class KinematicLowLevel(LowLevel):
         self.non_full_body = False
         self._servo_q = np.zeros(len(SERVO_JOINTS))
         self._height_at = None
+        self._ground_key = None
+        self._feet_z = np.zeros(len(c.FOOT_FRAMES))
         self._v0 = np.zeros(robot.nv)
         self._v_world = np.zeros(6)
         self._eye3 = np.eye(3)
@@ -170,6 +172,7 @@ class KinematicLowLevel(LowLevel):
         self._grip_actadr = int(m.actuator_actadr[self._grip_act])
         self._bind_readouts(scene)
         self._height_at = scene.info.terrain.height_at
+        self._ground_key: tuple[float, float, float] | None = None
 
     # ------------------------------------------------------------------ helpers
     def _servo_targets(self, q: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -235,6 +238,7 @@ class KinematicLowLevel(LowLevel):
         for task in self.feet:
             task.set_weight(0.0)
         self.ik.tasks = self._tasks_stand
+        self._ground_key = None
         self._ik_failures = 0
         mujoco.mj_forward(m, data)
 
@@ -313,7 +317,11 @@ class KinematicLowLevel(LowLevel):
         # base: planar pose of the command frame, height over the terrain under the feet
         rel = self._footprint @ heading[:2, :2].T
         feet_xy = frame.xy + rel
-        feet_z = self._ground(feet_xy[:, 0], feet_xy[:, 1])
+        key = (frame.xy[0], frame.xy[1], frame.yaw)
+        if key != self._ground_key:  # the frame moved: query the terrain (~0.1 ms)
+            self._feet_z = self._ground(feet_xy[:, 0], feet_xy[:, 1])
+            self._ground_key = key
+        feet_z = self._feet_z
         base_pos = np.array([frame.xy[0], frame.xy[1], float(np.mean(feet_z)) + cfg.base_height])
         self.base.target = pin.SE3(heading, base_pos)
         self.base.target_velocity_world = v_world
