@@ -11,7 +11,7 @@ whole-body velocity with these tasks (base rows in the heading frame
   velocity plus feedback), roll level, height at nominal above the terrain and pitch 0
   with *low* weights, so the legs squat and the base pitches to extend the arm's reach
   (``non_full_body=True`` gives height and pitch a high weight: locked);
-- a posture task toward the stand pose (low weight);
+- a posture task toward the reset pose (stand legs, ``ARM_READY`` arm; low weight);
 - feet: while standing (``|v_x|`` and ``|yaw_rate|`` <= 0.02) the four feet are stance
   contacts (``J_c v = 0``: they stay where they are); while walking they follow the
   base: position tasks to the stand footprint under the commanded base on the terrain
@@ -21,8 +21,15 @@ The IK state is integrated open loop (``pinocchio.integrate``) and sent to the k
 scene's ramp servos (:mod:`robots.b1z1.kinematic`): per IK interval the servo target
 starts at the previous IK configuration and ramps at the IK velocity (plus the servo's
 velocity lag ``kv / kp * v``), so ``mujoco.mj_step(model, data, n)`` runs the whole
-interval with interpolated targets. The gripper servo ramps at 3 rad/s toward open or
-closed under a 6 N m cap; gripper-object contact is simulated.
+interval with interpolated targets. The servos are force-limited: when one is held back
+(the legs meet the table, the arm the object), the IK restarts from the measured
+configuration and the command frame is kept near the base, so nothing winds up. The
+gripper servo ramps at 3 rad/s toward open or closed under a 6 N m cap;
+gripper-object contact is simulated.
+
+Cost per 0.1 s step (CPU, this machine): ~1.3 ms at the default 20 Hz IK and 5 ms
+physics step, of which ~0.5 ms physics; ``python -m hlc.lowlevel.benchmark`` measures
+it and the tracking errors for other settings.
 """
 
 from __future__ import annotations
