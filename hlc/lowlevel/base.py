@@ -55,7 +55,7 @@ def _finite_scalar(name: str, value: float) -> float:
     return x
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class LowLevelCommand:
     """One high-level command (SPEC.md's 9-D action), validated and clipped on creation.
 
@@ -66,7 +66,8 @@ class LowLevelCommand:
         yaw_rate: yaw rate in [rad/s], clipped to :data:`YAW_RATE_RANGE`.
         gripper: in [0, 1] (clipped); >= 0.5 closes the gripper.
 
-    Non-finite values raise ``ValueError`` naming the field.
+    Non-finite values raise ``ValueError`` naming the field. Compare commands with
+    :meth:`as_array` (the array field makes field-wise ``==`` ambiguous).
     """
 
     ee_delta: np.ndarray = field(default_factory=lambda: np.zeros(6))
@@ -100,6 +101,10 @@ class LowLevelCommand:
     def moving(self) -> bool:
         """Whether the base is told to move (``|v_x|`` or ``|yaw_rate|`` above 0.02)."""
         return abs(self.v_x) > 0.02 or abs(self.yaw_rate) > 0.02
+
+    def as_array(self) -> np.ndarray:
+        """Return the 9-vector ``[ee_delta (6), v_x, yaw_rate, gripper]`` (clipped values)."""
+        return np.concatenate((self.ee_delta, [self.v_x, self.yaw_rate, self.gripper]))
 
     @classmethod
     def from_array(cls, action: np.ndarray) -> LowLevelCommand:

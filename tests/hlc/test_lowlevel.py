@@ -112,6 +112,9 @@ def test_command_clipping_and_shape():
     a = LowLevelCommand.from_array(np.arange(9.0) * 0.01)
     assert a.ee_delta.tolist() == pytest.approx([0, 0.01, 0.02, 0.03, 0.04, 0.05])
     assert (a.v_x, a.yaw_rate, a.gripper) == pytest.approx((0.06, 0.07, 0.08))
+    assert a.as_array() == pytest.approx(np.arange(9.0) * 0.01)
+    assert a != LowLevelCommand.from_array(a.as_array())  # identity, not field-wise
+    hash(a)
 
 
 # ---------------------------------------------------------------------- every backend
