@@ -343,3 +343,33 @@ def test_benchmark_reports_cost_and_accuracy():
         "walk 1 s err mm",
     }
     assert result["delta err 0.5 s mm"] < 1.0 and abs(result["walk 1 s err mm"]) < 5.0
+
+
+@pytest.mark.parametrize("non_full_body", [False, True])
+def test_qp_low_target_needs_the_full_body(non_full_body):
+    # measured (decimation 2): full body reaches it to < 1 mm with the base at 0.336 m,
+    # pitched 0.10 rad; arm only stops at the 0.50 m floor, base 0.527 m, pitch 0; ~2 s
+    ll = make_lowlevel("qp", decimation=2)
+    scene = ll.build_scene("plane", 0.0, None, 0)
+    ll.bind(scene)
+    data = _new_data(scene, ll, non_full_body=non_full_body)
+    goal = np.array([0.6, 0.0, 0.15])
+    rot = pin.exp3(np.array([0.0, 1.2, 0.0])) @ ll.ee_pose(data)[1]
+    # the qp target is the reach-projected one, so accumulate the request here
+    target, target_rot = ll.ee_pose(data)
+    for _ in range(60):
+        dp = np.clip(goal - target, -0.02, 0.02)
+        dr = pin.log3(rot @ target_rot.T)
+        dr = dr * min(1.0, 0.06 / max(np.linalg.norm(dr), 1e-12))
+        target, target_rot = target + dp, pin.exp3(dr) @ target_rot
+        status = ll.step(data, LowLevelCommand(np.r_[dp, dr]), 0.1)
+    assert status.ok
+    ee, _ = ll.ee_pose(data)
+    pos, quat = ll.base_pose(data)
+    if non_full_body:
+        assert ee[2] > 0.45
+        assert pos[2] == pytest.approx(c.STAND_BASE_HEIGHT, abs=0.02)
+        assert abs(_pitch(quat)) < 0.03
+    else:
+        assert np.linalg.norm(ee - goal) < 0.02
+        assert pos[2] < c.STAND_BASE_HEIGHT - 0.1 or abs(_pitch(quat)) > 0.05
