@@ -57,6 +57,23 @@ class ReachSet:
     height: tuple[float, float]
 
 
+def clip_to_reach(p: np.ndarray, shoulder: np.ndarray, reach: ReachSet) -> np.ndarray:
+    """Return ``p`` (3,) [m] clipped to ``reach`` around ``shoulder`` (command frame).
+
+    The height band first, then the shell (radially), then the height band again.
+    """
+    p = np.array(p, dtype=float)
+    z_lo, z_hi = reach.height
+    r_lo, r_hi = reach.radius
+    p[2] = min(max(p[2], z_lo), z_hi)
+    d = p - shoulder
+    dist = float(np.linalg.norm(d))
+    if dist > r_hi or dist < r_lo:
+        p = shoulder + d / max(dist, 1e-9) * min(max(dist, r_lo), r_hi)
+        p[2] = min(max(p[2], z_lo), z_hi)
+    return p
+
+
 class CommandFrame:
     """Planar command frame plus the EE target relative to it.
 
@@ -103,16 +120,7 @@ class CommandFrame:
 
     def clip(self, p: np.ndarray, reach: ReachSet) -> np.ndarray:
         """Return ``p`` (command frame) clipped to the reach set."""
-        p = np.array(p, dtype=float)
-        z_lo, z_hi = reach.height
-        r_lo, r_hi = reach.radius
-        p[2] = min(max(p[2], z_lo), z_hi)
-        d = p - self.shoulder
-        dist = float(np.linalg.norm(d))
-        if dist > r_hi or dist < r_lo:
-            p = self.shoulder + d / max(dist, 1e-9) * min(max(dist, r_lo), r_hi)
-            p[2] = min(max(p[2], z_lo), z_hi)
-        return p
+        return clip_to_reach(p, self.shoulder, reach)
 
     def ee_target(self) -> pin.SE3:
         """Return the EE target in the world."""

@@ -4,7 +4,8 @@ The free-base scene of :func:`robots.b1z1.model.build_scene` (torque motors), dr
 :class:`robots.b1z1.wbc.B1Z1WholeBodyController` every physics step. The command goes
 to its :class:`wbc_qp.controllers.LeggedManipulatorController` through ``set_command``
 once per :meth:`QPLowLevel.step` (same semantics as the kinematic backend: EE deltas in
-the command frame accumulate into the target, the velocity command is integrated). A QP
+the command frame accumulate into the target, clipped to the controller's reach set,
+and the velocity command is integrated). A QP
 that fails (after the solver's cold retry) makes the controller return its safe
 torques; the step then reports ``"qp_failed"``.
 """
@@ -16,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from hlc.lowlevel.base import ARM_READY, LowLevel, LowLevelCommand, LowLevelStatus
-from hlc.lowlevel.command_frame import rz
+from hlc.lowlevel.command_frame import ReachSet, clip_to_reach, rz
 from hlc.lowlevel.registry import register
 from robots.b1z1 import constants as c
 from robots.b1z1.model import Scene, build_scene, load_pinocchio, stand_configuration
@@ -113,12 +114,22 @@ class QPLowLevel(LowLevel):
         if self.wbc is None:
             raise RuntimeError("call reset() before step()")
         n = self.n_steps(duration)
-        self.wbc.controller.set_command(
+        ctl = self.wbc.controller
+        ctl.set_command(
             v_x=command.v_x,
             yaw_rate=command.yaw_rate,
             gripper=command.gripper,
             ee_delta=np.asarray(command.ee_delta),
         )
+        # the accumulated target stays in the reach set (the controller projects it per
+        # tick but keeps accumulating: a policy pushing out of reach would wind it up)
+        locked = ctl.non_full_body
+        reach = ReachSet(
+            ctl.cfg.reach_radius_locked if locked else ctl.cfg.reach_radius,
+            ctl.cfg.reach_height_locked if locked else ctl.cfg.reach_height,
+        )
+        rel = ctl.ee_rel
+        ctl.ee_rel = pin.SE3(rel.rotation, clip_to_reach(rel.translation, ctl.shoulder_rel, reach))
         m = self._model
         failures = 0
         projected = False

@@ -354,16 +354,12 @@ def test_qp_low_target_needs_the_full_body(non_full_body):
     ll.bind(scene)
     data = _new_data(scene, ll, non_full_body=non_full_body)
     goal = np.array([0.6, 0.0, 0.15])
-    rot = pin.exp3(np.array([0.0, 1.2, 0.0])) @ ll.ee_pose(data)[1]
-    # the qp target is the reach-projected one, so accumulate the request here
-    target, target_rot = ll.ee_pose(data)
-    for _ in range(60):
-        dp = np.clip(goal - target, -0.02, 0.02)
-        dr = pin.log3(rot @ target_rot.T)
-        dr = dr * min(1.0, 0.06 / max(np.linalg.norm(dr), 1e-12))
-        target, target_rot = target + dp, pin.exp3(dr) @ target_rot
-        status = ll.step(data, LowLevelCommand(np.r_[dp, dr]), 0.1)
-    assert status.ok
+    rot = pin.exp3(np.array([0.0, 1.2, 0.0])) @ ll.ee_target()[1]
+    _drive(ll, data, goal, rot, max_steps=60, settle=0)
+    status = _run(ll, data, LowLevelCommand(), 0.1)
+    assert status.ok and status.info["qp_failures"] == 0
+    # the accumulated target was clipped to the reach set (no wind-up)
+    assert ll.ee_target()[0][2] == pytest.approx(0.5 if non_full_body else 0.15, abs=1e-4)
     ee, _ = ll.ee_pose(data)
     pos, quat = ll.base_pose(data)
     if non_full_body:
