@@ -228,6 +228,16 @@ def payload_row(mass: float = 3.0) -> dict:
     }
 
 
+def reach_pitch(z: float) -> float:
+    """EE target pitch [rad] (gripper tilted down) for a target ``z`` [m] above the ground.
+
+    Level at 0.8 m and up, 0.6 rad at 0.56 m and below: a level gripper near the ground
+    would need the wrist on the ground, and near shoulder height it would need the arm
+    folded into its joint limits.
+    """
+    return min(0.6, max(0.0, 2.5 * (0.8 - z)))
+
+
 def reach_rows(quick: bool) -> list[dict]:
     heights = [0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0] if not quick else [0.1, 0.6, 1.0]
     rows = []
@@ -236,7 +246,8 @@ def reach_rows(quick: bool) -> list[dict]:
             best = None
             for x in (0.55, 0.65, 0.75):
                 run = Run(non_full_body=nfb)
-                target = pin.SE3(np.eye(3), np.array([x, 0.0, z]))
+                rot = pin.rpy.rpyToMatrix(0.0, reach_pitch(z), 0.0)
+                target = pin.SE3(rot, np.array([x, 0.0, z]))
                 run.ctl.set_command(ee_target=target)
                 for _ in range(int(3.0 / run.model.opt.timestep)):
                     run.step()
@@ -247,10 +258,12 @@ def reach_rows(quick: bool) -> list[dict]:
                     "mode": "non_full_body" if nfb else "whole_body",
                     "height_m": z,
                     "x_m": x,
+                    "ee_pitch_rad": reach_pitch(z),
                     "err_mm": 1e3 * err,
                     "max_pitch_deg": run.max_pitch,
                     "fell": run.fell,
                     "qp_failures": run.qp_failures,
+                    "qp_relaxed_ticks": run.relaxed_ticks,
                 }
                 if best is None or (not row["fell"], -row["err_mm"]) > (
                     not best["fell"],
@@ -336,7 +349,8 @@ def main() -> None:
         lines.append(f"| {name} | {cells} |")
     lines += [
         "",
-        "Reach (best x in 0.55-0.75 m ahead of the base origin, 3 s hold):",
+        "Reach (best x in 0.55-0.75 m ahead of the base origin, 3 s hold; EE target "
+        "pitched down by min(0.6, 2.5 (0.8 - z)) rad, see reach_pitch):",
         "",
         "| mode | height [m] | x [m] | error [mm] | max pitch [deg] | fell |",
         "|---|---:|---:|---:|---:|---|",

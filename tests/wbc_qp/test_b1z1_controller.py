@@ -94,14 +94,11 @@ def test_unreachable_high_target_is_projected_with_base_locked():
     assert _hold_target((0.2, 0.0, 2.0), non_full_body=True).projected
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known shortfall: with base height and pitch locked, "
-    "far or low targets projected to the arm-only reach still tip the robot",
-)
 @pytest.mark.parametrize("target", [(1.5, 0.0, 0.05), (0.7, 0.0, -0.3)])
-def test_unreachable_far_or_low_target_with_base_locked(target):
-    _hold_target(target, non_full_body=True)
+def test_unreachable_far_or_low_target_with_base_locked_never_tips(target):
+    # the base's horizontal position is anchored (locked_xy_weight): a target the arm
+    # cannot reach no longer drags the base over the front feet
+    assert _hold_target(target, non_full_body=True).projected
 
 
 def test_commands_are_clipped_or_rejected():

@@ -56,6 +56,9 @@ class BaseBounds:
         self.height = (float(height[0]), float(height[1]))
         self.pitch = (float(pitch[0]), float(pitch[1]))
         self.horizon = float(horizon)
+        #: rows a caller may drop when the QP is infeasible: the heights (base origin,
+        #: knees, hips), not the pitch
+        self.relaxable_rows = np.array([0, *range(2, 2 + len(self.height_ids))], dtype=int)
         self._limits_of: tuple = ()
         self._lo_b = self._hi_b = np.zeros(0)
 

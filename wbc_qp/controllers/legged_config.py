@@ -89,6 +89,15 @@ class LeggedManipulatorConfig:
     """Weight of base height in full-body mode (low: traded for reach)."""
     full_body_pitch_weight: float = 1.0
     """Weight of base pitch in full-body mode (low: traded for reach)."""
+    locked_xy_weight: float = 300.0
+    """Weight of the base's horizontal position while standing with ``non_full_body``
+    (anchored over the feet): low, a target the arm cannot reach drags the base forward
+    until it tips (full-body mode keeps ``base.weight``: there shifting the base helps the
+    legs reach low)."""
+    max_relax: int = 2
+    """How far an infeasible QP is relaxed before the safe command: 0 not at all, 1
+    without the state bounds (base height, pitch, knee/hip heights, support polygon), 2
+    also without the joint-limit bounds."""
     walking_height_weight: float = 20.0
     """Weight of base height while walking (full-body mode): a base that squats for
     reach while trotting fast runs into the knee and height bounds."""

@@ -246,11 +246,13 @@ class LeggedManipulatorController:
             w[2] = w[4] = cfg.locked_weight
         else:
             w[2], w[4] = cfg.full_body_height_weight, cfg.full_body_pitch_weight
-        self._stand_weights = w
-        w = w.copy()
+        walk = w.copy()
         if not self.non_full_body:
-            w[2], w[4] = cfg.walking_height_weight, cfg.walking_pitch_weight
-        self._walk_weights = w
+            walk[2], walk[4] = cfg.walking_height_weight, cfg.walking_pitch_weight
+        self._walk_weights = walk
+        if self.non_full_body:
+            w[0] = w[1] = cfg.locked_xy_weight
+        self._stand_weights = w
         self._walking = None
         self._apply_base_weights(False)
 
@@ -450,7 +452,7 @@ class LeggedManipulatorController:
         problem = self.qp.build(stance, copy=False)
         sol = self.solver.solve(problem)
         relaxed = 0
-        while not sol.ok and relaxed < 2:
+        while not sol.ok and relaxed < cfg.max_relax:
             # Infeasible state bounds (a knee or hip height, the pitch, the support polygon
             # or a joint's velocity limit that cannot be met within the look-ahead, e.g.
             # right after a hard touch-down): re-solve with them relaxed, physics kept.

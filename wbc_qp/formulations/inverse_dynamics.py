@@ -170,12 +170,13 @@ class InverseDynamicsQP:
             copy: return arrays of the problem's own (True). False returns the
                 formulation's buffers themselves (faster, for a controller that solves at
                 once): the next :meth:`build` with the same structure overwrites them.
-            relax: 0 builds every constraint. 1 leaves out the extra ``inequalities``
-                (their rows stay, unbounded, so the structure and its warm start are
-                kept); 2 also leaves out the joint-limit box. A caller whose QP is
-                infeasible re-solves with these state bounds (look-ahead heights, pitch,
-                support polygon, joint limits) relaxed: the physics rows (dynamics,
-                contacts, friction, torque limits) always stay.
+            relax: 0 builds every constraint. 1 leaves out the rows an extra inequality
+                names in its ``relaxable_rows`` (index array; e.g. the look-ahead heights
+                of :class:`BaseBounds`, not its pitch): they stay, unbounded, so the
+                structure and its warm start are kept. 2 also leaves out the joint-limit
+                box. A caller whose QP is infeasible re-solves with these state bounds
+                relaxed; the physics rows (dynamics, contacts, friction, torque limits)
+                always stay.
         """
         robot = self.robot
         nv, nb = robot.nv, robot.n_base
@@ -222,15 +223,16 @@ class InverseDynamicsQP:
         self.dynamics.rows(robot, Jc, A[:nb], b[:nb])
         # inequalities: friction, torque limits, extra rows
         r0 = 5 * nc + ws.n_tau
-        for C_a, lo_e, hi_e in extra:
+        for con, (C_a, lo_e, hi_e) in zip(self.inequalities, extra, strict=True):
             k = C_a.shape[0]
             C[r0 : r0 + k, :nv] = C_a
+            lo[r0 : r0 + k] = lo_e
+            hi[r0 : r0 + k] = hi_e
             if relax >= 1:
-                lo[r0 : r0 + k] = -np.inf
-                hi[r0 : r0 + k] = np.inf
-            else:
-                lo[r0 : r0 + k] = lo_e
-                hi[r0 : r0 + k] = hi_e
+                rows = getattr(con, "relaxable_rows", None)
+                if rows is not None:
+                    lo[r0 + rows] = -np.inf
+                    hi[r0 + rows] = np.inf
             r0 += k
         for i, c in enumerate(contacts):
             if ws.friction[i] is not c.friction_matrix:
