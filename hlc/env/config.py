@@ -55,6 +55,8 @@ class EnvConfig:
 
     num_envs: int = 16
     """Number of parallel simulations."""
+    workers: int = 1
+    """Processes the simulations are split over (one per core; 1 = in this process)."""
     backend: Backend = "kinematic"
     """Low-level backend that tracks the 9-D command (``hlc.lowlevel.LOWLEVELS``)."""
     non_full_body: bool = False
@@ -104,6 +106,9 @@ class EnvConfig:
 
     def __post_init__(self) -> None:
         check_int("num_envs", self.num_envs, 1, 4096)
+        check_int("workers", self.workers, 1, 256)
+        if self.workers > self.num_envs:
+            raise ValueError(f"workers ({self.workers}) must be <= num_envs ({self.num_envs})")
         check_choice("backend", self.backend, ("kinematic", "qp"))
         check_seed("seed", self.seed)
         check_range("control_dt", self.control_dt, 0.02, 0.5)

@@ -54,6 +54,20 @@ TABLE_CLEARANCE = 0.6
 OUTCOMES = ("success", "lifted", "dropped", "fallen", "invalid_spawn", "timeout")
 
 
+def episode_extras(episodes: list[dict], num_envs: int, device) -> dict:
+    """rsl-rl's ``extras``: no bootstrap time-outs, and the ended episodes' outcomes."""
+    extras: dict = {"time_outs": torch.zeros(num_envs, dtype=torch.bool, device=device)}
+    if episodes:
+        log = {
+            f"Episode/{k}": torch.tensor([float(e[k]) for e in episodes])
+            for k in ("success", "lifted")
+        }
+        for k in OUTCOMES[2:]:
+            log[f"Episode/fail_{k}"] = torch.tensor([float(e["outcome"] == k) for e in episodes])
+        extras["log"] = log
+    return extras
+
+
 def _yaw_quat(yaw: float) -> np.ndarray:
     return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
 
@@ -195,7 +209,21 @@ class LocoManipEnv(VecEnv):
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Apply normalized actions (N, 9) for one high-level step."""
-        a = np.asarray(actions.detach().cpu().numpy(), dtype=float)
+        rewards, dones = self.step_arrays(np.asarray(actions.detach().cpu().numpy(), dtype=float))
+        return (
+            self.get_observations(),
+            torch.as_tensor(rewards, dtype=torch.float32, device=self.device),
+            torch.as_tensor(dones, dtype=torch.bool, device=self.device),
+            episode_extras(self.last_episodes, self.num_envs, self.device),
+        )
+
+    def step_arrays(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Step with numpy actions (N, 9); return rewards (N,) and dones (N,) as numpy.
+
+        Observations are then in :attr:`observation_arrays`, ended episodes in
+        :attr:`last_episodes` (the envs that ended are already reset).
+        """
+        a = np.asarray(actions, dtype=float)
         if a.shape != (self.num_envs, NUM_ACTIONS):
             raise ValueError(
                 f"actions must have shape {(self.num_envs, NUM_ACTIONS)}; got {a.shape}"
@@ -214,26 +242,12 @@ class LocoManipEnv(VecEnv):
                 self._reset_env(i)
                 self.episode_length_buf[i] = 0
         self._compute_observations()
-        extras: dict = {
-            "time_outs": torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
-        }
-        if self.last_episodes:
-            extras["log"] = {
-                f"Episode/{k}": torch.tensor([float(e[k]) for e in self.last_episodes])
-                for k in ("success", "lifted")
-            } | {
-                f"Episode/fail_{k}": torch.tensor(
-                    [float(e["outcome"] == k) for e in self.last_episodes]
-                )
-                for k in OUTCOMES[2:]
-            }
-        obs = self.get_observations()
-        return (
-            obs,
-            torch.as_tensor(rewards, dtype=torch.float32, device=self.device),
-            torch.as_tensor(dones, dtype=torch.bool, device=self.device),
-            extras,
-        )
+        return rewards, dones
+
+    @property
+    def observation_arrays(self) -> dict[str, np.ndarray]:
+        """The current observation groups as numpy arrays (the env's buffers: copy them)."""
+        return self._obs
 
     # ----------------------------------------------------------------- one env
     def command(self, action: np.ndarray) -> LowLevelCommand:
@@ -330,6 +344,7 @@ class LocoManipEnv(VecEnv):
         scene = dataclasses.replace(entry.scene, model=model)
         slot.backend.bind(scene)
         data = mujoco.MjData(model)
+        mujoco.mj_setConst(model, data)  # derived constants after the mass changes
         mujoco.mj_resetDataKeyframe(model, data, model.key(c.STAND_KEY).id)
         support_z = set_table_height(model, data, entry.scene, spec.params.table_height)
         info = entry.scene.info
@@ -407,7 +422,7 @@ class LocoManipEnv(VecEnv):
         return float(pos[2] - shape.support(rot.T @ np.array([0.0, 0.0, -1.0])))
 
     def _gripper_distance(self, slot: _EnvSlot, obj_pos: np.ndarray, obj_rot: np.ndarray) -> float:
-        ee, _ = slot.backend.ee_pose(slot.data)
+        ee = slot.backend.grasp_point(slot.data)
         shape = self.pool[slot.spec.pool_index].scene.info.object
         local = obj_rot.T @ (ee - obj_pos)
         return float(max(shape.sdf(local[None])[0], 0.0))

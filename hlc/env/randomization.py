@@ -23,8 +23,6 @@ class EpisodeParams:
     """Table-top height in [m] above the ground; below ``NO_TABLE`` the table is removed."""
 
 
-
-
 def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
     i = mujoco.mj_name2id(model, kind, name)
     if i < 0:

@@ -46,7 +46,9 @@ def movable_table(scene: Scene) -> Scene:
     return dataclasses.replace(scene, model=spec.compile())
 
 
-def set_table_height(model: mujoco.MjModel, data: mujoco.MjData, scene: Scene, height: float) -> float:
+def set_table_height(
+    model: mujoco.MjModel, data: mujoco.MjData, scene: Scene, height: float
+) -> float:
     """Put the (movable) table's top at ``height`` in [m] above the ground; return the support.
 
     Below :data:`NO_TABLE` the table goes :data:`TABLE_AWAY` under the ground and the
@@ -111,7 +113,9 @@ class ScenePool:
         for i in range(size):
             terrain, category = pairs[i % len(pairs)]
             scene_seed = int(rng.integers(0, 2**31 - 1))
-            scene = movable_table(backend.build_scene(terrain, POOL_TABLE_HEIGHT, category, scene_seed))
+            scene = movable_table(
+                backend.build_scene(terrain, POOL_TABLE_HEIGHT, category, scene_seed)
+            )
             self.entries.append(PoolEntry(scene, terrain, category, scene_seed))
 
     def __len__(self) -> int:

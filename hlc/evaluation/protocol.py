@@ -102,18 +102,25 @@ class EvalSampler:
     Use as the env's ``sampler`` factory: ``LocoManipEnv(cfg, sampler=EvalSampler(p))``.
     """
 
-    def __init__(self, protocol: EvalProtocol) -> None:
+    def __init__(self, protocol: EvalProtocol, shard_index: int = 0, num_shards: int = 1) -> None:
+        if not 0 <= shard_index < num_shards:
+            raise ValueError(f"shard_index must be in [0, {num_shards}); got {shard_index}")
         self.protocol = protocol
+        self.shard_index, self.num_shards = shard_index, num_shards
         self.specs: list[EpisodeSpec] = []
         self._next = 0
         self._filler: EpisodeSampler | None = None
 
     def __call__(self, cfg: EnvConfig, pool: ScenePool) -> EpisodeSampler:
         """Draw the protocol's episodes on ``pool`` and return the sampler."""
-        self.specs = self.protocol.specs(cfg, pool)
+        self.specs = self.protocol.specs(cfg, pool)[self.shard_index :: self.num_shards]
         self._next = 0
         self._filler = default_sampler(cfg, pool)
         return self._sample
+
+    def shard(self, index: int, count: int) -> EvalSampler:
+        """Return the sampler of worker ``index`` of ``count``: every ``count``-th episode."""
+        return EvalSampler(self.protocol, index, count)
 
     @property
     def remaining(self) -> int:

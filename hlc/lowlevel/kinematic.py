@@ -309,6 +309,27 @@ class KinematicLowLevel(LowLevel):
         sol = self.solver.solve(problem)
         return sol.x if sol.ok else None
 
+    def _bound_base(self, problem: QPProblem, ground: float, dt: float) -> None:
+        """Bound the base's height above ``ground`` and its pitch (the qp backend's limits).
+
+        Hard bounds on the base's local z and pitch-rate velocities over one IK period
+        (small-tilt approximation): the EE task may squat and pitch the body only down to
+        ``height_bounds[0]`` and up to ``pitch_limit``; beyond, the arm must do the rest.
+        """
+        lo, hi = self.cfg.height_bounds
+        z = self.q[2] - ground
+        rot = pin.Quaternion(self.q[3:7]).toRotationMatrix()
+        _, pitch, _ = ypr(rot)
+        p = self.cfg.pitch_limit
+        for i, low, high in (
+            (2, (lo - z) / dt, (hi - z) / dt),
+            (4, (-p - pitch) / dt, (p - pitch) / dt),
+        ):
+            a, b = max(problem.lb[i], low), min(problem.ub[i], high)
+            if a > b:  # outside the band: head straight back into it
+                a = b = low if z < lo or pitch < -p else high
+            problem.lb[i], problem.ub[i] = a, b
+
     def _ik_update(self, command: LowLevelCommand, dt: float) -> bool:
         """Advance the IK state by ``dt`` [s]; return whether the QP solved."""
         # Targets at the interval's start with their velocity fed forward: the IK state
@@ -361,7 +382,9 @@ class KinematicLowLevel(LowLevel):
                 fv[0] = v_world[0] - w * rel[i, 1]
                 fv[1] = v_world[1] + w * rel[i, 0]
                 fv[2] = 0.0
-        v = self._solve(self.ik.build(self._no_contacts if walking else None))
+        problem = self.ik.build(self._no_contacts if walking else None)
+        self._bound_base(problem, float(np.mean(feet_z)), dt)
+        v = self._solve(problem)
         frame.integrate(v_x, w, dt)
         if v is None:
             return False

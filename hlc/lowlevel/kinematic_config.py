@@ -46,6 +46,10 @@ class KinematicConfig:
     """Arm joint angles [rad] at reset (see :data:`hlc.lowlevel.base.ARM_READY`)."""
     base_height: float = c.STAND_BASE_HEIGHT
     """Nominal base height in [m] above the terrain."""
+    height_bounds: tuple[float, float] = _QP.height_bounds
+    """Hard bounds in [m] of the base height above the terrain (the qp backend's)."""
+    pitch_limit: float = _QP.pitch_limit
+    """Hard bound in [rad] of the base pitch (the qp backend's)."""
     moving_threshold: float = 0.02
     """``|v_x|`` [m/s] or ``|yaw_rate|`` [rad/s] above which the robot walks."""
     reach: ReachSet = ReachSet(_QP.reach_radius, _QP.reach_height)

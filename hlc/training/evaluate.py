@@ -35,6 +35,8 @@ class EvalConfig:
     """Which policy acts: the deployable ``student`` (cameras) or the ``teacher``."""
     num_envs: int = 8
     """Parallel simulations."""
+    workers: int = 1
+    """Processes the simulations are split over (one per core)."""
     out: Path = Path("eval")
     """Output folder: ``eval.json``, ``eval.md``, ``eval_height.png``."""
     name: str = "eval"
@@ -50,6 +52,7 @@ class EvalConfig:
         if not (Path(self.checkpoint).parent / CONFIG_FILE).is_file():
             raise ValueError(f"checkpoint: no {CONFIG_FILE} next to {self.checkpoint}")
         check_int("num_envs", self.num_envs, 1, 4096)
+        check_int("workers", self.workers, 1, 256)
 
 
 def load_policy(checkpoint: Path, env, algo: TeacherStudentConfig, device: str = "cpu"):
@@ -68,6 +71,7 @@ def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
     env_cfg = dataclasses.replace(
         env_cfg,
         num_envs=cfg.num_envs,
+        workers=min(cfg.workers, cfg.num_envs),
         backend=cfg.backend or env_cfg.backend,
         teacher_fraction=1.0 if cfg.role == "teacher" else 0.0,
         terrains=tuple(dict.fromkeys(env_cfg.terrains + cfg.protocol.terrains)),

@@ -75,6 +75,7 @@ def run_play(cfg: PlayConfig, argv: list[str] | None = None) -> dict:
     env_cfg = dataclasses.replace(
         env_cfg,
         num_envs=1,
+        workers=1,
         seed=cfg.seed,
         backend=cfg.backend or env_cfg.backend,
         teacher_fraction=1.0 if cfg.role == "teacher" else 0.0,

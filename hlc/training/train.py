@@ -123,10 +123,18 @@ def _checkpoint(resume: Path) -> Path:
 
 
 def make_env(env_cfg: EnvConfig, device: str = "cpu", **kwargs):
-    """Build the environment (imported lazily: MuJoCo scenes compile here)."""
+    """Build the environment, over ``env_cfg.workers`` processes if > 1.
+
+    The env's tensors stay on the CPU (simulation is there); the runner moves them to
+    ``device``.
+    """
+    if env_cfg.workers > 1:
+        from hlc.env.subproc_env import SubprocLocoManipEnv
+
+        return SubprocLocoManipEnv(env_cfg, device="cpu", **kwargs)
     from hlc.env import LocoManipEnv
 
-    return LocoManipEnv(env_cfg, device=device, **kwargs)
+    return LocoManipEnv(env_cfg, device="cpu", **kwargs)
 
 
 def run_train(cfg: TrainConfig, argv: list[str] | None = None) -> dict:

@@ -112,3 +112,30 @@ def test_dropping_the_object_is_a_failure():
     _, rew, done, _ = env.step(torch.zeros(2, 9))
     assert bool(done[1]) and env.last_episodes[-1]["outcome"] == "dropped"
     assert rew[1] < -0.5
+
+
+def test_subprocess_env_matches_layout_and_steps():
+    from hlc.env.subproc_env import SubprocLocoManipEnv
+
+    cfg = EnvConfig(**{**SMALL, "num_envs": 4, "teacher_fraction": 0.75}, workers=2, seed=2)
+    env = SubprocLocoManipEnv(cfg, perception=False)
+    try:
+        obs = env.get_observations()
+        assert obs["role"][:, 0].tolist() == [0.0, 0.0, 0.0, 1.0]
+        assert env.num_teacher_envs == 3
+        # Worker 0 runs envs 0-1 with seed 2: the same as a one-process env of that slice.
+        ref = LocoManipEnv(
+            dataclasses.replace(cfg, num_envs=2, workers=1, teacher_fraction=1.0), perception=False
+        )
+        act = torch.full((4, 9), 0.1)
+        for _ in range(2):
+            obs, rew, done, _ = env.step(act)
+            r_obs, r_rew, _, _ = ref.step(act[:2])
+        assert torch.equal(obs["proprio"][:2], r_obs["proprio"])
+        assert torch.equal(rew[:2], r_rew)
+        with pytest.raises(ValueError, match="actions must have shape"):
+            env.step(torch.zeros(3, 9))
+    finally:
+        env.close()
+    with pytest.raises(ValueError, match="workers"):
+        EnvConfig(num_envs=2, workers=3)

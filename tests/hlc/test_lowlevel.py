@@ -233,6 +233,21 @@ def test_kinematic_low_target_needs_the_full_body(kinematic, non_full_body):
     assert [f[2] for f in feet] == pytest.approx([c.FOOT_RADIUS] * 4, abs=0.005)
 
 
+def test_kinematic_base_height_and_pitch_stay_in_bounds(kinematic):
+    # Down, down, down with the gripper level: without hard base bounds the IK squatted
+    # the base to 0.23 m (the reach set's floor moves down with the shoulder) instead of
+    # stopping at the height bound.
+    ll, scene = kinematic
+    data = _new_data(scene, ll)
+    lo, hi = ll.cfg.height_bounds
+    for _ in range(40):
+        ll.step(data, LowLevelCommand(np.array([0.0, 0.0, -0.02, 0.0, 0.0, 0.0])), 0.1)
+        pos, quat = ll.base_pose(data)
+        assert lo - 0.01 <= pos[2] <= hi + 0.01
+        assert abs(_pitch(quat)) <= ll.cfg.pitch_limit + 0.02
+    assert pos[2] < lo + 0.02  # it did squat to the bound
+
+
 def test_kinematic_grasps_and_lifts_an_object():
     # measured (seed 5, a 4.4 cm x 5.6 cm x 3.3 cm box of 0.22 kg): rise 0.099 m,
     # 1.7 mm slip in the hand over the lift; ~2 s
