@@ -121,7 +121,11 @@ def _rms(x) -> float:
 
 
 def tracking(seconds: float, seed: int, segment: float = 4.0, **run_kw) -> dict:
-    """Random command segments: half standing with EE targets, half walking."""
+    """Random command segments: half standing with EE targets, half walking.
+
+    EE targets: 0.55-0.7 m ahead, +-0.15 m lateral, 0.5-0.85 m high in the heading frame,
+    the gripper pitched down by :func:`reach_pitch` (level from 0.8 m up).
+    """
     rng = np.random.default_rng(seed)
     run = Run(**run_kw)
     dt = run.model.opt.timestep
@@ -131,10 +135,8 @@ def tracking(seconds: float, seed: int, segment: float = 4.0, **run_kw) -> dict:
         walking = k % 2 == 1
         vx = float(rng.uniform(-0.6, 0.6)) if walking else 0.0
         wz = float(rng.uniform(-1.0, 1.0)) if walking else 0.0
-        target = pin.SE3(
-            np.eye(3),
-            np.array([rng.uniform(0.55, 0.7), rng.uniform(-0.15, 0.15), rng.uniform(0.5, 0.85)]),
-        )
+        p = np.array([rng.uniform(0.55, 0.7), rng.uniform(-0.15, 0.15), rng.uniform(0.5, 0.85)])
+        target = pin.SE3(pin.rpy.rpyToMatrix(0.0, reach_pitch(p[2]), 0.0), p)
         run.ctl.set_command(v_x=vx, yaw_rate=wz, ee_target=target)
         for i in range(int(segment / dt)):
             run.step()
