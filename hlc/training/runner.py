@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import os
 import statistics
 import time
@@ -14,6 +15,8 @@ from rsl_rl.env import VecEnv
 from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 
+from hlc.io import atomic_write_json
+
 
 def _episode_mean(ep_extras: list[dict], key: str) -> float | None:
     values = [torch.as_tensor(e[key], dtype=torch.float).reshape(-1) for e in ep_extras if key in e]
@@ -21,6 +24,22 @@ def _episode_mean(ep_extras: list[dict], key: str) -> float | None:
         return None
     cat = torch.cat(values)
     return float(cat.mean()) if cat.numel() else None
+
+
+def check_layout(saved: dict, current: dict, path: str) -> None:
+    """Raise ``ValueError`` naming every difference between two observation layouts."""
+    problems = []
+    for group in sorted(set(saved["groups"]) | set(current["groups"])):
+        a, b = saved["groups"].get(group), current["groups"].get(group)
+        if a != b:
+            problems.append(f"group {group!r}: checkpoint {a}, env {b}")
+    if saved["num_actions"] != current["num_actions"]:
+        problems.append(f"actions: checkpoint {saved['num_actions']}, env {current['num_actions']}")
+    if problems:
+        raise ValueError(
+            f"checkpoint {path} does not fit this environment's observations: "
+            + "; ".join(problems)
+        )
 
 
 class ProgressLogger(Logger):
@@ -115,6 +134,9 @@ class HlcRunner(OnPolicyRunner):
             total=self.current_learning_iteration + num_learning_iterations,
             initial=self.current_learning_iteration,
         )
+        self._past_history = []
+        if old.log_dir is not None and (Path(old.log_dir) / "history.json").is_file():
+            self._past_history = json.loads((Path(old.log_dir) / "history.json").read_text())
         t0 = time.time()
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
@@ -124,11 +146,17 @@ class HlcRunner(OnPolicyRunner):
         # rsl-rl leaves the counter on the last iteration run; the next one follows it.
         self.current_learning_iteration += 1
 
+    def observation_layout(self) -> dict:
+        """Return the env's observation groups' shapes (per env) and the action size."""
+        obs = self.env.get_observations()
+        groups = {k: list(obs[k].shape[1:]) for k in obs.keys()}
+        return {"groups": groups, "num_actions": int(self.env.num_actions)}
+
     def save(self, path: str, infos: dict | None = None) -> None:
         """Write the checkpoint to a temporary file, then rename it over ``path``."""
         saved = self.alg.save()
         saved["iter"] = self.current_learning_iteration
-        saved["infos"] = infos
+        saved["infos"] = {**(infos or {}), "observation_layout": self.observation_layout()}
         target = Path(path)
         target.parent.mkdir(parents=True, exist_ok=True)
         tmp = target.with_name(f".{target.name}.tmp{os.getpid()}")
@@ -138,9 +166,23 @@ class HlcRunner(OnPolicyRunner):
         tmp2 = latest.with_name(f".latest.pt.tmp{os.getpid()}")
         torch.save(saved, tmp2)
         os.replace(tmp2, latest)
+        # The per-iteration history goes with every checkpoint (a killed run keeps it).
+        history = getattr(self.logger, "history", None)
+        if history is not None:
+            past = getattr(self, "_past_history", [])
+            atomic_write_json(target.with_name("history.json"), past + history)
 
     def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location=None):
-        """Load a checkpoint; training resumes at the iteration after the saved one."""
+        """Load a checkpoint; training resumes at the iteration after the saved one.
+
+        Raises:
+            ValueError: the checkpoint was trained on another observation layout or
+                action size (the message names the mismatching groups).
+        """
+        saved = torch.load(path, weights_only=False, map_location=map_location)
+        layout = (saved.get("infos") or {}).get("observation_layout")
+        if layout is not None:
+            check_layout(layout, self.observation_layout(), path)
         infos = super().load(path, load_cfg, strict, map_location)
         self.current_learning_iteration += 1
         return infos

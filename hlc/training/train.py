@@ -198,8 +198,5 @@ def run_train(cfg: TrainConfig, argv: list[str] | None = None) -> dict:
             "wall_time_s": runner.wall_time,
             "final": history[-1] if history else None,
         }
-        hist_path = run_dir / "history.json"
-        past = json.loads(hist_path.read_text()) if hist_path.exists() else []
-        atomic_write_json(hist_path, past + history)
     atomic_write_json(run_dir / "summary.json", summary)
     return summary

@@ -139,3 +139,25 @@ def test_subprocess_env_matches_layout_and_steps():
         env.close()
     with pytest.raises(ValueError, match="workers"):
         EnvConfig(num_envs=2, workers=3)
+
+
+def test_checkpoint_with_another_layout_is_refused(tmp_path):
+    from hlc.algorithms import TeacherStudentConfig, make_train_cfg
+    from hlc.training.runner import HlcRunner
+
+    algo = TeacherStudentConfig(num_steps_per_env=2)
+    env = LocoManipEnv(EnvConfig(**SMALL, seed=1), perception=False)
+    runner = HlcRunner(env, make_train_cfg(algo), None, progress=False)
+    path = tmp_path / "ck.pt"
+    runner.save(str(path))
+    # Same layout: loads; the normalizer statistics and actions round-trip.
+    again = HlcRunner(env, make_train_cfg(algo), None, progress=False)
+    again.load(str(path))
+    obs = env.get_observations()
+    p1, p2 = runner.get_inference_policy(), again.get_inference_policy()
+    assert torch.equal(p1(obs), p2(obs))
+    # Another point count: refused, naming the group.
+    other = LocoManipEnv(EnvConfig(**SMALL, seed=1, points=32), perception=False)
+    runner2 = HlcRunner(other, make_train_cfg(algo), None, progress=False)
+    with pytest.raises(ValueError, match=r"group 'points': checkpoint \[64, 3\], env \[32, 3\]"):
+        runner2.load(str(path))

@@ -1,0 +1,136 @@
+"""High-level training throughput: env-steps/s of rollouts and of whole PPO iterations.
+
+Rows (each measured in this one run, side by side):
+- rollout only (policy inference + env step), per backend and group mix: ``kinematic``
+  teacher group only, the default mix (25 % students with perception), students only;
+  ``qp`` teacher group;
+- end to end (rollout + PPO update + L_rec) with the default training config.
+
+Usage: ``python benchmarks/bench_train.py [--quick]``; writes
+``benchmarks/results/train_throughput.json`` and ``.md``. Targets (issue 4): kinematic
+>= 2,500 env-steps/s for the teacher group, >= 1,000 with the student's perception, qp
+>= 300.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from hlc.algorithms import TeacherStudentConfig, make_train_cfg  # noqa: E402
+from hlc.env import EnvConfig  # noqa: E402
+from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
+from hlc.training.runner import HlcRunner  # noqa: E402
+from hlc.training.train import make_env  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def _rollout(env_cfg: EnvConfig, steps: int) -> float:
+    env = make_env(env_cfg)
+    torch.manual_seed(0)
+    runner = HlcRunner(env, make_train_cfg(TeacherStudentConfig()), None, progress=False)
+    policy = runner.get_inference_policy()
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for _ in range(3):  # warm-up
+            obs, *_ = env.step(policy(obs))
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            obs, *_ = env.step(policy(obs))
+        dt = time.perf_counter() - t0
+    if hasattr(env, "close"):
+        env.close()
+    return env_cfg.num_envs * steps / dt
+
+
+def _train(env_cfg: EnvConfig, iterations: int) -> tuple[float, float]:
+    env = make_env(env_cfg)
+    torch.manual_seed(0)
+    algo = TeacherStudentConfig()
+    runner = HlcRunner(env, make_train_cfg(algo), None, progress=False)
+    t0 = time.perf_counter()
+    runner.learn(iterations)
+    dt = time.perf_counter() - t0
+    if hasattr(env, "close"):
+        env.close()
+    steps = iterations * algo.num_steps_per_env * env_cfg.num_envs
+    return steps / dt, dt
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer steps (noisier)")
+    parser.add_argument("--workers", type=int, default=2, help="env processes")
+    args = parser.parse_args()
+    steps = 10 if args.quick else 30
+    w = args.workers
+    base = EnvConfig(num_envs=32, workers=w, pool_size=18)
+    rows = []
+    for name, cfg, n in (
+        ("kinematic, teacher group only", dataclasses.replace(base, teacher_fraction=1.0), steps),
+        ("kinematic, default mix (25 % students)", base, steps),
+        ("kinematic, student group only", dataclasses.replace(base, teacher_fraction=0.0), steps),
+        (
+            "qp, teacher group only",
+            dataclasses.replace(
+                base, backend="qp", num_envs=4, workers=min(w, 4), teacher_fraction=1.0
+            ),
+            max(2, steps // 10),
+        ),
+    ):
+        sps = _rollout(cfg, n)
+        rows.append({"row": f"rollout: {name}", "env_steps_per_s": sps, "num_envs": cfg.num_envs})
+        print(f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s")
+    its = 2 if args.quick else 5
+    sps, dt = _train(base, its)
+    rows.append(
+        {
+            "row": "end to end: kinematic, default mix, PPO + L_rec",
+            "env_steps_per_s": sps,
+            "num_envs": base.num_envs,
+            "seconds": dt,
+        }
+    )
+    print(f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s")
+    machine = {
+        "platform": platform.platform(),
+        "cpus": os.cpu_count(),
+        "load_avg": os.getloadavg(),
+        "torch": torch.__version__,
+    }
+    command = "python benchmarks/bench_train.py" + (" --quick" if args.quick else "")
+    doc = {
+        "command": command,
+        "machine": machine,
+        "workers": w,
+        "rows": rows,
+        "targets": {"kinematic teacher": 2500, "kinematic with perception": 1000, "qp": 300},
+    }
+    RESULTS.mkdir(exist_ok=True)
+    atomic_write_json(RESULTS / "train_throughput.json", doc)
+    md = [
+        "# High-level training throughput",
+        "",
+        f"`{command}` on {machine['platform']}, {machine['cpus']} CPUs, "
+        f"load {machine['load_avg']}, {w} env worker processes.",
+        "",
+        "| measurement | envs | env-steps/s |",
+        "|---|---|---|",
+    ]
+    md += [f"| {r['row']} | {r['num_envs']} | {r['env_steps_per_s']:.0f} |" for r in rows]
+    md += ["", "Targets: kinematic >= 2,500 (teacher group), >= 1,000 with perception; qp >= 300."]
+    atomic_write_bytes(RESULTS / "train_throughput.md", ("\n".join(md) + "\n").encode())
+
+
+if __name__ == "__main__":
+    main()
