@@ -248,8 +248,12 @@ def _write_atomic(path: Path, text: str) -> None:
 
 
 def _load_builder(ref: str) -> SceneBuilder:
-    named = {"stand-in": stand_in_scene, "": stand_in_scene, "b1z1-plane": b1z1_plane_scene,
-             "b1z1-trimesh": b1z1_trimesh_scene}
+    named = {
+        "stand-in": stand_in_scene,
+        "": stand_in_scene,
+        "b1z1-plane": b1z1_plane_scene,
+        "b1z1-trimesh": b1z1_trimesh_scene,
+    }
     if ref in named:
         return named[ref]
     if ":" not in ref:
