@@ -220,6 +220,8 @@ class LeggedManipulatorController:
         # EE target in the heading frame of the base reference
         ee_world = robot.frame_placement(self.ee.frame_id)
         self.ee_rel = self._heading_se3().inverse() * ee_world
+        #: the rate-limited EE reference, in the command frame (it walks with the robot)
+        self.ee_ref_rel = self.ee_rel.copy()
         self.shoulder_rel = np.zeros(3)
         if cfg.arm_base_frame:
             sh = robot.frame_placement(robot.frame_id(cfg.arm_base_frame)).translation
@@ -246,10 +248,20 @@ class LeggedManipulatorController:
             w[2] = w[4] = cfg.locked_weight
         else:
             w[2], w[4] = cfg.full_body_height_weight, cfg.full_body_pitch_weight
-        walk = w.copy()
-        if not self.non_full_body:
+        gains = cfg.walking_base
+        walk = np.array(gains.weight, dtype=float)
+        if self.non_full_body:
+            walk[2] = walk[4] = cfg.locked_weight
+        else:
             walk[2], walk[4] = cfg.walking_height_weight, cfg.walking_pitch_weight
         self._walk_weights = walk
+        self._gains = {
+            False: (
+                np.array(cfg.base.kp, float) * np.ones(6),
+                np.array(cfg.base.kd, float) * np.ones(6),
+            ),
+            True: (np.array(gains.kp, float) * np.ones(6), np.array(gains.kd, float) * np.ones(6)),
+        }
         if self.non_full_body:
             w[0] = w[1] = cfg.locked_xy_weight
         self._stand_weights = w
@@ -257,10 +269,16 @@ class LeggedManipulatorController:
         self._apply_base_weights(False)
 
     def _apply_base_weights(self, walking: bool) -> None:
-        """Low base height/pitch weights standing (full body); ``walking_*`` ones walking."""
+        """Standing: ``base`` gains, low height/pitch weights in full-body mode.
+
+        Walking: ``walking_base`` gains (stiffer velocity tracking), with
+        ``walking_height_weight`` / ``walking_pitch_weight`` (full body) or the locked
+        weight, and the EE weights scaled by ``walking_ee_weight_scale``.
+        """
         if walking is not self._walking:
             self._walking = walking
             self.base.set_weight(self._walk_weights if walking else self._stand_weights)
+            self.base.kp, self.base.kd = (g.copy() for g in self._gains[walking])
             w = np.array(self.cfg.ee.weight, dtype=float)
             self.ee.set_weight(w * self.cfg.walking_ee_weight_scale if walking else w)
 
@@ -338,19 +356,30 @@ class LeggedManipulatorController:
         projected = not (np.abs(p - t) <= 1e-9 + 1e-5 * np.abs(t)).all()
         return pin.SE3(rel.rotation, p), projected
 
-    def _track_ee(self, goal: pin.SE3) -> None:
-        """Move the EE task's reference toward ``goal`` under the rate limits."""
-        cfg, ref = self.cfg, self.ee_ref
-        dp = goal.translation - ref.translation
+    def _track_ee(self, goal_rel: pin.SE3) -> None:
+        """Move the EE reference toward ``goal_rel`` (command frame) under the rate limits.
+
+        The limits act in the command frame, so a walking robot's target, which moves
+        with the command frame, is not held back to ``ee_max_speed`` in the world. The
+        reference's world velocity adds the frame's commanded twist.
+        """
+        cfg, ref = self.cfg, self.ee_ref_rel
+        dp = goal_rel.translation - ref.translation
         dist = np.linalg.norm(dp)
         step_p = dp if dist <= cfg.ee_max_speed * cfg.dt else dp / dist * cfg.ee_max_speed * cfg.dt
-        dr = pin.log3(goal.rotation @ ref.rotation.T)
+        dr = pin.log3(goal_rel.rotation @ ref.rotation.T)
         ang = np.linalg.norm(dr)
         max_r = cfg.ee_max_angular_speed * cfg.dt
         step_r = dr if ang <= max_r else dr / ang * max_r
-        self.ee_ref = pin.SE3(pin.exp3(step_r) @ ref.rotation, ref.translation + step_p)
+        self.ee_ref_rel = pin.SE3(pin.exp3(step_r) @ ref.rotation, ref.translation + step_p)
+        heading = self._heading_se3()
+        self.ee_ref = heading * self.ee_ref_rel
+        R = heading.rotation
+        w = np.array([0.0, 0.0, self.yaw_rate])
+        lever = self.ee_ref.translation - heading.translation
+        lin = R @ (step_p / cfg.dt) + R[:, 0] * self.v_x + np.cross(w, lever)
         self.ee.set_target(self.ee_ref)
-        self.ee.target_velocity = np.concatenate((step_p, step_r)) / cfg.dt
+        self.ee.target_velocity = np.concatenate((lin, R @ (step_r / cfg.dt) + w))
 
     def _update_gait(self) -> None:
         moving = abs(self.v_x) > 0.02 or abs(self.yaw_rate) > 0.02
@@ -386,6 +415,10 @@ class LeggedManipulatorController:
             feet = np.array([robot.frame_placement(fid).translation[:2] for fid in self._foot_ids])
             self.ref_xy = feet.mean(axis=0) + _rz(self.ref_yaw)[:2, :2] @ self.base_offset
             self.base_ref.reset(self.ref_xy, self.ref_yaw)
+            if self._walking:
+                # just stopped: the command frame (the EE target's) settles where the
+                # robot stands, not where the walk's reference ended up
+                self.cmd_xy, self.cmd_yaw = self.ref_xy.copy(), self.ref_yaw
             self._apply_base_weights(False)
         else:
             self._hold_command_frame()
@@ -434,14 +467,18 @@ class LeggedManipulatorController:
         # end effector and gripper
         target_rel, projected = self._project(self.ee_rel)
         ee_world = self._heading_se3() * target_rel
-        self._track_ee(ee_world)
+        self._track_ee(target_rel)
         if cfg.ee_ki > 0:
             e = self.ee.target.translation - robot.frame_placement(self.ee.frame_id).translation
-            if np.linalg.norm(e) > 0.08:  # integrate only near the target (no wind-up)
-                e = np.zeros(3)
-            self.ee_integral = np.clip(
-                self.ee_integral + e * cfg.dt, -cfg.ee_integral_limit, cfg.ee_integral_limit
-            )
+            if self._walking or np.linalg.norm(e) > 0.08:
+                # integrate only standing near the target; elsewhere forget it: an
+                # integral wound up while walking and left on is a constant push of up
+                # to ki * limit (20 m/s^2) in a stale direction
+                self.ee_integral[:] = 0.0
+            else:
+                self.ee_integral = np.clip(
+                    self.ee_integral + e * cfg.dt, -cfg.ee_integral_limit, cfg.ee_integral_limit
+                )
             self.ee.target_acceleration[:3] = cfg.ee_ki * self.ee_integral
         if cfg.gripper_joints:
             grip = cfg.gripper_closed if self.gripper_closed else cfg.gripper_open
