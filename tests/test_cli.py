@@ -27,6 +27,8 @@ def test_demo_rejects_bad_input_before_writing(tmp_path, capsys):
 TINY_ENV = [
     "--env.num-envs",
     "2",
+    "--env.workers",
+    "1",
     "--env.pool-size",
     "2",
     "--env.teacher-fraction",

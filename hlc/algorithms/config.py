@@ -65,7 +65,7 @@ class TeacherStudentConfig:
     """Hidden layers of the critic MLP."""
     critic_obs_normalization: bool = True
     """Empirical normalization of the critic's inputs."""
-    init_std: float = 1.0
+    init_std: float = 0.5
     """Initial standard deviation of the Gaussian action distribution."""
 
     # PPO.

@@ -8,7 +8,7 @@ from typing import Literal
 from robots.scene import OBJECT_CATEGORIES, TERRAINS
 from robots.validation import check_choice, check_int, check_range, check_seed
 
-Backend = Literal["kinematic", "qp"]
+Backend = Literal["kinematic", "qp", "non_phased"]
 
 
 @dataclass(frozen=True)
@@ -53,12 +53,14 @@ class RewardConfig:
 class EnvConfig:
     """The high-level task: walk to an object on a table and move it (SPEC.md)."""
 
-    num_envs: int = 16
+    num_envs: int = 32
     """Number of parallel simulations."""
-    workers: int = 1
+    workers: int = 2
     """Processes the simulations are split over (one per core; 1 = in this process)."""
     backend: Backend = "kinematic"
-    """Low-level backend that tracks the 9-D command (``hlc.lowlevel.LOWLEVELS``)."""
+    """Low-level backend (``hlc.lowlevel.LOWLEVELS``): ``kinematic`` (ideal diff-IK
+    tracking, fast), ``qp`` (wbc_qp's inverse dynamics with its gait), ``non_phased``
+    (ablation: the policy emits leg joint targets and the gripper pose itself)."""
     non_full_body: bool = False
     """Ablation: the low level locks base height and pitch."""
     seed: int = 0
@@ -109,7 +111,9 @@ class EnvConfig:
         check_int("workers", self.workers, 1, 256)
         if self.workers > self.num_envs:
             raise ValueError(f"workers ({self.workers}) must be <= num_envs ({self.num_envs})")
-        check_choice("backend", self.backend, ("kinematic", "qp"))
+        from hlc.lowlevel import LOWLEVELS
+
+        check_choice("backend", self.backend, sorted(LOWLEVELS))
         check_seed("seed", self.seed)
         check_range("control_dt", self.control_dt, 0.02, 0.5)
         check_int("episode_steps", self.episode_steps, 1, 100_000)

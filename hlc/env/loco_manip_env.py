@@ -2,10 +2,11 @@
 
 N independent MuJoCo simulations, each driven by its own low-level backend instance
 (``hlc.lowlevel``); the high level acts every ``control_dt`` (10 Hz by default, i.e. a
-decimation of 50 physics steps of 2 ms). Actions are normalized: each of the 9
-components is clipped to [-1, 1] and scaled to the command (:data:`ACTION_SCALE`):
-end-effector deltas +-2 cm and +-0.06 rad per step, v_x +-0.6 m/s, yaw rate +-1 rad/s,
-gripper closed when the last component is > 0.
+decimation of ``control_dt / physics_dt`` physics steps). Actions are normalized: each
+component is clipped to [-1, 1] and the backend scales it to its command
+(:meth:`hlc.lowlevel.LowLevel.command_from_action`; for the phased backends
+:attr:`~hlc.lowlevel.LowLevel.ACTION_SCALE`: end-effector deltas +-2 cm and +-0.06 rad per
+step, v_x +-0.6 m/s, yaw rate +-1 rad/s, gripper closed when the last component is > 0).
 
 Episode outcome (``extras["log"]`` when episodes end, and :attr:`last_episodes`):
 - success ("moved"): the object's displacement from its settled start exceeds
@@ -44,9 +45,8 @@ from hlc.env.scene_pool import ScenePool, set_table_height
 from hlc.lowlevel import LowLevel, LowLevelCommand, make_lowlevel
 from robots.b1z1 import constants as c
 
-NUM_ACTIONS = 9
-#: Scale from a normalized action in [-1, 1] to the command's units.
-ACTION_SCALE = np.array([0.02, 0.02, 0.02, 0.06, 0.06, 0.06, 0.6, 1.0, 1.0])
+#: Size of the phased backends' action (SPEC.md's 9-D command).
+NUM_ACTIONS = LowLevel.action_dim
 #: The object's settle time in [s] after reset, before its start pose is recorded.
 SETTLE_TIME = 0.04
 #: Horizontal clearance in [m] kept between the robot's start and the table's front edge.
@@ -139,7 +139,6 @@ class LocoManipEnv(VecEnv):
         self.cfg = cfg
         self.device = torch.device(device)
         self.num_envs = cfg.num_envs
-        self.num_actions = NUM_ACTIONS
         self.max_episode_length = cfg.episode_steps
         self.teacher_fraction = cfg.teacher_fraction
         self.num_teacher_envs = cfg.num_teacher_envs
@@ -149,6 +148,10 @@ class LocoManipEnv(VecEnv):
 
         self.slots = [_EnvSlot(make_lowlevel(cfg.backend)) for _ in range(self.num_envs)]
         self.physics_dt = self.slots[0].backend.physics_dt
+        self.num_actions = int(self.slots[0].backend.action_dim)
+        # The action that holds still: zero, with the gripper open (its last component).
+        self._zero_action = np.zeros(self.num_actions)
+        self._zero_action[-1] = -1.0
         self.decimation = int(round(cfg.control_dt / self.physics_dt))
         self.pool = ScenePool(
             self.slots[0].backend,
@@ -164,7 +167,7 @@ class LocoManipEnv(VecEnv):
         arm = [c.ACTUATED_JOINTS.index(j) for j in c.ARM_JOINTS]
         self._arm_idx = np.array(arm)
         self.proprio_terms: tuple[ObsTerm, ...] = proprio_terms(
-            len(c.ACTUATED_JOINTS), NUM_ACTIONS, gripper
+            len(c.ACTUATED_JOINTS), self.num_actions, gripper
         ) + (ObsTerm("time_left", 1, lambda s: s.time_left),)
         self.privileged_terms = PRIVILEGED_TERMS
         self._latents = self._shape_latents()
@@ -177,7 +180,7 @@ class LocoManipEnv(VecEnv):
             "points_mask": np.zeros((n, cfg.points), np.float32),
             "role": (np.arange(n) >= self.num_teacher_envs).astype(np.float32)[:, None],
         }
-        self.prev_actions = np.zeros((n, NUM_ACTIONS))
+        self.prev_actions = np.zeros((n, self.num_actions))
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=self.device)
         self.last_episodes: list[dict] = []
         """Records of the episodes that ended during the last :meth:`step`."""
@@ -224,9 +227,9 @@ class LocoManipEnv(VecEnv):
         :attr:`last_episodes` (the envs that ended are already reset).
         """
         a = np.asarray(actions, dtype=float)
-        if a.shape != (self.num_envs, NUM_ACTIONS):
+        if a.shape != (self.num_envs, self.num_actions):
             raise ValueError(
-                f"actions must have shape {(self.num_envs, NUM_ACTIONS)}; got {a.shape}"
+                f"actions must have shape {(self.num_envs, self.num_actions)}; got {a.shape}"
             )
         a = np.clip(np.nan_to_num(a, nan=0.0), -1.0, 1.0)
         rewards = np.zeros(self.num_envs)
@@ -250,18 +253,15 @@ class LocoManipEnv(VecEnv):
         return self._obs
 
     # ----------------------------------------------------------------- one env
-    def command(self, action: np.ndarray) -> LowLevelCommand:
-        """Return the low-level command of one normalized action (clipped to [-1, 1])."""
-        x = np.clip(np.asarray(action, dtype=float), -1.0, 1.0) * ACTION_SCALE
-        return LowLevelCommand(
-            ee_delta=x[:6], v_x=float(x[6]), yaw_rate=float(x[7]), gripper=float(x[8] > 0.0)
-        )
+    def command(self, action: np.ndarray, i: int = 0):
+        """Return env ``i``'s low-level command of a normalized action (clipped to [-1, 1])."""
+        return self.slots[i].backend.command_from_action(action)
 
     def _step_env(
         self, i: int, slot: _EnvSlot, action: np.ndarray, t: int
     ) -> tuple[float, bool, str]:
         cfg, w = self.cfg, self.cfg.rewards
-        status = self._run_lowlevel(i, slot, self.command(action))
+        status = self._run_lowlevel(i, slot, slot.backend.command_from_action(action))
         obj_pos, obj_rot = self._object_pose(slot)
         d = self._gripper_distance(slot, obj_pos, obj_rot)
         disp = float(np.linalg.norm(obj_pos - slot.start_obj_pos))
@@ -312,7 +312,7 @@ class LocoManipEnv(VecEnv):
         if self.frame_hook is None or self.frame_slices <= 1:
             return slot.backend.step(slot.data, command, self.cfg.control_dt)
         dt = self.cfg.control_dt / self.frame_slices
-        hold = dataclasses.replace(command, ee_delta=np.zeros(6))  # the delta counts once
+        hold = slot.backend.hold_command(command)  # the EE delta counts once
         for k in range(self.frame_slices):
             status = slot.backend.step(slot.data, command if k == 0 else hold, dt)
             self.frame_hook(i, slot)
@@ -356,8 +356,7 @@ class LocoManipEnv(VecEnv):
         slot.spec, slot.model, slot.data = spec, model, data
         slot.support_z = support_z
         # Let the object settle under the robot's stand command before recording its start.
-        hold = LowLevelCommand(np.zeros(6), 0.0, 0.0, 0.0)
-        slot.backend.step(data, hold, SETTLE_TIME)
+        slot.backend.step(data, slot.backend.command_from_action(self._zero_action), SETTLE_TIME)
         pos, rot = self._object_pose(slot)
         slot.start_obj_pos = pos.copy()
         slot.start_lowest = self._object_lowest(slot, pos, rot)

@@ -19,7 +19,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from hlc.env.config import EnvConfig
-from hlc.env.loco_manip_env import NUM_ACTIONS, episode_extras
+from hlc.env.loco_manip_env import episode_extras
 
 
 def _split(n: int, k: int) -> list[int]:
@@ -36,7 +36,7 @@ def _worker(conn, cfg: EnvConfig, kwargs: dict) -> None:
 
     try:
         env = LocoManipEnv(cfg, **kwargs)
-        conn.send(("ok", env.observation_arrays, env.num_teacher_envs))
+        conn.send(("ok", env.observation_arrays, (env.num_teacher_envs, env.num_actions)))
         while True:
             cmd, payload = conn.recv()
             if cmd == "step":
@@ -45,7 +45,7 @@ def _worker(conn, cfg: EnvConfig, kwargs: dict) -> None:
             elif cmd == "close":
                 break
     except Exception as exc:  # report to the parent instead of hanging it
-        conn.send(("error", f"{type(exc).__name__}: {exc}", 0))
+        conn.send(("error", f"{type(exc).__name__}: {exc}", (0, 0)))
     finally:
         conn.close()
 
@@ -74,7 +74,6 @@ class SubprocLocoManipEnv(VecEnv):
         self.cfg = cfg
         self.device = torch.device(device)
         self.num_envs = cfg.num_envs
-        self.num_actions = NUM_ACTIONS
         self.max_episode_length = cfg.episode_steps
         self.teacher_fraction = cfg.teacher_fraction
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
@@ -100,12 +99,13 @@ class SubprocLocoManipEnv(VecEnv):
             self._procs.append(p)
         obs, teachers = [], 0
         for conn in self._conns:
-            status, payload, nt = conn.recv()
+            status, payload, (nt, na) = conn.recv()
             if status == "error":
                 self.close()
                 raise ValueError(f"an environment worker failed: {payload}")
             obs.append(payload)
             teachers += nt
+            self.num_actions = na
         self.num_teacher_envs = teachers
         self._obs = {k: np.concatenate([o[k] for o in obs]) for k in obs[0]}
         self.last_episodes: list[dict] = []
@@ -121,9 +121,9 @@ class SubprocLocoManipEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Step every worker with its slice of the actions (N, 9)."""
         a = np.asarray(actions.detach().cpu().numpy(), dtype=float)
-        if a.shape != (self.num_envs, NUM_ACTIONS):
+        if a.shape != (self.num_envs, self.num_actions):
             raise ValueError(
-                f"actions must have shape {(self.num_envs, NUM_ACTIONS)}; got {a.shape}"
+                f"actions must have shape {(self.num_envs, self.num_actions)}; got {a.shape}"
             )
         for conn, off, n in zip(self._conns, self.offsets, self.sizes, strict=True):
             conn.send(("step", a[off : off + n]))

@@ -179,6 +179,36 @@ class LowLevel(ABC):
     def ee_target(self) -> tuple[np.ndarray, np.ndarray]:
         """Return the accumulated end-effector target: position (3,) [m], rotation (3, 3)."""
 
+    # ------------------------------------------------------------------ actions
+    #: Size of the high level's normalized action; the phased backends take SPEC.md's
+    #: 9-D command. A backend with another action space (the non-phased ablation)
+    #: overrides :attr:`action_dim`, :meth:`command_from_action` and :meth:`hold_command`.
+    action_dim: ClassVar[int] = 9
+    #: Scale from a normalized action component in [-1, 1] to the 9-D command: EE deltas
+    #: +-2 cm and +-0.06 rad per step, v_x +-0.6 m/s, yaw rate +-1 rad/s, gripper.
+    ACTION_SCALE: ClassVar[np.ndarray] = np.array(
+        [0.02, 0.02, 0.02, 0.06, 0.06, 0.06, 0.6, 1.0, 1.0]
+    )
+
+    def command_from_action(self, action: np.ndarray):
+        """Return the command of a normalized action (clipped to [-1, 1]).
+
+        Phased backends: ``LowLevelCommand`` with the EE delta, v_x and yaw rate scaled by
+        :attr:`ACTION_SCALE`; the gripper closes when the last component is > 0.
+        """
+        x = np.clip(np.asarray(action, dtype=float), -1.0, 1.0) * self.ACTION_SCALE
+        return LowLevelCommand(
+            ee_delta=x[:6], v_x=float(x[6]), yaw_rate=float(x[7]), gripper=float(x[8] > 0.0)
+        )
+
+    def hold_command(self, command):
+        """Return ``command`` with its one-shot parts (the EE delta) removed.
+
+        Used when one high-level step is run as several low-level slices (rendering):
+        the delta must count once.
+        """
+        return LowLevelCommand(np.zeros(6), command.v_x, command.yaw_rate, command.gripper)
+
     # ------------------------------------------------------------------ helpers
     def n_steps(self, duration: float) -> int:
         """Return ``round(duration / physics_dt)``, checking ``duration`` is finite, >= 0."""

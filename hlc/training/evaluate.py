@@ -12,13 +12,13 @@ from typing import Literal
 import torch
 
 from hlc.algorithms import TeacherStudentConfig, make_train_cfg
+from hlc.env.config import Backend
 from hlc.evaluation import EvalProtocol, EvalSampler, write_report
 from hlc.training.run_config import load_run_config
 from hlc.training.train import CONFIG_FILE, machine, make_env
 from robots.validation import check_int
 
 Role = Literal["student", "teacher"]
-Backend = Literal["kinematic", "qp"]
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,7 @@ class EvalConfig:
     """Which policy acts: the deployable ``student`` (cameras) or the ``teacher``."""
     num_envs: int = 8
     """Parallel simulations."""
-    workers: int = 1
+    workers: int = 2
     """Processes the simulations are split over (one per core)."""
     out: Path = Path("eval")
     """Output folder: ``eval.json``, ``eval.md``, ``eval_height.png``."""

@@ -13,10 +13,9 @@ import mujoco
 import numpy as np
 import torch
 
+from hlc.env.config import Backend
 from hlc.io import atomic_write_bytes
 from robots.validation import check_int, check_seed
-
-Backend = Literal["kinematic", "qp"]
 
 
 @dataclass(frozen=True)

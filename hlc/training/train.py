@@ -19,7 +19,7 @@ from hlc.io import atomic_write_json
 from hlc.training.run_config import CONFIG_FILE, load_run_config
 from robots.validation import check_int, check_seed
 
-Ablation = Literal["none", "no_rec", "non_full_body"]
+Ablation = Literal["none", "no_rec", "non_full_body", "non_phased"]
 Method = Literal["concurrent", "two_stage"]
 
 
@@ -31,7 +31,7 @@ class TrainConfig:
     """The environment (backend, number of envs, randomization, rewards)."""
     algo: TeacherStudentConfig = field(default_factory=TeacherStudentConfig)
     """PPO, L_rec and network hyper-parameters."""
-    iterations: int = 300
+    iterations: int = 500
     """Learning iterations (each: ``algo.num_steps_per_env`` steps of every env)."""
     seed: int = 0
     """Seeds torch, the environment and the algorithm (overrides env.seed and algo.seed)."""
@@ -39,7 +39,8 @@ class TrainConfig:
     """Torch device of the networks (``cpu``, ``cuda``, ``cuda:0``)."""
     ablation: Ablation = "none"
     """One-flag ablations: ``no_rec`` drops L_rec, ``non_full_body`` locks base height and
-    pitch in the low level."""
+    pitch in the low level, ``non_phased`` trains one end-to-end policy emitting the 12 leg
+    joint targets and the gripper pose (the ``non_phased`` backend: joint PD + arm IK)."""
     method: Method = "concurrent"
     """``concurrent`` teacher-student PPO, or ``two_stage`` (teacher PPO, then rsl-rl
     Distillation of the student; ``iterations`` each)."""
@@ -47,7 +48,7 @@ class TrainConfig:
     """Runs are written to ``log_root/<run_name or timestamp>``."""
     run_name: str = ""
     """Run folder name (default: a timestamp)."""
-    save_interval: int = 50
+    save_interval: int = 25
     """Checkpoint every this many iterations (atomically; ``latest.pt`` too)."""
     resume: Path | None = None
     """A run folder (its ``latest.pt``) or checkpoint to continue: iterations and logs go on,
@@ -72,6 +73,7 @@ class TrainConfig:
             self.env,
             seed=self.seed,
             non_full_body=self.env.non_full_body or self.ablation == "non_full_body",
+            backend="non_phased" if self.ablation == "non_phased" else self.env.backend,
         )
         algo = dataclasses.replace(
             self.algo,
