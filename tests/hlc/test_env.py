@@ -161,3 +161,18 @@ def test_checkpoint_with_another_layout_is_refused(tmp_path):
     runner2 = HlcRunner(other, make_train_cfg(algo), None, progress=False)
     with pytest.raises(ValueError, match=r"group 'points': checkpoint \[64, 3\], env \[32, 3\]"):
         runner2.load(str(path))
+
+
+@pytest.mark.parametrize("backend", sorted(__import__("hlc.lowlevel").lowlevel.LOWLEVELS))
+def test_every_backend_smoke(backend):
+    """Build, reset, zero and random actions: shapes from the term lists, no NaN."""
+    cfg = EnvConfig(**{**SMALL, "pool_size": 1}, backend=backend, episode_steps=3, seed=4)
+    env = LocoManipEnv(cfg)
+    assert env.num_actions == env.slots[0].backend.action_dim
+    rng = np.random.default_rng(0)
+    for action in (np.zeros((2, env.num_actions)), rng.uniform(-1, 1, (2, env.num_actions))):
+        obs, rew, done, _ = env.step(torch.as_tensor(action, dtype=torch.float32))
+        assert obs["proprio"].shape == (2, group_dim(env.proprio_terms))
+        assert obs["privileged"].shape == (2, group_dim(env.privileged_terms))
+        assert all(torch.isfinite(v).all() for v in obs.values())
+        assert torch.isfinite(rew).all()
