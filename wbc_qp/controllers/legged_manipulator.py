@@ -470,10 +470,10 @@ class LeggedManipulatorController:
         self._track_ee(target_rel)
         if cfg.ee_ki > 0:
             e = self.ee.target.translation - robot.frame_placement(self.ee.frame_id).translation
-            if self._walking or np.linalg.norm(e) > 0.08:
-                # integrate only standing near the target; elsewhere forget it: an
-                # integral wound up while walking and left on is a constant push of up
-                # to ki * limit (20 m/s^2) in a stale direction
+            if np.linalg.norm(e) > 0.08:
+                # integrate only near the target; far from it forget it: an integral
+                # wound up and left on is a constant push of up to ki * limit
+                # (20 m/s^2) in a stale direction
                 self.ee_integral[:] = 0.0
             else:
                 self.ee_integral = np.clip(
