@@ -375,11 +375,15 @@ class LeggedManipulatorController:
         heading = self._heading_se3()
         self.ee_ref = heading * self.ee_ref_rel
         R = heading.rotation
-        w = np.array([0.0, 0.0, self.yaw_rate])
+        wz = self.yaw_rate
         lever = self.ee_ref.translation - heading.translation
-        lin = R @ (step_p / cfg.dt) + R[:, 0] * self.v_x + np.cross(w, lever)
+        lin = R @ (step_p / cfg.dt) + R[:, 0] * self.v_x
+        lin[0] -= wz * lever[1]  # + (0, 0, wz) x lever
+        lin[1] += wz * lever[0]
+        ang = R @ (step_r / cfg.dt)
+        ang[2] += wz
         self.ee.set_target(self.ee_ref)
-        self.ee.target_velocity = np.concatenate((lin, R @ (step_r / cfg.dt) + w))
+        self.ee.target_velocity = np.concatenate((lin, ang))
 
     def _update_gait(self) -> None:
         moving = abs(self.v_x) > 0.02 or abs(self.yaw_rate) > 0.02
@@ -443,7 +447,8 @@ class LeggedManipulatorController:
             task = self.feet[leg]
             if leg in stance:
                 self.swings.pop(leg, None)
-                task.set_weight(0.0)
+                if task.enabled:
+                    task.set_weight(0.0)
                 self.qp.contacts[leg].set_force_scale(self.gait.force_scale(leg))
                 continue
             phase = self.gait.swing_phase(leg)
@@ -463,7 +468,8 @@ class LeggedManipulatorController:
             task.set_target(pin.SE3(np.eye(3), s.position))
             task.target_velocity = s.velocity
             task.target_acceleration = s.acceleration
-            task.set_weight(cfg.swing.weight)
+            if not task.enabled:
+                task.set_weight(cfg.swing.weight)
         # end effector and gripper
         target_rel, projected = self._project(self.ee_rel)
         ee_world = self._heading_se3() * target_rel
