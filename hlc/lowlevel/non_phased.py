@@ -64,6 +64,8 @@ from wbc_qp.controllers import b1z1_config
 
 #: Leg action scale in [rad] per unit of normalized action around the stand pose.
 LEG_ACTION_SCALE = 0.5
+#: Largest lead in [rad] of an arm joint target over the measured joint angle.
+ARM_LEAD = 0.2
 #: EE delta scale per unit of normalized action: [m] x3, [rad] x3 (the phased backends').
 EE_ACTION_SCALE = np.array([0.02, 0.02, 0.02, 0.06, 0.06, 0.06])
 
@@ -170,8 +172,8 @@ class NonPhasedLowLevel(LowLevel):
         physics_dt: float = 0.002,
         ik_dt: float = 0.02,
         kp_leg: float = 300.0,
-        kd_leg: float = 8.0,
-        kp_arm: float = 200.0,
+        kd_leg: float = 15.0,
+        kp_arm: float = 400.0,
         kd_arm: float = 6.0,
         kp_gripper: float = 30.0,
         kd_gripper: float = 0.5,
@@ -311,6 +313,10 @@ class NonPhasedLowLevel(LowLevel):
         trunk = self._trunk(data)
         self._heading = self._heading_of(trunk)
         arm = self.arm
+        # the targets stay within ARM_LEAD of the measured joints (a blocked arm, e.g.
+        # pressing on the table, does not wind them up)
+        q = data.qpos[self._qadr[12:18]]
+        self.q_arm = q + np.clip(self.q_arm - q, -ARM_LEAD, ARM_LEAD)
         arm.update(self.q_arm, np.zeros(arm.nv))
         self.ee.target = trunk.actInv(self._heading * self.ee_rel)
         problem = self.ik.build()
@@ -321,10 +327,16 @@ class NonPhasedLowLevel(LowLevel):
             ok = sol.ok
             v = sol.x if ok else np.zeros(arm.nv)
         self.q_arm = self.q_arm + v * self.ik_dt
-        # PD to the targets plus the bias force fed forward through the ctrl offset
-        bias = data.qfrc_bias[self._arm_vadr]
-        data.ctrl[self._act_arm] = self.q_arm + bias / self._arm_kp
+        self._arm_ctrl(data)
         return ok
+
+    def _arm_ctrl(self, data: mujoco.MjData) -> None:
+        """Set the arm ctrl: the PD targets plus feed-forward torques as a ctrl offset.
+
+        Feed-forward: MuJoCo's bias force (gravity, Coriolis) at the current state.
+        """
+        tau = data.qfrc_bias[self._arm_vadr]
+        data.ctrl[self._act_arm] = self.q_arm + tau / self._arm_kp
 
     # ------------------------------------------------------------------ contract
     def reset(
@@ -362,8 +374,7 @@ class NonPhasedLowLevel(LowLevel):
         trunk = self._trunk(data)
         self._heading = self._heading_of(trunk)
         self.ee_rel = self._heading.actInv(pin.SE3(*self.ee_pose(data)[::-1]))
-        bias = data.qfrc_bias[self._arm_vadr]
-        data.ctrl[self._act_arm] = self.q_arm + bias / self._arm_kp
+        self._arm_ctrl(data)
         self._ik_failures = 0
 
     def step(
