@@ -19,6 +19,7 @@ from hlc.lowlevel.base import (
 from hlc.lowlevel.command_frame import CommandFrame, ReachSet
 from hlc.lowlevel.kinematic import KinematicLowLevel
 from hlc.lowlevel.kinematic_config import KinematicConfig
+from hlc.lowlevel.non_phased import NonPhasedCommand, NonPhasedLowLevel
 from hlc.lowlevel.qp import QPLowLevel
 from hlc.lowlevel.registry import LOWLEVELS, make_lowlevel, register
 
@@ -35,6 +36,8 @@ __all__ = [
     "LowLevel",
     "LowLevelCommand",
     "LowLevelStatus",
+    "NonPhasedCommand",
+    "NonPhasedLowLevel",
     "QPLowLevel",
     "ReachSet",
     "make_lowlevel",
