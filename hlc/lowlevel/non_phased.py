@@ -9,9 +9,12 @@ walk by itself. This backend only tracks what the policy asks for:
   actuators (``force = kp (ctrl - q) - kd qdot``, clipped at the URDF effort limits,
   the same as the motors' torque range). MuJoCo evaluates the PD every physics step,
   so a whole control interval is one ``mj_step(model, data, k)`` call.
-- **Legs.** Joint PD (``kp_leg``, ``kd_leg``: :class:`robots.b1z1.stand.StandPD`'s) to
-  :attr:`NonPhasedCommand.leg_targets`, held constant over a :meth:`step` (no
-  interpolation, no feed-forward: the policy compensates the sag under gravity).
+- **Legs.** Joint PD to :attr:`NonPhasedCommand.leg_targets`, held constant over a
+  :meth:`~NonPhasedLowLevel.step` (no interpolation, no feed-forward: the policy must
+  compensate the sag under gravity). ``kp_leg`` is :class:`robots.b1z1.stand.StandPD`'s
+  300 N m/rad; ``kd_leg`` is 15 N m s/rad (with StandPD's 8 the trunk still rocks at
+  0.013 rad/s RMS 3-4 s after a reset, against 0.002). With the stand targets the
+  base sags 4.5 cm (to 0.482 m).
 - **Arm.** The EE target (frame :data:`~hlc.lowlevel.base.EE_SITE`) is stored in the
   **heading frame** of the measured base: origin on the terrain under the base, the
   base's yaw, no pitch or roll. It therefore walks and turns with the robot and does
@@ -24,8 +27,10 @@ walk by itself. This backend only tracks what the policy asks for:
   targets toward the target expressed in the measured trunk frame (full error
   correction per tick, a weak posture task toward :data:`~hlc.lowlevel.base.ARM_READY`
   against singularities, joint limits as bounds). The IK state is the joint targets
-  (open loop); the arm PD tracks them with MuJoCo's bias force (gravity and Coriolis,
-  ``qfrc_bias``) fed forward, refreshed with the IK.
+  (open loop, kept within :data:`ARM_LEAD` of the measured joints so a blocked arm
+  does not wind them up); the arm PD tracks them with MuJoCo's bias force (gravity and Coriolis,
+  ``qfrc_bias``) fed forward, refreshed with the IK (``kp_arm`` 400, ``kd_arm`` 6:
+  stiff enough that the joints' 1-2 N m dry friction costs < 5 mrad).
 - **Gripper.** PD to a target that ramps at :data:`robots.b1z1.kinematic.GRIPPER_SPEED`
   toward open or closed, force-capped at :data:`robots.b1z1.gripper.SQUEEZE_TORQUE`
   (the kinematic backend's squeeze).
@@ -36,9 +41,12 @@ Actions (:meth:`NonPhasedLowLevel.command_from_action`, 19 components in [-1, 1]
 when ``a[18] > 0``. ``non_full_body`` in :meth:`NonPhasedLowLevel.reset` is accepted
 and ignored (the ablations are separate; the legs belong to the policy here).
 
-Cost per 0.1 s step (CPU, this 2-core machine, robot standing, object on the table):
-about 3 ms, almost all of it MuJoCo physics (50 steps); the five IK ticks cost ~0.3 ms.
-Measured by ``tests/hlc/test_non_phased.py`` (numbers in its comments).
+Cost per 0.1 s step (CPU, this shared 2-core machine, robot standing, object on the
+table): 3.1-3.6 ms, of which ~1.8 ms MuJoCo physics (50 steps) and ~0.35 ms per IK tick
+(five per step); ~5 ms once a flailing policy has the robot lying on the ground (more
+contacts). Tracking (``tests/hlc/test_non_phased.py``, numbers in its comments): EE
+within 0.6 mm of its target standing; a 2 cm + 2 cm + 0.06 rad delta realized within
+1.6-3.4 mm and 5 mrad; leg targets 0.1 rad away realized within 0.05 rad in 0.3 s.
 """
 
 from __future__ import annotations
@@ -375,6 +383,7 @@ class NonPhasedLowLevel(LowLevel):
         self._heading = self._heading_of(trunk)
         self.ee_rel = self._heading.actInv(pin.SE3(*self.ee_pose(data)[::-1]))
         self._arm_ctrl(data)
+        self.solver.reset()  # no warm start carried over: episodes replay exactly
         self._ik_failures = 0
 
     def step(

@@ -233,6 +233,20 @@ def test_gripper_closes_and_opens(backend):
     assert ll.gripper_opening(data) > 0.95
 
 
+def test_deterministic_across_resets(backend):
+    ll, scene = backend
+    rng = np.random.default_rng(2)
+    actions = rng.uniform(-0.5, 0.5, (3, 19))
+    runs = []
+    for _ in range(2):
+        data = _new_data(scene, ll, (0.1, 0.0, -0.3))
+        for a in actions:
+            ll.step(data, ll.command_from_action(a), 0.1)
+        runs.append((data.qpos.copy(), data.qvel.copy(), ll.ee_target()[0]))
+    for x, y in zip(*runs, strict=True):
+        assert np.array_equal(x, y)
+
+
 # ---------------------------------------------------------------------- env
 def test_inside_the_env():
     import torch
