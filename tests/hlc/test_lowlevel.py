@@ -17,7 +17,8 @@ from hlc.lowlevel import LOWLEVELS, LowLevelCommand, make_lowlevel
 from robots.b1z1 import constants as c
 from robots.b1z1 import gripper as gp
 
-BACKENDS = sorted(LOWLEVELS)
+# Backends that take the 9-D command (the non-phased ablation has its own tests).
+BACKENDS = sorted(n for n, cls in LOWLEVELS.items() if cls.action_dim == 9)
 CFG: dict[str, dict] = {}
 #: Per-backend tolerances: EE tracking after a 2 cm + 2 cm delta [m], base drift over
 #: 0.5 s standing after a 0.5 s settle [m], and forward distance of 1 s at 0.4 m/s [m].
