@@ -1,4 +1,5 @@
 import json
+from pathlib import Path
 
 import pytest
 
@@ -142,3 +143,27 @@ def test_cli_rejects_bad_input(tmp_path, capsys):
     assert main(["eval", "--checkpoint", str(tmp_path / "missing.pt")]) == 2
     assert "checkpoint" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("extra", [["--method", "two_stage"], ["--ablation", "non_phased"]])
+def test_train_baselines_and_ablations_run(tmp_path, extra):
+    args = [
+        "train",
+        *TINY_ENV,
+        "--iterations",
+        "1",
+        "--algo.num-steps-per-env",
+        "4",
+        "--log-root",
+        str(tmp_path),
+        "--run-name",
+        "b",
+        "--no-progress",
+        *extra,
+    ]
+    assert main(args) == 0
+    cfg = json.loads((tmp_path / "b" / "config.json").read_text())
+    summary = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert Path(summary["checkpoint"]).is_file()
+    if "non_phased" in extra:
+        assert cfg["config"]["env"]["backend"] == "non_phased"
