@@ -64,6 +64,10 @@ def episode_extras(episodes: list[dict], num_envs: int, device) -> dict:
         }
         for k in OUTCOMES[2:]:
             log[f"Episode/fail_{k}"] = torch.tensor([float(e["outcome"] == k) for e in episodes])
+        for role in ("teacher", "student"):
+            mine = [float(e["success"]) for e in episodes if e["role"] == role]
+            if mine:
+                log[f"Episode/success_{role}"] = torch.tensor(mine)
         extras["log"] = log
     return extras
 
