@@ -163,3 +163,9 @@ class LeggedManipulatorConfig:
     eps_abs: float = 1e-6
     """ProxQP tolerance (at 1e-5 warm-started solves were measured up to 43 N off the
     exact optimum on 7% of walking QPs; see benchmarks/results/wbc.md)."""
+    qp_max_iter: int = 50
+    """ProxQP outer-iteration limit per solve (a tick's QP converges in a few)."""
+    qp_max_iter_in: int = 50
+    """ProxQP inner iterations per outer one: with ``qp_max_iter`` it bounds the time a
+    failing solve can take (at ProxQP's defaults an infeasible QP took up to 3.7 s; at
+    50 x 50 the worst measured was 32 ms)."""

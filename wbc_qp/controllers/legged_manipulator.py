@@ -174,7 +174,9 @@ class LeggedManipulatorController:
             JointLimits(robot, dt=cfg.dt, margin=cfg.joint_limit_margin),
             inequalities=[self.bounds, self.support],
         )
-        self.solver = ProxQPSolver(eps_abs=cfg.eps_abs)
+        self.solver = ProxQPSolver(
+            eps_abs=cfg.eps_abs, max_iter=cfg.qp_max_iter, max_iter_in=cfg.qp_max_iter_in
+        )
         stand = Gait.stand(self.legs)
         gaits = [stand]
         if cfg.trot_pairs:

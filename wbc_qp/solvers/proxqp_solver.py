@@ -55,12 +55,19 @@ class ProxQPSolver:
 
     Args:
         eps_abs: ProxQP absolute tolerance.
-        max_iter: ProxQP iteration limit.
+        max_iter: ProxQP iteration limit (outer iterations).
         check_tolerance: accepted constraint violation of a returned solution.
+        max_iter_in: ProxQP inner iterations per outer one. Together with ``max_iter``
+            it bounds a solve's time: an infeasible QP has run to 250000 inner
+            iterations (3.7 s) at ProxQP's defaults.
     """
 
     def __init__(
-        self, eps_abs: float = 1e-6, max_iter: int = 1000, check_tolerance: float = 1e-4
+        self,
+        eps_abs: float = 1e-6,
+        max_iter: int = 1000,
+        check_tolerance: float = 1e-4,
+        max_iter_in: int = 1500,
     ) -> None:
         if not (np.isfinite(eps_abs) and eps_abs > 0):
             raise ConfigurationError(f"eps_abs must be finite and > 0; got {eps_abs}")
@@ -70,6 +77,9 @@ class ProxQPSolver:
             )
         self.eps_abs = float(eps_abs)
         self.max_iter = int(max_iter)
+        if max_iter_in < 1:
+            raise ConfigurationError(f"max_iter_in must be >= 1; got {max_iter_in}")
+        self.max_iter_in = int(max_iter_in)
         self.check_tolerance = float(check_tolerance)
         self._qps: dict[tuple, _Entry] = {}
         self.cold_retries = 0
@@ -85,6 +95,7 @@ class ProxQPSolver:
         qp.settings.eps_abs = self.eps_abs
         qp.settings.eps_rel = 0.0
         qp.settings.max_iter = self.max_iter
+        qp.settings.max_iter_in = self.max_iter_in
         qp.settings.verbose = False
         qp.settings.initial_guess = guess
         qp.init(p.H, p.g, p.A, p.b, p.C, _finite(p.l), _finite(p.u), _finite(p.lb), _finite(p.ub))
