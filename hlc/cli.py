@@ -3,6 +3,7 @@
 - ``hlc train``: concurrent teacher-student PPO (or the two-stage baseline) on a backend;
 - ``hlc eval``: success tables (95 % intervals) by category, height, distance, terrain;
 - ``hlc play``: one episode to MP4/GIF, or the MuJoCo viewer;
+- ``hlc export``: the teacher and student policies with their encoders (TorchScript/ONNX);
 - ``hlc demo``: stand the robot in a scene and render it.
 """
 
@@ -17,6 +18,7 @@ import tyro
 
 from hlc.demo import DemoConfig
 from hlc.training.evaluate import EvalConfig
+from hlc.training.export import ExportConfig
 from hlc.training.play import PlayConfig
 from hlc.training.train import TrainConfig
 
@@ -54,6 +56,12 @@ def main(argv: list[str] | None = None) -> int:
             tyro.conf.subcommand("play", description="Render one episode to MP4/GIF."),
         ]
         | Annotated[
+            ExportConfig,
+            tyro.conf.subcommand(
+                "export", description="Write the teacher and student policies (TorchScript/ONNX)."
+            ),
+        ]
+        | Annotated[
             DemoConfig,
             tyro.conf.subcommand("demo", description="Stand the robot in a scene and render it."),
         ]
@@ -86,6 +94,11 @@ def main(argv: list[str] | None = None) -> int:
 
             result = run_play(cfg, args[1:])
             print(json.dumps({k: v for k, v in result.items() if k != "command"}, default=str))
+        elif isinstance(cfg, ExportConfig):
+            from hlc.training.export import run_export
+
+            for path in run_export(cfg):
+                print(f"wrote {path}")
         elif isinstance(cfg, DemoConfig):
             from hlc.demo import run_demo
 

@@ -167,3 +167,27 @@ def test_train_baselines_and_ablations_run(tmp_path, extra):
     assert Path(summary["checkpoint"]).is_file()
     if "non_phased" in extra:
         assert cfg["config"]["env"]["backend"] == "non_phased"
+
+
+def test_export_writes_policies_that_match_the_checkpoint(tiny_run, tmp_path):
+    import torch
+
+    out = tmp_path / "x"
+    assert main(["export", "--checkpoint", str(tiny_run / "latest.pt"), "--out", str(out)]) == 0
+    student = torch.jit.load(str(out / "student.jit.pt"))
+    teacher = torch.jit.load(str(out / "teacher.jit.pt"))
+    from hlc.training.evaluate import load_policy
+    from hlc.training.run_config import load_run_config
+    from hlc.training.train import make_env
+
+    env_cfg, algo, _ = load_run_config(tiny_run / "latest.pt")
+    env = make_env(env_cfg.__class__(**{**env_cfg.__dict__, "workers": 1}))
+    policy = load_policy(tiny_run / "latest.pt", env, algo)
+    obs = env.get_observations()
+    with torch.no_grad():
+        ref = policy(obs)
+        a_t = teacher(obs["proprio"], obs["privileged"], obs["shape_latent"])
+        a_s = student(obs["proprio"], obs["points"], obs["points_mask"])
+    roles = obs["role"][:, 0] > 0.5
+    torch.testing.assert_close(a_t[~roles], ref[~roles])
+    torch.testing.assert_close(a_s[roles], ref[roles])
