@@ -101,7 +101,7 @@ def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
         "title": f"hlc eval: {cfg.role} on the {env_cfg.backend} backend",
         "command": "hlc eval " + " ".join(sys.argv[1:] if argv is None else argv),
         "checkpoint": str(cfg.checkpoint),
-        "trained_with": record.get("command"),
+        "trained_with": " ; then ".join([record.get("command", "?"), *record.get("resumed", [])]),
         "trained_backend": load_run_config(cfg.checkpoint)[0].backend,
         "backend": env_cfg.backend,
         "role": cfg.role,

@@ -1,0 +1,67 @@
+"""The shipped teacher + student policy (hlc/assets/policy) loads, acts and moves objects."""
+
+from pathlib import Path
+
+import torch
+
+from hlc.evaluation import EvalProtocol, EvalSampler
+from hlc.training.evaluate import load_policy
+from hlc.training.run_config import load_run_config
+from hlc.training.train import make_env
+
+POLICY = Path(__file__).resolve().parents[2] / "hlc" / "assets" / "policy" / "latest.pt"
+
+
+def _run(role: str, episodes: int) -> list[dict]:
+    env_cfg, algo, _ = load_run_config(POLICY)
+    env_cfg = env_cfg.__class__(
+        **{
+            **env_cfg.__dict__,
+            "num_envs": episodes,
+            "workers": 1,
+            "teacher_fraction": 1.0 if role == "teacher" else 0.0,
+            "terrains": ("plane",),
+            "pool_size": 6,
+        }
+    )
+    protocol = EvalProtocol(
+        episodes_per_category=episodes // 6,
+        terrains=("plane",),
+        start_distances=(0.1, 0.3),
+        table_height_range=(0.15, 0.45),
+        seed=3,
+    )
+    env = make_env(env_cfg, sampler=EvalSampler(protocol))
+    policy = load_policy(POLICY, env, algo)
+    obs = env.get_observations()
+    done: dict[int, dict] = {}
+    with torch.inference_mode():
+        for _ in range(env_cfg.episode_steps):
+            action = policy(obs)
+            assert torch.isfinite(action).all()
+            obs, _, _, _ = env.step(action)
+            for e in env.last_episodes:
+                if e["tag"] >= 0:
+                    done.setdefault(e["tag"], e)
+            if len(done) == protocol.num_episodes:
+                break
+    return list(done.values())
+
+
+# Two seeded episodes per category on the plane, tables 0.15-0.45 m, starts 0.1/0.3 m. An
+# untrained policy moves ~1 object in 12 (random actions: ~6 %); measured here: teacher
+# 9 of 12, student 10 of 12.
+# The bounds leave room for floating-point differences between machines (contact-rich
+# episodes diverge), not for a broken policy.
+
+
+def test_shipped_teacher_moves_objects():
+    episodes = _run("teacher", 12)
+    assert len(episodes) == 12
+    assert sum(e["success"] for e in episodes) >= 5, [e["outcome"] for e in episodes]
+
+
+def test_shipped_student_moves_objects_from_its_cameras():
+    episodes = _run("student", 12)
+    assert len(episodes) == 12 and all(e["role"] == "student" for e in episodes)
+    assert sum(e["success"] for e in episodes) >= 4, [e["outcome"] for e in episodes]
