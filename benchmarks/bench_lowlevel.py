@@ -1,6 +1,6 @@
 """Low-level backends and the student's perception: CPU cost per 0.1 s high-level step.
 
-Rows: each backend's median CPU time per 0.1 s step standing and walking, the EE error
+Rows: each 9-D-command backend's median CPU time per 0.1 s step standing and walking, the EE error
 after a 2 cm + 2 cm delta, the walking distance error over 1 s
 (:func:`hlc.lowlevel.benchmark.measure`); then the object-cloud sensor's cost and point
 counts (:mod:`hlc.perception.cloud_benchmark`, printed block kept verbatim).
@@ -30,7 +30,6 @@ SETTINGS = (
     ("kinematic, 10 Hz IK", "kinematic", {"ik_dt": 0.1, "ik_correction": 1.0}),
     ("qp (2 ms physics, QP every step)", "qp", {}),
     ("qp, QP every 2nd step", "qp", {"decimation": 2}),
-    ("non_phased (joint PD + arm IK)", "non_phased", {}),
 )
 
 
