@@ -9,18 +9,23 @@
 
 from __future__ import annotations
 
-import json
 import os
-import sys
-from typing import Annotated
 
-import tyro
+# Headless rendering: EGL (software Mesa works). MuJoCo picks its GL platform when it is
+# first imported, which the subcommands' modules below do, so this comes first.
+os.environ.setdefault("MUJOCO_GL", "egl")
 
-from hlc.demo import DemoConfig
-from hlc.training.evaluate import EvalConfig
-from hlc.training.export import ExportConfig
-from hlc.training.play import PlayConfig
-from hlc.training.train import TrainConfig
+import json  # noqa: E402
+import sys  # noqa: E402
+from typing import Annotated  # noqa: E402
+
+import tyro  # noqa: E402
+
+from hlc.demo import DemoConfig  # noqa: E402
+from hlc.training.evaluate import EvalConfig  # noqa: E402
+from hlc.training.export import ExportConfig  # noqa: E402
+from hlc.training.play import PlayConfig  # noqa: E402
+from hlc.training.train import TrainConfig  # noqa: E402
 
 
 def _print_eval(doc: dict) -> None:
@@ -37,8 +42,6 @@ def _print_eval(doc: dict) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``hlc`` console script."""
-    # Headless rendering: EGL (software Mesa works); must be chosen before MuJoCo loads.
-    os.environ.setdefault("MUJOCO_GL", "egl")
     args = sys.argv[1:] if argv is None else argv
     commands = (
         Annotated[

@@ -191,3 +191,32 @@ def test_export_writes_policies_that_match_the_checkpoint(tiny_run, tmp_path):
     roles = obs["role"][:, 0] > 0.5
     torch.testing.assert_close(a_t[~roles], ref[~roles])
     torch.testing.assert_close(a_s[roles], ref[roles])
+
+
+def test_play_mp4_from_a_fresh_process_without_mujoco_gl(tiny_run, tmp_path):
+    # The console script must choose a headless GL itself (MuJoCo fixes it at import).
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    out = tmp_path / "ep.mp4"
+    cmd = [
+        sys.executable,
+        "-m",
+        "hlc.cli",
+        "play",
+        "--checkpoint",
+        str(tiny_run / "latest.pt"),
+        "--out",
+        str(out),
+        "--steps",
+        "2",
+        "--width",
+        "64",
+        "--height",
+        "48",
+    ]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert out.stat().st_size > 1000 and out.read_bytes()[4:8] == b"ftyp"
