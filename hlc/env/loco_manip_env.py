@@ -54,6 +54,23 @@ TABLE_CLEARANCE = 0.6
 OUTCOMES = ("success", "lifted", "dropped", "fallen", "invalid_spawn", "timeout")
 
 
+def observation_dict(obs: dict[str, np.ndarray], num_envs: int, device) -> TensorDict:
+    """Copy numpy observation groups into a TensorDict on ``device``."""
+    return TensorDict(
+        {k: torch.from_numpy(v.copy()).to(device) for k, v in obs.items()},
+        batch_size=[num_envs],
+        device=device,
+    )
+
+
+def check_actions(actions: np.ndarray, num_envs: int, num_actions: int) -> np.ndarray:
+    """Return ``actions`` as a float array, raising ``ValueError`` unless (N, A)."""
+    a = np.asarray(actions, dtype=float)
+    if a.shape != (num_envs, num_actions):
+        raise ValueError(f"actions must have shape {(num_envs, num_actions)}; got {a.shape}")
+    return a
+
+
 def episode_extras(episodes: list[dict], num_envs: int, device) -> dict:
     """rsl-rl's ``extras``: no bootstrap time-outs, and the ended episodes' outcomes."""
     extras: dict = {"time_outs": torch.zeros(num_envs, dtype=torch.bool, device=device)}
@@ -208,11 +225,7 @@ class LocoManipEnv(VecEnv):
     # ----------------------------------------------------------------- VecEnv
     def get_observations(self) -> TensorDict:
         """Return the current observations as a TensorDict of named groups."""
-        return TensorDict(
-            {k: torch.from_numpy(v.copy()).to(self.device) for k, v in self._obs.items()},
-            batch_size=[self.num_envs],
-            device=self.device,
-        )
+        return observation_dict(self._obs, self.num_envs, self.device)
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Apply normalized actions (N, 9) for one high-level step."""
@@ -230,11 +243,7 @@ class LocoManipEnv(VecEnv):
         Observations are then in :attr:`observation_arrays`, ended episodes in
         :attr:`last_episodes` (the envs that ended are already reset).
         """
-        a = np.asarray(actions, dtype=float)
-        if a.shape != (self.num_envs, self.num_actions):
-            raise ValueError(
-                f"actions must have shape {(self.num_envs, self.num_actions)}; got {a.shape}"
-            )
+        a = check_actions(actions, self.num_envs, self.num_actions)
         a = np.clip(np.nan_to_num(a, nan=0.0), -1.0, 1.0)
         rewards = np.zeros(self.num_envs)
         dones = np.zeros(self.num_envs, bool)

@@ -19,7 +19,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from hlc.env.config import EnvConfig
-from hlc.env.loco_manip_env import episode_extras
+from hlc.env.loco_manip_env import check_actions, episode_extras, observation_dict
 
 
 def _split(n: int, k: int) -> list[int]:
@@ -112,19 +112,11 @@ class SubprocLocoManipEnv(VecEnv):
 
     def get_observations(self) -> TensorDict:
         """Return the current observations as a TensorDict of named groups."""
-        return TensorDict(
-            {k: torch.from_numpy(v.copy()).to(self.device) for k, v in self._obs.items()},
-            batch_size=[self.num_envs],
-            device=self.device,
-        )
+        return observation_dict(self._obs, self.num_envs, self.device)
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Step every worker with its slice of the actions (N, 9)."""
-        a = np.asarray(actions.detach().cpu().numpy(), dtype=float)
-        if a.shape != (self.num_envs, self.num_actions):
-            raise ValueError(
-                f"actions must have shape {(self.num_envs, self.num_actions)}; got {a.shape}"
-            )
+        a = check_actions(actions.detach().cpu().numpy(), self.num_envs, self.num_actions)
         for conn, off, n in zip(self._conns, self.offsets, self.sizes, strict=True):
             conn.send(("step", a[off : off + n]))
         parts = [conn.recv() for conn in self._conns]
