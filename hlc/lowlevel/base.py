@@ -217,6 +217,21 @@ class LowLevel(ABC):
             raise ValueError(f"duration must be finite and >= 0; got {duration}")
         return round(duration / self.physics_dt)
 
+    def _check_timestep(self, model: mujoco.MjModel) -> None:
+        """Raise ``ValueError`` unless ``model``'s timestep is :attr:`physics_dt`."""
+        if abs(model.opt.timestep - self.physics_dt) > 1e-12:
+            raise ValueError(
+                f"scene timestep {model.opt.timestep} differs from physics_dt {self.physics_dt}"
+            )
+
+    @staticmethod
+    def _planar_pose(base_xy_yaw: tuple[float, float, float]) -> tuple[float, float, float]:
+        """Return ``(x, y, yaw)`` as floats, raising ``ValueError`` unless all finite."""
+        x, y, yaw = (float(v) for v in base_xy_yaw)
+        if not np.isfinite([x, y, yaw]).all():
+            raise ValueError(f"base_xy_yaw must be finite; got {base_xy_yaw}")
+        return x, y, yaw
+
     def _bind_readouts(self, scene: Scene) -> None:
         """Cache the MuJoCo addresses the read-outs use (joint, body and site ids)."""
         m = scene.model

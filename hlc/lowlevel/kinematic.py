@@ -161,10 +161,7 @@ class KinematicLowLevel(LowLevel):
         m = scene.model
         if not scene.extras.get("kinematic"):
             raise ValueError("KinematicLowLevel needs a scene from its build_scene")
-        if abs(m.opt.timestep - self.physics_dt) > 1e-12:
-            raise ValueError(
-                f"scene timestep {m.opt.timestep} differs from physics_dt {self.physics_dt}"
-            )
+        self._check_timestep(m)
         # ~0.1 ms: redone on every bind (pooled scenes are copied per episode, so a
         # cache keyed by model would grow without bound)
         acts = [m.actuator(j) for j in SERVO_JOINTS]
@@ -212,9 +209,7 @@ class KinematicLowLevel(LowLevel):
         non_full_body: bool = False,
     ) -> None:
         """Stand the robot at ``(x, y, yaw)`` on the terrain, gripper open, EE target here."""
-        x, y, yaw = (float(v) for v in base_xy_yaw)
-        if not np.isfinite([x, y, yaw]).all():
-            raise ValueError(f"base_xy_yaw must be finite; got {base_xy_yaw}")
+        x, y, yaw = self._planar_pose(base_xy_yaw)
         self.set_mode(non_full_body)
         ground = float(self._ground(x, y))
         q = self.q_stand.copy()

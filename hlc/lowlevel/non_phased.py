@@ -286,10 +286,7 @@ class NonPhasedLowLevel(LowLevel):
         m = scene.model
         if not scene.extras.get("non_phased"):
             raise ValueError("NonPhasedLowLevel needs a scene from its build_scene")
-        if abs(m.opt.timestep - self.physics_dt) > 1e-12:
-            raise ValueError(
-                f"scene timestep {m.opt.timestep} differs from physics_dt {self.physics_dt}"
-            )
+        self._check_timestep(m)
         self._model = m
         self._bind_readouts(scene)
         self._free_q = int(scene.bridge.free_q)
@@ -359,9 +356,7 @@ class NonPhasedLowLevel(LowLevel):
         """
         if self._model is None:
             raise RuntimeError("call bind() before reset()")
-        x, y, yaw = (float(v) for v in base_xy_yaw)
-        if not np.isfinite([x, y, yaw]).all():
-            raise ValueError(f"base_xy_yaw must be finite; got {base_xy_yaw}")
+        x, y, yaw = self._planar_pose(base_xy_yaw)
         ground = float(self._height_at(x, y)) if self._height_at is not None else 0.0
         m = self._model
         qpos = data.qpos

@@ -69,10 +69,7 @@ class QPLowLevel(LowLevel):
         m = scene.model
         if scene.bridge.free_q is None:
             raise ValueError("QPLowLevel needs a free-base scene (robots.b1z1.build_scene)")
-        if abs(m.opt.timestep - self.physics_dt) > 1e-12:
-            raise ValueError(
-                f"scene timestep {m.opt.timestep} differs from physics_dt {self.physics_dt}"
-            )
+        self._check_timestep(m)
         self._model = m
         self._bridge = scene.bridge
         self._bind_readouts(scene)
@@ -85,9 +82,7 @@ class QPLowLevel(LowLevel):
         non_full_body: bool = False,
     ) -> None:
         """Stand the robot at ``(x, y, yaw)``, arm ready, gripper open; new controller."""
-        x, y, yaw = (float(v) for v in base_xy_yaw)
-        if not np.isfinite([x, y, yaw]).all():
-            raise ValueError(f"base_xy_yaw must be finite; got {base_xy_yaw}")
+        x, y, yaw = self._planar_pose(base_xy_yaw)
         q = self.q_stand.copy()
         q[:3] = x, y, float(self._height_at(x, y)) + c.STAND_BASE_HEIGHT
         quat = pin.Quaternion(rz(yaw))

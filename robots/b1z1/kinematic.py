@@ -39,11 +39,18 @@ import numpy as np
 from robots import conventions as cv
 from robots.b1z1 import constants as c
 from robots.b1z1.gripper import SQUEEZE_TORQUE, GripperParams
-from robots.b1z1.model import Scene, load_pinocchio, robot_spec, stand_configuration
+from robots.b1z1.model import (
+    Scene,
+    add_scene_content,
+    check_scene_args,
+    load_pinocchio,
+    robot_spec,
+    stand_configuration,
+)
 from robots.bridge import StateBridge
 from robots.paths import robot_file, share_dir
 from robots.urdf import load_urdf
-from robots.validation import check_choice, check_finite, check_range, check_seed
+from robots.validation import check_finite, check_range
 
 #: Base joints (name, type, axis) in kinematic order: x, y, z slides, yaw, pitch, roll.
 BASE_JOINTS = (
@@ -198,36 +205,20 @@ def build_kinematic_scene(
         ``scene.extras["servo_joints"]`` names the joints with a ramp servo (each
         actuator is named after its joint).
     """
-    from robots import scene as scn
-
-    check_choice("terrain", terrain, scn.TERRAINS)
-    table_height = check_range("table_height", table_height, 0.0, 0.6)
-    if object_category is not None:
-        check_choice("object_category", object_category, scn.OBJECT_CATEGORIES)
-    seed = check_seed("seed", seed)
-    check_range("terrain_amplitude", terrain_amplitude, 0.0, 0.2)
-    table_xy = tuple(check_finite("table_xy", table_xy).reshape(2).tolist())
-    check_range("timestep", timestep, 1e-4, 0.02)
+    table_height, seed, table_xy = check_scene_args(
+        terrain, table_height, object_category, seed, terrain_amplitude, table_xy, timestep
+    )
     check_range("servo_bandwidth", servo_bandwidth, 0.01, 1.0)
     base_force_limits = tuple(check_finite("base_force_limits", base_force_limits).reshape(6))
     if min(base_force_limits) <= 0:
         raise ValueError(f"base_force_limits must be > 0; got {base_force_limits}")
 
-    # The same sequence as build_scene, so the same seed gives the same scene content.
-    rng = np.random.default_rng(seed)
     spec = robot_spec(gripper, timestep)
-    spec.option.ccd_tolerance = 1e-8
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     _kinematic_robot(spec, base_force_limits)
-    info = scn.add_scene(
-        spec,
-        terrain=terrain,
-        table_height=table_height,
-        object_category=object_category,
-        rng=rng,
-        table_xy=table_xy,
-        robot_xy=(0.0, 0.0),
-        terrain_amplitude=terrain_amplitude,
+    # The same content as build_scene for the same seed.
+    info = add_scene_content(
+        spec, terrain, table_height, object_category, seed, terrain_amplitude, table_xy
     )
     for name in info.terrain.geom_names:
         spec.geom(name).conaffinity = cv.WORLD_CONTYPE  # objects only, not the robot

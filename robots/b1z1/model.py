@@ -164,6 +164,60 @@ class Scene:
         return data
 
 
+def check_scene_args(
+    terrain: str,
+    table_height: float,
+    object_category: str | None,
+    seed: int,
+    terrain_amplitude: float,
+    table_xy: tuple[float, float],
+    timestep: float,
+) -> tuple[float, int, tuple[float, float]]:
+    """Validate :func:`build_scene`'s scene arguments; return (table_height, seed, table_xy)."""
+    from robots import scene as scn
+
+    check_choice("terrain", terrain, scn.TERRAINS)
+    table_height = check_range("table_height", table_height, 0.0, 0.6)
+    if object_category is not None:
+        check_choice("object_category", object_category, scn.OBJECT_CATEGORIES)
+    seed = check_seed("seed", seed)
+    check_range("terrain_amplitude", terrain_amplitude, 0.0, 0.2)
+    table_xy = tuple(check_finite("table_xy", table_xy).reshape(2).tolist())
+    check_range("timestep", timestep, 1e-4, 0.02)
+    return table_height, seed, table_xy
+
+
+def add_scene_content(
+    spec: mujoco.MjSpec,
+    terrain: str,
+    table_height: float,
+    object_category: str | None,
+    seed: int,
+    terrain_amplitude: float,
+    table_xy: tuple[float, float],
+):
+    """Add terrain, table and object drawn from ``seed`` to a robot spec; return the info.
+
+    Every B1 + Z1 scene variant calls this with the same arguments in the same order, so
+    one seed gives the same scene content in each.
+    """
+    from robots import scene as scn
+
+    # Tighter convex-collision tolerance: with the default 1e-6 a flattened ellipsoid
+    # could keep rocking on a table top.
+    spec.option.ccd_tolerance = 1e-8
+    return scn.add_scene(
+        spec,
+        terrain=terrain,
+        table_height=table_height,
+        object_category=object_category,
+        rng=np.random.default_rng(seed),
+        table_xy=table_xy,
+        robot_xy=(0.0, 0.0),
+        terrain_amplitude=terrain_amplitude,
+    )
+
+
 def build_scene(
     terrain: str = "plane",
     table_height: float = 0.3,
@@ -190,31 +244,12 @@ def build_scene(
         timestep: physics step in [s].
         gripper: jaw-pad contact parameters.
     """
-    from robots import scene as scn
-
-    check_choice("terrain", terrain, scn.TERRAINS)
-    table_height = check_range("table_height", table_height, 0.0, 0.6)
-    if object_category is not None:
-        check_choice("object_category", object_category, scn.OBJECT_CATEGORIES)
-    seed = check_seed("seed", seed)
-    check_range("terrain_amplitude", terrain_amplitude, 0.0, 0.2)
-    table_xy = tuple(check_finite("table_xy", table_xy).reshape(2).tolist())
-    check_range("timestep", timestep, 1e-4, 0.02)
-
-    rng = np.random.default_rng(seed)
+    table_height, seed, table_xy = check_scene_args(
+        terrain, table_height, object_category, seed, terrain_amplitude, table_xy, timestep
+    )
     spec = robot_spec(gripper, timestep)
-    # Tighter convex-collision tolerance: with the default 1e-6 a flattened ellipsoid
-    # could keep rocking on a table top.
-    spec.option.ccd_tolerance = 1e-8
-    info = scn.add_scene(
-        spec,
-        terrain=terrain,
-        table_height=table_height,
-        object_category=object_category,
-        rng=rng,
-        table_xy=table_xy,
-        robot_xy=(0.0, 0.0),
-        terrain_amplitude=terrain_amplitude,
+    info = add_scene_content(
+        spec, terrain, table_height, object_category, seed, terrain_amplitude, table_xy
     )
     model = spec.compile()
     bridge = StateBridge(_description().model, model)
