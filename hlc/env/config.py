@@ -8,7 +8,7 @@ from typing import Literal
 from robots.scene import OBJECT_CATEGORIES, TERRAINS
 from robots.validation import check_choice, check_int, check_range, check_seed
 
-Backend = Literal["kinematic", "qp", "non_phased"]
+Backend = Literal["kinematic", "qp", "non_phased", "rl", "qp+rl"]
 
 
 @dataclass(frozen=True)
@@ -60,7 +60,8 @@ class EnvConfig:
     backend: Backend = "kinematic"
     """Low-level backend (``hlc.lowlevel.LOWLEVELS``): ``kinematic`` (ideal diff-IK
     tracking, fast), ``qp`` (wbc_qp's inverse dynamics with its gait), ``non_phased``
-    (ablation: the policy emits leg joint targets and the gripper pose itself)."""
+    (ablation: the policy emits leg joint targets and the gripper pose itself), ``rl``
+    (the learned locomotion policy), ``qp+rl`` (the QP with the policy as fallback)."""
     non_full_body: bool = False
     """Ablation: the low level locks base height and pitch."""
     seed: int = 0
