@@ -1,6 +1,7 @@
 """The ``hlc`` command line: typed config dataclasses turned into subcommands by tyro.
 
 - ``hlc train``: concurrent teacher-student PPO (or the two-stage baseline) on a backend;
+- ``hlc train-lowlevel``: the learned low level (``rl`` backend), DAgger from wbc_qp;
 - ``hlc eval``: success tables (95 % intervals) by category, height, distance, terrain;
 - ``hlc play``: one episode to MP4/GIF, or the MuJoCo viewer;
 - ``hlc export``: the teacher and student policies with their encoders (TorchScript/ONNX);
@@ -22,6 +23,7 @@ from typing import Annotated  # noqa: E402
 import tyro  # noqa: E402
 
 from hlc.demo import DemoConfig  # noqa: E402
+from hlc.locomotion.train import LowLevelTrainConfig  # noqa: E402
 from hlc.training.evaluate import EvalConfig  # noqa: E402
 from hlc.training.export import ExportConfig  # noqa: E402
 from hlc.training.play import PlayConfig  # noqa: E402
@@ -48,6 +50,13 @@ def main(argv: list[str] | None = None) -> int:
             TrainConfig,
             tyro.conf.subcommand(
                 "train", description="Train teacher and student concurrently (PPO + L_rec)."
+            ),
+        ]
+        | Annotated[
+            LowLevelTrainConfig,
+            tyro.conf.subcommand(
+                "train-lowlevel",
+                description="Train the learned low level (rl backend): DAgger from wbc_qp.",
             ),
         ]
         | Annotated[
@@ -86,6 +95,11 @@ def main(argv: list[str] | None = None) -> int:
 
             summary = run_train(cfg, args[1:])
             print(json.dumps(summary, indent=2, default=str))
+        elif isinstance(cfg, LowLevelTrainConfig):
+            from hlc.locomotion.train import train_lowlevel
+
+            train_lowlevel(cfg, command="hlc " + " ".join(args))
+            print(f"wrote {cfg.run_dir}/policy.pt, history.json, summary.json")
         elif isinstance(cfg, EvalConfig):
             from hlc.training.evaluate import run_eval
 

@@ -2,8 +2,10 @@
 
 ``make_lowlevel("kinematic")`` (ideal diff-IK tracking, for fast training) and
 ``make_lowlevel("qp")`` (wbc_qp's inverse-dynamics controller with its gait, 2 ms
-physics). The environment and training code use only :class:`LowLevel`. New backends
-(``rl``, ``qp+rl``) subclass it and register with :func:`register`.
+physics), ``make_lowlevel("rl")`` (the learned locomotion policy, PD at 5 ms),
+``make_lowlevel("qp+rl")`` (the QP with the policy as fallback) and ``non_phased`` (the
+ablation's joint PD). The environment and training code use only :class:`LowLevel`.
+New backends subclass it and register with :func:`register`.
 """
 
 from hlc.lowlevel.base import (
@@ -21,7 +23,9 @@ from hlc.lowlevel.kinematic import KinematicLowLevel
 from hlc.lowlevel.kinematic_config import KinematicConfig
 from hlc.lowlevel.non_phased import NonPhasedCommand, NonPhasedLowLevel
 from hlc.lowlevel.qp import QPLowLevel
+from hlc.lowlevel.qp_rl import QPRLLowLevel
 from hlc.lowlevel.registry import LOWLEVELS, make_lowlevel, register
+from hlc.lowlevel.rl import RLLowLevel
 
 __all__ = [
     "ARM_READY",
@@ -39,6 +43,8 @@ __all__ = [
     "NonPhasedCommand",
     "NonPhasedLowLevel",
     "QPLowLevel",
+    "QPRLLowLevel",
+    "RLLowLevel",
     "ReachSet",
     "make_lowlevel",
     "register",

@@ -225,6 +225,8 @@ class NonPhasedLowLevel(LowLevel):
         self._heading = pin.SE3.Identity()
         self._grip_target = c.GRIPPER_OPEN
         self._model: mujoco.MjModel | None = None
+        #: peak-to-peak relief in [m] of the heightfield/trimesh terrains it builds
+        self.terrain_amplitude = 0.03
 
     # ------------------------------------------------------------------ actions
     def command_from_action(self, action: np.ndarray) -> NonPhasedCommand:
@@ -251,8 +253,18 @@ class NonPhasedLowLevel(LowLevel):
     def build_scene(
         self, terrain: str, table_height: float, object_category: str | None, seed: int
     ) -> Scene:
-        """Return the free-base scene with position-PD actuators (see the module doc)."""
-        scene = build_scene(terrain, table_height, object_category, seed, timestep=self.physics_dt)
+        """Return the free-base scene with position-PD actuators (see the module doc).
+
+        Terrain relief is :attr:`terrain_amplitude` (``build_scene``'s default unless set).
+        """
+        scene = build_scene(
+            terrain,
+            table_height,
+            object_category,
+            seed,
+            timestep=self.physics_dt,
+            terrain_amplitude=self.terrain_amplitude,
+        )
         g = self.gains
         for act in scene.spec.actuators:
             name = act.name

@@ -1,0 +1,211 @@
+"""DAgger from wbc_qp's QP controller: data collection in worker processes.
+
+One :func:`collect` call runs ``num_envs`` simulations of the ``rl`` scene (5 ms
+physics, PD at 50 Hz) for a number of policy ticks. Each tick the
+:class:`~hlc.locomotion.expert.QPExpert` labels the state with its PD targets; the
+executed action is the expert's with probability ``beta`` (per tick) and the student
+policy's otherwise, so later rounds visit the states the student drives into
+(DAgger, Ross et al. 2011). Every episode draws (:class:`CollectConfig`):
+
+- terrain: plane, heightfield or trimesh, relief up to the curriculum level's amplitude;
+- friction (feet, terrain) scaled in ``friction_range``, trunk mass in
+  ``mass_range`` (payload and model error), centre of mass moved up to ``com_offset``;
+- commands resampled every 1-3 s: standing, walking, turning, both, over SPEC.md's
+  ranges; an EE target drifting through the reach set;
+- pushes: horizontal forces on the trunk.
+
+Episodes end after ``episode_s`` or when the robot falls (counted).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+import torch
+
+from hlc.env.randomization import EpisodeParams, randomized_model
+from hlc.locomotion.expert import QPExpert
+from hlc.locomotion.gait_clock import clock_features
+from hlc.locomotion.observations import ACTION_CLIP
+from hlc.locomotion.policy import LocomotionPolicy
+from hlc.lowlevel.rl import RLLowLevel
+from robots.b1z1 import constants as c
+from robots.b1z1.model import Scene
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """What the collection episodes draw (see the module doc)."""
+
+    episode_s: float = 8.0
+    """Episode length in [s]."""
+    terrains: tuple[str, ...] = ("plane", "heightfield", "trimesh")
+    """Terrains drawn uniformly."""
+    amplitude: float = 0.03
+    """Largest peak-to-peak relief of heightfield/trimesh terrain in [m] (curriculum)."""
+    friction_range: tuple[float, float] = (0.3, 3.0)
+    """Friction scale of feet and terrain (nominal 1.0)."""
+    mass_range: tuple[float, float] = (0.8, 1.25)
+    """Trunk mass scale (payload up to ~10 kg and -20 % model error)."""
+    com_offset: float = 0.03
+    """Largest trunk centre-of-mass offset per axis in [m]."""
+    v_x_range: tuple[float, float] = (-0.6, 0.6)
+    """Forward velocity commands in [m/s]."""
+    yaw_rate_range: tuple[float, float] = (-1.0, 1.0)
+    """Yaw-rate commands in [rad/s]."""
+    stand_prob: float = 0.2
+    """Probability that a command segment stands still."""
+    ee_speed: float = 0.1
+    """Largest EE target drift speed in [m/s]."""
+    push_force: tuple[float, float] = (0.0, 120.0)
+    """Push force magnitude range in [N] (0 disables)."""
+    push_interval_s: float = 3.0
+    """Mean time between pushes in [s] (pushes last 0.1-0.2 s)."""
+
+
+@dataclass
+class Batch:
+    """Collected samples and episode statistics."""
+
+    obs: np.ndarray
+    actions: np.ndarray
+    falls: int = 0
+    seconds: float = 0.0
+    student_seconds: float = 0.0
+    v_err_sq: float = 0.0
+    v_err_n: int = 0
+    expert_failures: int = 0
+    extras: dict = field(default_factory=dict)
+
+
+#: Compiled scenes of this process, by (terrain, seed, amplitude).
+_SCENES: dict[tuple[str, int, float], Scene] = {}
+
+
+class _Sim:
+    """One simulation: backend, scene per terrain, expert and episode state."""
+
+    def __init__(self, policy: LocomotionPolicy, cfg: CollectConfig, rng: np.random.Generator):
+        self.ll = RLLowLevel(policy=policy)
+        self.ll.terrain_amplitude = cfg.amplitude
+        self.cfg, self.rng = cfg, rng
+        self.new_episode()
+
+    def new_episode(self) -> None:
+        cfg, rng, ll = self.cfg, self.rng, self.ll
+        terrain = str(rng.choice(cfg.terrains))
+        seed = 1000 + int(rng.integers(3))
+        key = (terrain, seed, ll.terrain_amplitude)
+        if key not in _SCENES:  # compiled once per worker process
+            _SCENES[key] = ll.build_scene(terrain, 0.0, None, seed)
+        scene = _SCENES[key]
+        params = EpisodeParams(
+            float(rng.uniform(*cfg.friction_range)),
+            float(rng.uniform(*cfg.mass_range)),
+            tuple(float(x) for x in rng.uniform(-cfg.com_offset, cfg.com_offset, 3)),
+            0.0,
+        )
+        self.model = randomized_model(scene, params)
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_setConst(self.model, self.data)
+        ll.bind(dataclasses.replace(scene, model=self.model))
+        x, y = rng.uniform(-0.5, 0.5, 2)
+        ll.reset(self.data, (float(x), float(y), float(rng.uniform(-math.pi, math.pi))))
+        self.expert = QPExpert(ll, self.data)
+        self.t = 0.0
+        self.next_command = 0.0
+        self.next_push = rng.exponential(cfg.push_interval_s)
+        self.push_end = -1.0
+        self.command = (0.0, 0.0)
+        self.ee_vel = np.zeros(6)
+
+    def _draw_command(self) -> None:
+        cfg, rng = self.cfg, self.rng
+        if rng.random() < cfg.stand_prob:
+            self.command = (0.0, 0.0)
+        else:
+            v = float(rng.uniform(*cfg.v_x_range))
+            w = float(rng.uniform(*cfg.yaw_rate_range))
+            kind = rng.integers(3)  # walk, turn, both
+            self.command = (v if kind != 1 else 0.0, w if kind != 0 else 0.0)
+        self.ee_vel = np.zeros(6)
+        if rng.random() < 0.5:
+            self.ee_vel[:3] = rng.uniform(-1, 1, 3) * cfg.ee_speed
+            self.ee_vel[3:] = rng.uniform(-1, 1, 3) * 0.3
+        self.next_command = self.t + float(rng.uniform(1.0, 3.0))
+
+    def _push(self) -> None:
+        cfg, rng, d = self.cfg, self.rng, self.data
+        base = self.ll._base_body
+        if self.t >= self.next_push and cfg.push_force[1] > 0:
+            ang = rng.uniform(-math.pi, math.pi)
+            f = rng.uniform(*cfg.push_force)
+            d.xfrc_applied[base, :2] = f * np.cos(ang), f * np.sin(ang)
+            self.push_end = self.t + rng.uniform(0.1, 0.2)
+            self.next_push = self.t + rng.exponential(cfg.push_interval_s) + 0.5
+        elif self.t >= self.push_end:
+            d.xfrc_applied[base] = 0.0
+
+    def tick(self, beta: float, out_obs: list, out_act: list, stats: Batch) -> None:
+        ll, d, cfg = self.ll, self.data, self.cfg
+        if self.t >= self.next_command:
+            self._draw_command()
+        ll.move_ee_target(self.ee_vel * ll.control_dt)
+        ll.command = self.command
+        targets = self.expert.label(d, *self.command)
+        # the clock the policy sees is the expert's, after its tick
+        obs = ll.observe(d, clock_features(self.expert.controller.gait))
+        label = np.clip(
+            ll.targets_to_action(targets[: ll.policy.action_dim]), -ACTION_CLIP, ACTION_CLIP
+        )
+        out_obs.append(obs)
+        out_act.append(label)
+        student = self.rng.random() >= beta
+        action = ll.policy.act(obs) if student else label
+        ll.apply(d, action)
+        ll.ramp_gripper(d, c.GRIPPER_OPEN, ll._k)
+        self._push()
+        mujoco.mj_step(self.model, d, ll._k)
+        self.t += ll.control_dt
+        stats.seconds += ll.control_dt
+        stats.student_seconds += ll.control_dt * student
+        if self.t > 1.0 and self.command[0] != 0.0:
+            lin, _ = ll.base_velocity(d)
+            stats.v_err_sq += (lin[0] - self.command[0]) ** 2
+            stats.v_err_n += 1
+        if ll.fallen(d) or self.t >= cfg.episode_s:
+            stats.falls += int(ll.fallen(d))
+            stats.expert_failures += self.expert.failures
+            self.new_episode()
+
+
+def collect(
+    state_dict: dict | None,
+    variant: str,
+    beta: float,
+    ticks: int,
+    num_envs: int,
+    seed: int,
+    cfg: CollectConfig,
+) -> Batch:
+    """Run ``num_envs`` simulations for ``ticks`` policy ticks each; return the samples."""
+    torch.set_num_threads(1)
+    policy = LocomotionPolicy(variant)
+    if state_dict is not None:
+        policy.load_state_dict(state_dict)
+    policy.eval()
+    rng = np.random.default_rng(seed)
+    sims = [_Sim(policy, cfg, np.random.default_rng(rng.integers(2**63))) for _ in range(num_envs)]
+    obs: list = []
+    act: list = []
+    stats = Batch(np.zeros(0), np.zeros(0))
+    for _ in range(ticks):
+        for sim in sims:
+            sim.tick(beta, obs, act, stats)
+    stats.obs = np.asarray(obs, dtype=np.float32)
+    stats.actions = np.asarray(act, dtype=np.float32)
+    return stats

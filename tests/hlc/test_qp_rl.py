@@ -1,0 +1,71 @@
+"""The qp+rl backend: the QP with the learned policy as fallback, and its handovers."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from hlc.lowlevel import LowLevelCommand, make_lowlevel
+from hlc.lowlevel.qp_rl import HANDOVER_FORCE_STEP, MIN_RL_TIME
+
+
+@pytest.fixture
+def walking():
+    ll = make_lowlevel("qp+rl")
+    scene = ll.build_scene("plane", 0.0, None, 0)
+    data = mujoco.MjData(scene.model)
+    ll.bind(scene)
+    ll.reset(data, (0.0, 0.0, 0.0))
+    return ll, data
+
+
+def _run(ll, data, seconds: float, cmd: LowLevelCommand) -> str:
+    modes = ""
+    for _ in range(round(seconds / 0.1)):
+        st = ll.step(data, cmd, 0.1)
+        assert st.status != "fallen"
+        modes += ll.mode[0]
+    return modes
+
+
+def test_qp_mode_walks_without_switching(walking):
+    ll, data = walking
+    modes = _run(ll, data, 3.0, LowLevelCommand(v_x=0.3))
+    assert set(modes) == {"q"} and ll.handover_log == []
+    assert ll.base_velocity(data)[0][0] == pytest.approx(0.3, abs=0.1)
+
+
+def test_injected_failure_switches_to_rl_and_back_smoothly(walking):
+    ll, data = walking
+    cmd = LowLevelCommand(v_x=0.3)
+    _run(ll, data, 1.0, cmd)
+    ll.inject_qp_failure(0.5)
+    st = ll.step(data, cmd, 0.1)
+    assert st.status == "qp_failed" and st.info["switches"] == 1 and ll.mode == "rl"
+    modes = _run(ll, data, 3.0, cmd)
+    assert "q" in modes  # back on the QP once it is safe
+    first_qp = modes.index("q")
+    assert (first_qp + 1) * 0.1 >= MIN_RL_TIME
+    to, reasons = [h["to"] for h in ll.handover_log], [h["reason"] for h in ll.handover_log]
+    assert to == ["rl", "qp"] and reasons == ["qp_failed", "safe"]
+    for h in ll.handover_log:
+        assert 0.0 < h["max_dforce"] < HANDOVER_FORCE_STEP, h
+    assert ll.base_velocity(data)[0][0] == pytest.approx(0.3, abs=0.15)
+    assert not ll.fallen(data)
+
+
+def test_ee_target_is_handed_over(walking):
+    ll, data = walking
+    _run(ll, data, 0.5, LowLevelCommand(ee_delta=[0.0, 0.0, 0.02, 0, 0, 0]))
+    before = ll.ee_target()[0]
+    ll.inject_qp_failure(0.2)
+    ll.step(data, LowLevelCommand(), 0.1)
+    assert ll.mode == "rl"
+    np.testing.assert_allclose(ll.ee_target()[0], before, atol=0.02)
+
+
+def test_inject_rejects_bad_duration(walking):
+    ll, _ = walking
+    with pytest.raises(ValueError, match="duration must be finite"):
+        ll.inject_qp_failure(-1.0)
