@@ -25,6 +25,8 @@ CFG: dict[str, dict] = {}
 TOL = {
     "kinematic": {"ee_delta": 0.002, "stand": 1e-4, "walk": (0.39, 0.41)},
     "qp": {"ee_delta": 0.006, "stand": 0.005, "walk": (0.25, 0.5)},
+    "qp+rl": {"ee_delta": 0.006, "stand": 0.005, "walk": (0.25, 0.5)},
+    "rl": {"ee_delta": 0.01, "stand": 0.005, "walk": (0.2, 0.5)},
 }
 #: Top-down grasp orientation of the gripperStator frame: fingers (x) down, jaws
 #: closing along world x (as on the grasp bench, tests/robots/test_gripper_grasp.py).
