@@ -11,7 +11,9 @@ policy's otherwise, so later rounds visit the states the student drives into
 - friction (feet, terrain) scaled in ``friction_range``, trunk mass in
   ``mass_range`` (payload and model error), centre of mass moved up to ``com_offset``;
 - commands resampled every 1-3 s: standing, walking, turning, both, over SPEC.md's
-  ranges; an EE target drifting through the reach set;
+  ranges; the EE target either held, or moving toward a goal drawn in the whole-body
+  reach set (ahead of the shoulder, from ground level to above the trunk: the reaches a
+  high-level policy asks for at tables of 0-0.6 m) with a random rotation drift;
 - pushes: horizontal forces on the trunk.
 
 Episodes end after ``episode_s`` or when the robot falls (counted).
@@ -25,6 +27,7 @@ from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 import torch
 
 from hlc.env.randomization import EpisodeParams, randomized_model
@@ -32,6 +35,7 @@ from hlc.locomotion.expert import QPExpert
 from hlc.locomotion.gait_clock import clock_features
 from hlc.locomotion.observations import ACTION_CLIP
 from hlc.locomotion.policy import LocomotionPolicy
+from hlc.lowlevel.command_frame import clip_to_reach
 from hlc.lowlevel.rl import RLLowLevel
 from robots.b1z1 import constants as c
 from robots.b1z1.model import Scene
@@ -57,10 +61,12 @@ class CollectConfig:
     """Forward velocity commands in [m/s]."""
     yaw_rate_range: tuple[float, float] = (-1.0, 1.0)
     """Yaw-rate commands in [rad/s]."""
-    stand_prob: float = 0.2
+    stand_prob: float = 0.35
     """Probability that a command segment stands still."""
-    ee_speed: float = 0.1
-    """Largest EE target drift speed in [m/s]."""
+    reach_prob: float = 0.6
+    """Probability that a segment moves the EE target toward a new goal."""
+    ee_speed: float = 0.15
+    """Largest EE target speed toward its goal in [m/s]."""
     push_force: tuple[float, float] = (0.0, 120.0)
     """Push force magnitude range in [N] (0 disables)."""
     push_interval_s: float = 3.0
@@ -121,7 +127,10 @@ class _Sim:
         self.next_push = rng.exponential(cfg.push_interval_s)
         self.push_end = -1.0
         self.command = (0.0, 0.0)
-        self.ee_vel = np.zeros(6)
+        self.ee_goal: np.ndarray | None = None
+        self.ee_speed = 0.0
+        self.ee_rot0 = ll.ee_rel.rotation.copy()
+        self.ee_rot_goal = self.ee_rot0
 
     def _draw_command(self) -> None:
         cfg, rng = self.cfg, self.rng
@@ -132,10 +141,19 @@ class _Sim:
             w = float(rng.uniform(*cfg.yaw_rate_range))
             kind = rng.integers(3)  # walk, turn, both
             self.command = (v if kind != 1 else 0.0, w if kind != 0 else 0.0)
-        self.ee_vel = np.zeros(6)
-        if rng.random() < 0.5:
-            self.ee_vel[:3] = rng.uniform(-1, 1, 3) * cfg.ee_speed
-            self.ee_vel[3:] = rng.uniform(-1, 1, 3) * 0.3
+        self.ee_goal = None
+        if rng.random() < cfg.reach_prob:
+            ll = self.ll
+            az = rng.uniform(-1.0, 1.0)  # [rad] from straight ahead
+            el = rng.uniform(-1.2, 0.7)  # [rad] below / above the shoulder
+            r = rng.uniform(ll.reach.radius[0] + 0.15, ll.reach.radius[1])
+            d = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
+            self.ee_goal = clip_to_reach(ll._shoulder + r * d, ll._shoulder, ll.reach)
+            self.ee_speed = float(rng.uniform(0.3, 1.0)) * cfg.ee_speed
+            # an orientation within 0.6 rad of the reset one (no drift over segments)
+            w = rng.normal(size=3)
+            w *= rng.uniform(0.0, 0.6) / max(float(np.linalg.norm(w)), 1e-9)
+            self.ee_rot_goal = pin.exp3(w) @ self.ee_rot0
         self.next_command = self.t + float(rng.uniform(1.0, 3.0))
 
     def _push(self) -> None:
@@ -154,7 +172,17 @@ class _Sim:
         ll, d, cfg = self.ll, self.data, self.cfg
         if self.t >= self.next_command:
             self._draw_command()
-        ll.move_ee_target(self.ee_vel * ll.control_dt)
+        delta = np.zeros(6)
+        if self.ee_goal is not None:
+            step = self.ee_goal - ll.ee_rel.translation
+            dist = float(np.linalg.norm(step))
+            lim = self.ee_speed * ll.control_dt
+            delta[:3] = step if dist <= lim else step / dist * lim
+            rot = pin.log3(self.ee_rot_goal @ ll.ee_rel.rotation.T)
+            ang = float(np.linalg.norm(rot))
+            lim = 0.4 * ll.control_dt  # [rad] per tick
+            delta[3:] = rot if ang <= lim else rot / ang * lim
+        ll.move_ee_target(delta)
         ll.command = self.command
         targets = self.expert.label(d, *self.command)
         # the clock the policy sees is the expert's, after its tick

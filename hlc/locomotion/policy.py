@@ -64,6 +64,7 @@ class LocomotionPolicy(nn.Module):
         self.physics_dt = float(physics_dt)
         self.control_dt = float(control_dt)
         self.provenance: dict[str, Any] = {}
+        self._np: tuple | None = None
         self.obs_normalizer = EmpiricalNormalization(self.obs_dim)
         self.mlp = MLP(self.obs_dim, self.action_dim, self.hidden_dims, "elu")
 
@@ -71,11 +72,45 @@ class LocomotionPolicy(nn.Module):
         """Return the action (clipped to +-ACTION_CLIP) of observations ``(..., obs_dim)``."""
         return self.mlp(self.obs_normalizer(obs)).clamp(-ACTION_CLIP, ACTION_CLIP)
 
-    @torch.no_grad()
     def act(self, obs: np.ndarray) -> np.ndarray:
-        """Return the action of one observation (numpy in, numpy out)."""
-        x = torch.as_tensor(obs, dtype=torch.float32)
-        return self(x).numpy().astype(float)
+        """Return the action of one observation (numpy in, numpy out).
+
+        Evaluated in numpy (float64) from a copy of the weights made on first use after
+        :meth:`train`/:meth:`eval`/:meth:`load_state_dict`: one small MLP per 50 Hz
+        tick costs ~30 us this way, against 0.4-1.2 ms through torch with two intra-op
+        threads on a loaded 2-core machine. Matches :meth:`forward` to float32 rounding.
+        """
+        if self._np is None:
+            self._np = self._numpy_weights()
+        mean, std, layers = self._np
+        x = (np.asarray(obs, dtype=float) - mean) / std
+        for i, (w, b) in enumerate(layers):
+            x = w @ x + b
+            if i < len(layers) - 1:
+                x = np.where(x > 0.0, x, np.expm1(np.minimum(x, 0.0)))  # ELU
+        return np.clip(x, -ACTION_CLIP, ACTION_CLIP)
+
+    def _numpy_weights(self) -> tuple[np.ndarray, np.ndarray, list]:
+        norm = self.obs_normalizer
+        with torch.no_grad():
+            mean = norm._mean.squeeze(0).double().cpu().numpy()
+            std = (norm._std.squeeze(0) + norm.eps).double().cpu().numpy()
+            layers = [
+                (m.weight.double().cpu().numpy(), m.bias.double().cpu().numpy())
+                for m in self.mlp
+                if isinstance(m, nn.Linear)
+            ]
+        return mean, std, layers
+
+    def train(self, mode: bool = True) -> LocomotionPolicy:
+        """Set the training mode (and drop :meth:`act`'s weight copy)."""
+        self._np = None
+        return super().train(mode)
+
+    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
+        """Load weights (and drop :meth:`act`'s weight copy)."""
+        self._np = None
+        return super().load_state_dict(state_dict, strict=strict, assign=assign)
 
     def meta(self) -> dict[str, Any]:
         """Return the checkpoint metadata of this policy."""

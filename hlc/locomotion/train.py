@@ -35,7 +35,7 @@ class LowLevelTrainConfig:
 
     variant: Literal["legs", "full"] = "legs"
     """``legs``: RL legs, arm on wbc_qp's IK; ``full``: legs and arm from the policy."""
-    rounds: int = 16
+    rounds: int = 20
     """DAgger rounds (round 0: expert only)."""
     ticks: int = 400
     """Policy ticks (50 Hz) per simulation per round."""

@@ -186,3 +186,18 @@ def test_train_config_rejects_bad_values(field, value, match):
 def test_shipped_checkpoint_is_the_default():
     assert DEFAULT_CHECKPOINT.is_file()
     assert DEFAULT_CHECKPOINT.stat().st_size < 2_000_000
+
+
+def test_numpy_act_matches_forward_and_follows_weight_changes():
+    torch.manual_seed(1)
+    policy = LocomotionPolicy("full", hidden_dims=(32, 16))
+    policy.obs_normalizer.train()
+    policy.obs_normalizer.update(torch.randn(64, policy.obs_dim) * 3 + 1)
+    policy.eval()
+    obs = np.random.default_rng(0).normal(size=policy.obs_dim) * 2
+    ref = policy(torch.as_tensor(obs, dtype=torch.float32)).detach().numpy()
+    np.testing.assert_allclose(policy.act(obs), ref, atol=1e-5)
+    with torch.no_grad():
+        policy.mlp[-1].bias += 1.0
+    policy.eval()  # a mode switch drops the cached weights
+    np.testing.assert_allclose(policy.act(obs), np.clip(ref + 1.0, -4, 4), atol=1e-5)
