@@ -7,6 +7,14 @@ gives a real robot) and, when they span a small box, casts that box again at ``z
 times the resolution per axis. The window can also be placed from points of earlier
 frames (the caller's own accumulated cloud), so an object seen once stays tracked when
 it shrinks below one coarse pixel. Nothing reads the simulator's object pose.
+
+Only the rays whose first hit is an object geom are used, so rays are cast in two passes
+with the same answer for those rays: first against the moving geoms only (MuJoCo's
+``flg_static=0``: the terrain's height field or hundreds of mesh tiles are most of a
+full cast's cost), then, for the object rays that could pass below the top of the
+static geoms (the terrain), against the world group including them, keeping the nearer
+hit. On the training scenes that is 3-4x fewer ray-cast microseconds on rough terrain;
+``tests/hlc/test_perception.py`` checks the points equal a single full cast's.
 """
 
 from __future__ import annotations
@@ -17,8 +25,14 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from robots.conventions import RAYCAST_GROUPS
-from robots.sensors import DepthCamera, DepthCameraConfig, Pose, camera_rays
+from robots.conventions import GROUP_WORLD, RAYCAST_GROUPS
+from robots.sensors import DepthCamera, DepthCameraConfig, DepthImage, Pose, camera_rays
+
+#: The geom groups of the second pass (the static geoms are all in the world group).
+_WORLD_GROUPS = np.zeros_like(RAYCAST_GROUPS)
+_WORLD_GROUPS[GROUP_WORLD] = 1
+#: Slack in [m] on the static geoms' top when deciding that a ray passes above them.
+_TOP_SLACK = 1e-6
 
 
 class FoveatedCamera:
@@ -55,9 +69,18 @@ class FoveatedCamera:
             z: camera_rays(replace(optics, width=config.width * z, height=config.height * z))
             for z in range(1, zoom + 1)
         }
+        norm = np.linalg.norm(self._coarse_rays.reshape(-1, 3), axis=1)
+        self._coarse_cutoff = config.far * float(norm.max())  # as DepthCamera's own
         self._rng = np.random.default_rng([config.seed, 1])
         self.rays = 0
         """Rays cast (coarse plus window) since the caller last zeroed it."""
+        group = np.clip(model.geom_group, 0, len(RAYCAST_GROUPS) - 1)
+        cast = (RAYCAST_GROUPS[group] > 0) & (model.geom_group < len(RAYCAST_GROUPS))
+        static = np.flatnonzero(cast & (model.body_weldid[model.geom_bodyid] == 0))
+        self._static = static
+        self.two_pass = bool(np.all(model.geom_group[static] == GROUP_WORLD))
+        """Cast in two passes (see the module); False casts every ray against every geom."""
+        self._static_top: float | None = None
 
     def points(
         self,
@@ -91,7 +114,7 @@ class FoveatedCamera:
             if box is None:
                 return np.zeros((0, 3))
             return self._window(data, pose, geom_ids, box, self._zoom(box)) @ rot.T + trans
-        image = self.camera.render(self.model, data)
+        image = self._render(data, geom_ids)
         self.rays += image.depth.size
         seen = np.isin(image.geom_id, geom_ids)
         box = self._box(seen, prior, rot, trans)
@@ -103,6 +126,81 @@ class FoveatedCamera:
         else:
             pts_cam = self._coarse_rays[seen] * image.depth[seen][:, None].astype(np.float64)
         return pts_cam @ rot.T + trans
+
+    def _top(self, data: mujoco.MjData) -> float:
+        """Highest point in [m] of the static ray-cast geoms (their world bounding boxes)."""
+        if self._static_top is None:
+            i = self._static
+            if i.size == 0:
+                self._static_top = -np.inf
+            else:
+                row = data.geom_xmat[i, 6:9]  # world z row of each geom's rotation
+                aabb = self.model.geom_aabb[i]  # centre (3), half sizes (3), geom frame
+                top = data.geom_xpos[i, 2] + (np.abs(row) * aabb[:, 3:]).sum(1)
+                top += (row * aabb[:, :3]).sum(1)
+                self._static_top = float(top.max())
+        return self._static_top
+
+    def _cast(
+        self,
+        data: mujoco.MjData,
+        pos: np.ndarray,
+        vec: np.ndarray,
+        cutoff: float,
+        geom_ids: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Cast unit rays ``vec`` (n, 3) from ``pos``; return hit geom ids and distances.
+
+        Exactly a full ``mj_multiRay`` of :data:`RAYCAST_GROUPS` for every ray whose first
+        hit is a geom of ``geom_ids``; other rays may report another geom (a robot part
+        or a miss where the terrain is): callers use the object rays only.
+        """
+        n = len(vec)
+        geom = np.empty(n, np.int32)
+        dist = np.empty(n)
+        flat = np.ascontiguousarray(vec).reshape(-1)
+        m = self.model
+        if not self.two_pass:
+            mujoco.mj_multiRay(
+                m, data, pos, flat, RAYCAST_GROUPS, 1, -1, geom, dist, None, n, cutoff
+            )  # fmt: skip
+            return geom, dist
+        mujoco.mj_multiRay(m, data, pos, flat, RAYCAST_GROUPS, 0, -1, geom, dist, None, n, cutoff)
+        obj = np.flatnonzero(np.isin(geom, geom_ids))
+        if obj.size == 0:
+            return geom, dist
+        # a static geom can only come first where the ray passes below its top: the
+        # segment's lowest point is one of its ends (the camera or the object hit)
+        low = np.minimum(pos[2] + dist[obj] * vec[obj, 2], pos[2])
+        obj = obj[low <= self._top(data) + _TOP_SLACK]
+        k = obj.size
+        if k:
+            g2 = np.empty(k, np.int32)
+            d2 = np.empty(k)
+            sub = np.ascontiguousarray(vec[obj]).reshape(-1)
+            mujoco.mj_multiRay(m, data, pos, sub, _WORLD_GROUPS, 1, -1, g2, d2, None, k, cutoff)
+            # a full cast keeps the lowest geom id on a tie: the static geoms come first
+            nearer = (g2 >= 0) & (d2 <= dist[obj])
+            geom[obj[nearer]] = g2[nearer]
+            dist[obj[nearer]] = d2[nearer]
+        return geom, dist
+
+    def _render(self, data: mujoco.MjData, geom_ids: np.ndarray) -> DepthImage:
+        """Return the coarse image of :meth:`DepthCamera.render`, cast by :meth:`_cast`.
+
+        The same noise draws and the same depth and segmentation at the object's pixels;
+        elsewhere a pixel may show another geom than a full cast would (unused here).
+        """
+        cam = self.camera
+        pos = data.site_xpos[cam.site_id].copy()
+        mat = data.site_xmat[cam.site_id].reshape(3, 3).copy()
+        if not mat.any():
+            raise RuntimeError("site_xmat is zero: run mujoco.mj_forward(model, data) first")
+        geom, dist = self._cast(data, pos, cam.directions @ mat.T, self._coarse_cutoff, geom_ids)
+        depth, geom = cam._finish(dist, geom)  # the camera's own clipping, noise and rng
+        return DepthImage(
+            depth.reshape(cam.shape), geom.reshape(cam.shape), Pose(pos, mat), self.config
+        )
 
     def _zoom(self, box: tuple[int, int, int, int]) -> int:
         """Return the window zoom: the largest within ``zoom`` and the ray budget (>= 1)."""
@@ -154,13 +252,8 @@ class FoveatedCamera:
         norm = np.linalg.norm(rays, axis=1)
         vec = (rays / norm[:, None]) @ pose.mat.T
         nray = len(rays)
-        geom = np.empty(nray, np.int32)
-        dist = np.empty(nray)
         cutoff = cfg.far * float(norm.max())
-        mujoco.mj_multiRay(
-            self.model, data, pose.pos, vec.reshape(-1), RAYCAST_GROUPS, 1, -1,
-            geom, dist, None, nray, cutoff,
-        )  # fmt: skip
+        geom, dist = self._cast(data, pose.pos, vec, cutoff, geom_ids)
         self.rays += nray
         depth = dist / norm
         keep = np.isin(geom, geom_ids) & (depth >= cfg.near) & (depth <= cfg.far)

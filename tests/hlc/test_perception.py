@@ -23,6 +23,7 @@ from hlc.perception.encoder_io import load_shape_checkpoint, save_shape_checkpoi
 from hlc.perception.object_cloud import quat_to_mat
 from hlc.perception.pretrain import PretrainConfig, load_shape_heads, make_dataset, sample_batch
 from robots.b1z1.model import build_scene
+from robots.conventions import RAYCAST_GROUPS
 from robots.scene.objects import make_object
 
 # Held-out accuracy of the shipped encoder was measured at ACCURACY_MEASURED (see
@@ -293,3 +294,55 @@ def test_sensor_seed_changes_the_noise(scene):
     b = _sensor(scene, seed=1).frame_points(data)
     c = _sensor(scene, seed=2).frame_points(data)
     assert np.array_equal(a, b) and not np.array_equal(a, c)
+
+
+def _full_cast(model, data, origin, vec, static):
+    geom, dist = np.empty(len(vec), np.int32), np.empty(len(vec))
+    mujoco.mj_multiRay(
+        model, data, origin, vec.reshape(-1), RAYCAST_GROUPS, static, -1, geom, dist, None,
+        len(vec), 10.0,
+    )  # fmt: skip
+    return geom, dist
+
+
+@pytest.mark.parametrize(("terrain", "height"), [("heightfield", 0.0), ("trimesh", 0.3)])
+def test_two_pass_cast_equals_one_full_cast_on_the_object_rays(terrain, height):
+    sc = build_scene(terrain, height, "concave", seed=4)
+    data = sc.make_data()
+    _place_robot(sc, data, 0.7)
+    ids = np.array(sorted(sc.model.geom(g).id for g in sc.info.object_geoms), np.int32)
+    cam = _sensor(sc).cameras[0]
+    assert cam.two_pass
+    obj = np.array(sc.info.placement.pos)
+    low, high = [-0.1, -0.1, -0.08], [0.1, 0.1, 0.1]
+    targets = obj + np.random.default_rng(0).uniform(low, high, (4000, 3))
+    # from the camera, and from under the ground (there the terrain hides the object)
+    for origin, hidden in ((data.site_xpos[cam.camera.site_id].copy(), False),
+                           (np.r_[obj[:2], -0.05], True)):  # fmt: skip
+        vec = (targets - origin) / np.linalg.norm(targets - origin, axis=1)[:, None]
+        geom, dist = cam._cast(data, origin, vec, 10.0, ids)
+        full_g, full_d = _full_cast(sc.model, data, origin, vec, 1)
+        on_obj = np.isin(full_g, ids)
+        assert np.array_equal(np.isin(geom, ids), on_obj)
+        assert np.array_equal(dist[on_obj], full_d[on_obj])
+        moving_only = np.isin(_full_cast(sc.model, data, origin, vec, 0)[0], ids)
+        if hidden:  # the second pass mattered: the first alone sees the object there
+            assert (moving_only & ~on_obj).sum() > 100
+        else:
+            assert on_obj.sum() > 100 and (~on_obj).sum() > 100
+
+
+def test_two_pass_sensor_gives_the_single_cast_clouds():
+    sc = build_scene("heightfield", 0.0, "cuboidal", seed=2)
+    data = sc.make_data()
+    fast, full = _sensor(sc, seed=5), _sensor(sc, seed=5)
+    for cam in full.cameras:
+        cam.two_pass = False
+    seen = 0
+    for distance, yaw in ((0.6, 0.0), (0.8, 0.2), (1.0, -0.3), (0.9, 0.0), (0.7, 0.1)):
+        pos, quat = _place_robot(sc, data, distance, yaw)
+        a, b = fast.observe(data, pos, quat), full.observe(data, pos, quat)
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+        assert fast.last_rays == full.last_rays
+        seen += int(a[1].sum())
+    assert seen > 0
