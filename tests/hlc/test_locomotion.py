@@ -195,7 +195,7 @@ def test_numpy_act_matches_forward_and_follows_weight_changes():
     policy.obs_normalizer.update(torch.randn(64, policy.obs_dim) * 3 + 1)
     policy.eval()
     obs = np.random.default_rng(0).normal(size=policy.obs_dim) * 2
-    ref = policy(torch.as_tensor(obs, dtype=torch.float32)).detach().numpy()
+    ref = policy(torch.as_tensor(obs, dtype=torch.float32)).detach().numpy().reshape(-1)
     np.testing.assert_allclose(policy.act(obs), ref, atol=1e-5)
     with torch.no_grad():
         policy.mlp[-1].bias += 1.0
