@@ -27,9 +27,10 @@ configuration and the command frame is kept near the base, so nothing winds up. 
 gripper servo ramps at 3 rad/s toward open or closed under a 6 N m cap;
 gripper-object contact is simulated.
 
-Cost per 0.1 s step (CPU, this machine): ~1.3 ms at the default 20 Hz IK and 5 ms
-physics step, of which ~0.5 ms physics; ``python -m hlc.lowlevel.benchmark`` measures
-it and the tracking errors for other settings.
+Cost per 0.1 s step (CPU, this machine): ~1.3 ms at the default 20 Hz IK and a 5 ms
+physics step, of which ~0.5 ms physics (more with contacts: the solver then iterates);
+``python -m hlc.lowlevel.benchmark`` measures it and the tracking errors for other
+settings (``physics_dt=0.01`` halves the physics, see :class:`KinematicConfig`).
 """
 
 from __future__ import annotations
@@ -77,6 +78,25 @@ class _KinematicsModel(RobotModel):
         self.tick += 1
         self._jac.clear()
         self._drift.clear()
+
+
+class _LastPointHeight:
+    """A terrain height function that remembers its last scalar ``(x, y)`` answer."""
+
+    def __init__(self, height_at) -> None:
+        self.height_at = height_at
+        self._key: tuple[float, float] | None = None
+        self._z = 0.0
+
+    def __call__(self, x, y):
+        """Return ``height_at(x, y)``; a repeated scalar point is not queried again."""
+        if np.ndim(x) or np.ndim(y):
+            return self.height_at(x, y)
+        key = (float(x), float(y))
+        if key != self._key:
+            self._z = self.height_at(x, y)
+            self._key = key
+        return self._z
 
 
 @register
@@ -153,7 +173,12 @@ class KinematicLowLevel(LowLevel):
     ) -> Scene:
         """Return the kinematic scene (:func:`robots.b1z1.kinematic.build_kinematic_scene`)."""
         return build_kinematic_scene(
-            terrain, table_height, object_category, seed, timestep=self.physics_dt
+            terrain,
+            table_height,
+            object_category,
+            seed,
+            timestep=self.physics_dt,
+            servo_bandwidth=self.cfg.servo_frequency * self.physics_dt,
         )
 
     def bind(self, scene: Scene) -> None:
@@ -175,7 +200,9 @@ class KinematicLowLevel(LowLevel):
         self._grip_vadr = int(m.joint(c.GRIPPER_JOINT).dofadr[0])
         self._grip_actadr = int(m.actuator_actadr[self._grip_act])
         self._bind_readouts(scene)
-        self._height_at = scene.info.terrain.height_at
+        # fallen() runs at the end of step() and again in the caller, at the same base
+        # position: remember the last point query (one terrain query instead of two)
+        self._height_at = _LastPointHeight(scene.info.terrain.height_at)
         self._ground_key: tuple[float, float, float] | None = None
 
     # ------------------------------------------------------------------ helpers

@@ -19,7 +19,15 @@ class KinematicConfig:
     """Settings of :class:`KinematicLowLevel` (SI units)."""
 
     physics_dt: float = 0.005
-    """Physics step in [s] of the kinematic scene."""
+    """Physics step in [s] of the kinematic scene. 0.01 (with the servos at the same
+    ``servo_frequency``) halves the physics cost and kept the shipped student's
+    ``hlc eval`` success (81 % against 75 %, 20 episodes per category), but MuJoCo then
+    softens the gripper pads' contacts (their 4 ms time constant is raised to two steps):
+    the jaws sink ~0.09 rad deeper into a grasped box and a lift overshoots (see
+    ``benchmarks/results/train_throughput.md``), so it is not the default."""
+    servo_frequency: float = 80.0
+    """Natural frequency in [rad/s] of the joint servos (the scene's ``servo_bandwidth``
+    is ``servo_frequency * physics_dt``, which must stay in (0, 1])."""
     ik_dt: float = 0.05
     """Period in [s] of the differential-IK update (a multiple of ``physics_dt``):
     20 Hz, two updates per 0.1 s high-level step. Measured per 0.1 s step (CPU time,
@@ -69,10 +77,15 @@ class KinematicConfig:
     def __post_init__(self) -> None:
         if not (0 < self.ik_correction <= 1):
             raise ValueError(f"ik_correction must be in (0, 1]; got {self.ik_correction}")
-        for name in ("physics_dt", "ik_dt", "posture_gain", "base_height"):
+        for name in ("physics_dt", "ik_dt", "posture_gain", "base_height", "servo_frequency"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be finite and > 0; got {value}")
+        if self.servo_frequency * self.physics_dt > 1.0:
+            raise ValueError(
+                f"servo_frequency * physics_dt must be <= 1; got {self.servo_frequency}"
+                f" * {self.physics_dt}"
+            )
         k = self.ik_dt / self.physics_dt
         if abs(k - round(k)) > 1e-6 or round(k) < 1:
             raise ValueError(

@@ -349,6 +349,31 @@ def test_kinematic_is_deterministic_and_checks_its_scene(kinematic):
     ll.bind(scene)
 
 
+def test_kinematic_terrain_memo_and_servo_frequency():
+    from hlc.lowlevel.kinematic import _LastPointHeight
+    from hlc.lowlevel.kinematic_config import KinematicConfig
+
+    calls = []
+
+    def height(x, y):
+        calls.append((x, y))
+        return np.asarray(x, float) * 0.1 + np.asarray(y, float)
+
+    memo = _LastPointHeight(height)
+    assert memo(1.0, 2.0) == pytest.approx(2.1) and memo(1.0, 2.0) == pytest.approx(2.1)
+    assert memo(np.array([1.0, 3.0]), np.array([2.0, 0.0])) == pytest.approx([2.1, 0.3])
+    assert memo(3.0, 0.0) == pytest.approx(0.3) and memo(1.0, 2.0) == pytest.approx(2.1)
+    assert len(calls) == 4  # the repeated scalar point was answered from the memo
+    with pytest.raises(ValueError, match="servo_frequency"):
+        KinematicConfig(physics_dt=0.02, ik_dt=0.1)  # 80 rad/s x 20 ms > 1
+    ll = make_lowlevel("kinematic", physics_dt=0.01)
+    m = ll.build_scene("plane", 0.3, None, 0).model
+    ref = make_lowlevel("kinematic").build_scene("plane", 0.3, None, 0).model
+    # the same servo stiffness at twice the step (gains from the same frequency)
+    assert np.allclose(m.actuator_gainprm[:, 0], ref.actuator_gainprm[:, 0], rtol=1e-9)
+    assert m.opt.timestep == 0.01
+
+
 def test_benchmark_reports_cost_and_accuracy():
     from hlc.lowlevel.benchmark import measure
 
