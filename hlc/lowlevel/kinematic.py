@@ -311,7 +311,10 @@ class KinematicLowLevel(LowLevel):
 
         That optimum is one linear solve of the KKT system (~50 us against ~100 us
         for a warm-started ProxQP); when it violates a joint position or velocity
-        bound, ProxQP solves the bounded problem. Returns None when ProxQP fails.
+        bound (a third of the updates in training, mostly one to three arm joints), a
+        few active-set iterations (:meth:`_solve_bounded`) find the bounded optimum,
+        and ProxQP solves the problem only where they do not converge. Returns None when
+        ProxQP fails.
         """
         n, m = problem.n, problem.A.shape[0]
         if problem.C.shape[0] == 0:
@@ -326,10 +329,67 @@ class KinematicLowLevel(LowLevel):
                 x = np.linalg.solve(K, rhs)[:n]
             except np.linalg.LinAlgError:
                 x = None
-            if x is not None and (x >= problem.lb).all() and (x <= problem.ub).all():
-                return x
+            if x is not None:
+                low, high = x < problem.lb, x > problem.ub
+                if not (low.any() or high.any()):
+                    return x
+                x = self._solve_bounded(problem, low, high)
+                if x is not None:
+                    return x
         sol = self.solver.solve(problem)
         return sol.x if sol.ok else None
+
+    @staticmethod
+    def _solve_bounded(
+        problem: QPProblem, low: np.ndarray, high: np.ndarray, max_iter: int = 30
+    ) -> np.ndarray | None:
+        """Return the optimum of the box- and equality-constrained QP, or None.
+
+        Primal-dual active set: variables in ``low`` / ``high`` (and those with equal
+        bounds) are held at their bound and the equality-constrained problem is solved
+        over the others; free variables past a bound join the set, held ones whose
+        multiplier has the wrong sign leave it (the worst one), until the KKT
+        conditions hold (then the answer is the QP's unique optimum: ``H`` is positive
+        definite) or ``max_iter`` solves are spent (None: the caller uses ProxQP).
+        """
+        H, g, A, b, lb, ub = problem.H, problem.g, problem.A, problem.b, problem.lb, problem.ub
+        m = A.shape[0]
+        pinned = lb == ub
+        low, high = low | pinned, high & ~pinned
+        tol = 1e-9 * (1.0 + np.abs(g).max())
+        for _ in range(max_iter):
+            held = low | high
+            free = ~held
+            x = np.where(low, lb, np.where(high, ub, 0.0))
+            if not np.isfinite(x[held]).all():
+                return None
+            f = np.flatnonzero(free)
+            k = f.size
+            K = np.zeros((k + m, k + m))
+            K[:k, :k] = H[np.ix_(f, f)]
+            K[:k, k:] = A[:, f].T
+            K[k:, :k] = A[:, f]
+            rhs = np.concatenate((-g[f] - H[f] @ x, b - A @ x))
+            try:
+                sol = np.linalg.solve(K, rhs)
+            except np.linalg.LinAlgError:
+                return None
+            if not np.isfinite(sol).all():
+                return None
+            x[f] = sol[:k]
+            below, above = free & (x < lb - tol), free & (x > ub + tol)
+            if below.any() or above.any():
+                low, high = low | below, high | above
+                continue
+            # multipliers of the held bounds: >= 0 at a lower, <= 0 at an upper bound
+            r = H @ x + g + A.T @ sol[k:]
+            wrong = np.where(low & ~pinned, -r, 0.0) + np.where(high, r, 0.0)
+            worst = int(np.argmax(wrong))
+            if wrong[worst] > tol:
+                low[worst] = high[worst] = False
+                continue
+            return np.clip(x, lb, ub)
+        return None
 
     def _bound_base(self, problem: QPProblem, ground: float, dt: float) -> None:
         """Bound the base's height above ``ground`` and its pitch (the qp backend's limits).

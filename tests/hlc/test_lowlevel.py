@@ -374,6 +374,40 @@ def test_kinematic_terrain_memo_and_servo_frequency():
     assert m.opt.timestep == 0.01
 
 
+def test_kinematic_active_set_matches_proxqp_on_bounded_problems(kinematic):
+    from dataclasses import replace
+
+    from wbc_qp import ProxQPSolver
+
+    ll, scene = kinematic
+    data = _new_data(scene, ll)
+    rng = np.random.default_rng(0)
+    solved = several = 0
+    for i in range(30):
+        walk = i % 2 == 1
+        cmd = LowLevelCommand(rng.uniform(-0.01, 0.01, 6), 0.3 * walk, 0.0, 0.0)
+        _run(ll, data, cmd, 0.1)
+        ll.robot.update(ll.q, np.zeros(ll.robot.nv))
+        ll.base.compute_error(ll.robot)
+        p = ll.ik.build(ll._no_contacts if ll._walking else None)
+        # tight velocity bounds (zero inside them) make several bounds active
+        p = replace(p, lb=np.maximum(p.lb, -rng.uniform(0.0, 0.05, p.n)))
+        p = replace(p, ub=np.minimum(p.ub, rng.uniform(0.0, 0.05, p.n)))
+        x0 = np.linalg.lstsq(np.block([[p.H, p.A.T], [p.A, np.zeros((len(p.b),) * 2)]]),
+                             np.r_[-p.g, p.b], rcond=None)[0][: p.n]  # fmt: skip
+        low, high = x0 < p.lb, x0 > p.ub
+        x = ll._solve_bounded(p, low, high)
+        ref = ProxQPSolver(eps_abs=1e-10).solve(p)
+        assert ref.ok
+        if x is None:  # not converged: the backend falls back to ProxQP
+            continue
+        solved += 1
+        several += int((low | high).sum() > 2)
+        assert p.violation(x) < 1e-9 and np.allclose(x, ref.x, atol=1e-5)
+        assert p.objective(x) <= p.objective(ref.x) + 1e-7
+    assert solved >= 27 and several >= 20  # measured: 29 and 25
+
+
 def test_benchmark_reports_cost_and_accuracy():
     from hlc.lowlevel.benchmark import measure
 
