@@ -166,6 +166,7 @@ class KinematicLowLevel(LowLevel):
         self._eye3 = np.eye(3)
         self._no_contacts: tuple[str, ...] = ()
         self._walking = False
+        self._held = (np.zeros(0, bool), np.zeros(0, bool))
 
     # ------------------------------------------------------------------ scene
     def build_scene(
@@ -269,6 +270,7 @@ class KinematicLowLevel(LowLevel):
         self.ik.tasks = self._tasks_stand
         self._ground_key = None
         self._ik_failures = 0
+        self._held = (np.zeros(0, bool), np.zeros(0, bool))  # the bounded solve's active set
         mujoco.mj_forward(m, data)
 
     def _resync(self, data: mujoco.MjData, expected: np.ndarray) -> bool:
@@ -339,56 +341,62 @@ class KinematicLowLevel(LowLevel):
         sol = self.solver.solve(problem)
         return sol.x if sol.ok else None
 
-    @staticmethod
     def _solve_bounded(
-        problem: QPProblem, low: np.ndarray, high: np.ndarray, max_iter: int = 30
+        self, problem: QPProblem, low: np.ndarray, high: np.ndarray, max_iter: int = 30
     ) -> np.ndarray | None:
         """Return the optimum of the box- and equality-constrained QP, or None.
 
-        Primal-dual active set: variables in ``low`` / ``high`` (and those with equal
-        bounds) are held at their bound and the equality-constrained problem is solved
-        over the others; free variables past a bound join the set, held ones whose
-        multiplier has the wrong sign leave it (the worst one), until the KKT
+        Primal-dual active set: variables in ``low`` / ``high`` (the bounds the
+        unconstrained optimum violates, first together with those held at the last
+        bounded solve, then, if that does not converge, alone) and those with equal
+        bounds are held at their bound and the KKT system is solved with their rows
+        replaced by ``x_i = bound``; free variables past a bound join the set, held ones
+        whose multiplier has the wrong sign leave it (the worst one), until the KKT
         conditions hold (then the answer is the QP's unique optimum: ``H`` is positive
         definite) or ``max_iter`` solves are spent (None: the caller uses ProxQP).
         """
         H, g, A, b, lb, ub = problem.H, problem.g, problem.A, problem.b, problem.lb, problem.ub
-        m = A.shape[0]
+        n, m = problem.n, A.shape[0]
+        K0 = np.zeros((n + m, n + m))
+        K0[:n, :n] = H
+        K0[:n, n:] = A.T
+        K0[n:, :n] = A
+        rhs0 = np.concatenate((-g, b))
         pinned = lb == ub
-        low, high = low | pinned, high & ~pinned
         tol = 1e-9 * (1.0 + np.abs(g).max())
-        for _ in range(max_iter):
-            held = low | high
-            free = ~held
-            x = np.where(low, lb, np.where(high, ub, 0.0))
-            if not np.isfinite(x[held]).all():
-                return None
-            f = np.flatnonzero(free)
-            k = f.size
-            K = np.zeros((k + m, k + m))
-            K[:k, :k] = H[np.ix_(f, f)]
-            K[:k, k:] = A[:, f].T
-            K[k:, :k] = A[:, f]
-            rhs = np.concatenate((-g[f] - H[f] @ x, b - A @ x))
-            try:
-                sol = np.linalg.solve(K, rhs)
-            except np.linalg.LinAlgError:
-                return None
-            if not np.isfinite(sol).all():
-                return None
-            x[f] = sol[:k]
-            below, above = free & (x < lb - tol), free & (x > ub + tol)
-            if below.any() or above.any():
-                low, high = low | below, high | above
-                continue
-            # multipliers of the held bounds: >= 0 at a lower, <= 0 at an upper bound
-            r = H @ x + g + A.T @ sol[k:]
-            wrong = np.where(low & ~pinned, -r, 0.0) + np.where(high, r, 0.0)
-            worst = int(np.argmax(wrong))
-            if wrong[worst] > tol:
-                low[worst] = high[worst] = False
-                continue
-            return np.clip(x, lb, ub)
+        starts = [(low, high)]
+        prev_low, prev_high = self._held
+        if prev_low.shape == (n,) and ((prev_low & ~low) | (prev_high & ~high)).any():
+            starts.insert(0, (low | (prev_low & ~high), high | (prev_high & ~low)))
+        for low, high in starts:
+            high = high & ~pinned & np.isfinite(ub)
+            low = (low | pinned) & ~high & np.isfinite(lb)
+            for _ in range(max_iter):
+                held = np.flatnonzero(low | high)
+                K, rhs = K0.copy(), rhs0.copy()
+                K[held] = 0.0
+                K[held, held] = 1.0
+                rhs[held] = np.where(low[held], lb[held], ub[held])
+                try:
+                    sol = np.linalg.solve(K, rhs)
+                except np.linalg.LinAlgError:
+                    break
+                x = sol[:n]
+                if not np.isfinite(sol).all():
+                    break
+                below, above = x < lb - tol, x > ub + tol
+                if below.any() or above.any():
+                    low, high = low | below, high | above
+                    continue
+                # multipliers of the held bounds: >= 0 at a lower, <= 0 at an upper bound
+                r = K0[held] @ sol + g[held]
+                wrong = np.where(pinned[held], -np.inf, np.where(low[held], -r, r))
+                worst = int(np.argmax(wrong)) if held.size else 0
+                if held.size and wrong[worst] > tol:
+                    low[held[worst]] = high[held[worst]] = False
+                    continue
+                self._held = (low & ~pinned, high)
+                return np.clip(x, lb, ub)
         return None
 
     def _bound_base(self, problem: QPProblem, ground: float, dt: float) -> None:
