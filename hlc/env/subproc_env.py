@@ -1,10 +1,13 @@
 """SubprocLocoManipEnv: the same environment split over worker processes (one per core).
 
-Each worker runs a :class:`~hlc.env.loco_manip_env.LocoManipEnv` over a contiguous slice
-of the envs (its own seed, derived from the config's seed and the worker index, so a
-fixed number of workers gives the same numbers run after run). The parent stacks the
+Each worker runs a :class:`~hlc.env.loco_manip_env.LocoManipEnv` over its share of the
+envs (its own seed, derived from the config's seed and the worker index, so a fixed
+number of workers gives the same numbers run after run). The parent gathers the
 workers' observation groups. The teacher/student layout is the single process's: envs
-``[0, num_teacher_envs)`` are teachers.
+``[0, num_teacher_envs)`` are teachers. Each worker gets an even share of the teachers
+*and* of the students (a student env, which renders its cameras, costs about twice a
+teacher's): worker ``k`` holds a contiguous block of the teachers followed by a
+contiguous block of the students (:func:`worker_envs`).
 """
 
 from __future__ import annotations
@@ -25,6 +28,23 @@ from hlc.env.loco_manip_env import check_actions, episode_extras, observation_di
 def _split(n: int, k: int) -> list[int]:
     base, extra = divmod(n, k)
     return [base + (i < extra) for i in range(k)]
+
+
+def worker_envs(num_envs: int, num_teachers: int, workers: int) -> list[np.ndarray]:
+    """Return the global env indices of each worker, in the worker's order.
+
+    Worker ``k`` gets the ``k``-th block of ``_split`` of the teachers, then the ``k``-th
+    block of the students (its own teachers first, as a :class:`LocoManipEnv` has them).
+    When that would leave a worker without envs, the envs are split in contiguous blocks.
+    """
+    t, s = _split(num_teachers, workers), _split(num_envs - num_teachers, workers)
+    if min(a + b for a, b in zip(t, s, strict=True)) == 0:
+        off = np.cumsum([0] + _split(num_envs, workers))
+        return [np.arange(off[k], off[k + 1]) for k in range(workers)]
+    t_off, s_off = np.cumsum([0] + t), num_teachers + np.cumsum([0] + s)
+    return [
+        np.r_[t_off[k] : t_off[k + 1], s_off[k] : s_off[k + 1]].astype(int) for k in range(workers)
+    ]
 
 
 def _worker(conn, cfg: EnvConfig, kwargs: dict) -> None:
@@ -77,14 +97,15 @@ class SubprocLocoManipEnv(VecEnv):
         self.max_episode_length = cfg.episode_steps
         self.teacher_fraction = cfg.teacher_fraction
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
-        self.sizes = _split(cfg.num_envs, cfg.workers)
-        self.offsets = np.concatenate([[0], np.cumsum(self.sizes)[:-1]]).astype(int)
+        teachers = cfg.num_teacher_envs
+        self.env_ids = worker_envs(cfg.num_envs, teachers, cfg.workers)
+        """Global env indices of each worker's envs, in the worker's order."""
+        self.sizes = [len(ids) for ids in self.env_ids]
         ctx = mp.get_context("spawn")
         self._conns, self._procs = [], []
-        teachers = cfg.num_teacher_envs
-        for k, n in enumerate(self.sizes):
+        for k, ids in enumerate(self.env_ids):
             # The same layout as one process: envs [0, num_teacher_envs) are teachers.
-            t_k = int(np.clip(teachers - self.offsets[k], 0, n))
+            n, t_k = len(ids), int((ids < teachers).sum())
             sub = dataclasses.replace(
                 cfg, num_envs=n, workers=1, seed=cfg.seed + 1000 * k, teacher_fraction=t_k / n
             )
@@ -107,8 +128,18 @@ class SubprocLocoManipEnv(VecEnv):
             teachers += nt
             self.num_actions = na
         self.num_teacher_envs = teachers
-        self._obs = {k: np.concatenate([o[k] for o in obs]) for k in obs[0]}
+        self._obs = self._gather(obs)
         self.last_episodes: list[dict] = []
+
+    def _gather(self, parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+        """Put the workers' observation groups at their envs' global rows."""
+        out = {}
+        for key, first in parts[0].items():
+            buf = np.empty((self.num_envs, *first.shape[1:]), first.dtype)
+            for ids, part in zip(self.env_ids, parts, strict=True):
+                buf[ids] = part[key]
+            out[key] = buf
+        return out
 
     def get_observations(self) -> TensorDict:
         """Return the current observations as a TensorDict of named groups."""
@@ -117,16 +148,17 @@ class SubprocLocoManipEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         """Step every worker with its slice of the actions (N, 9)."""
         a = check_actions(actions.detach().cpu().numpy(), self.num_envs, self.num_actions)
-        for conn, off, n in zip(self._conns, self.offsets, self.sizes, strict=True):
-            conn.send(("step", a[off : off + n]))
+        for conn, ids in zip(self._conns, self.env_ids, strict=True):
+            conn.send(("step", a[ids]))
         parts = [conn.recv() for conn in self._conns]
-        self._obs = {k: np.concatenate([p[0][k] for p in parts]) for k in parts[0][0]}
-        rewards = np.concatenate([p[1] for p in parts])
-        dones = np.concatenate([p[2] for p in parts])
+        self._obs = self._gather([p[0] for p in parts])
+        rewards = np.empty(self.num_envs)
+        dones = np.empty(self.num_envs, bool)
         self.last_episodes = []
-        for off, p in zip(self.offsets, parts, strict=True):
+        for ids, p in zip(self.env_ids, parts, strict=True):
+            rewards[ids], dones[ids] = p[1], p[2]
             for e in p[3]:
-                self.last_episodes.append({**e, "env": int(e["env"] + off)})
+                self.last_episodes.append({**e, "env": int(ids[e["env"]])})
         self.episode_length_buf += 1
         self.episode_length_buf[torch.from_numpy(dones)] = 0
         return (

@@ -114,25 +114,41 @@ def test_dropping_the_object_is_a_failure():
     assert rew[1] < -0.5
 
 
+def test_worker_envs_balance_the_roles():
+    from hlc.env.subproc_env import worker_envs
+
+    assert [w.tolist() for w in worker_envs(32, 24, 2)] == [
+        list(range(12)) + [24, 25, 26, 27],
+        list(range(12, 24)) + [28, 29, 30, 31],
+    ]
+    assert [w.tolist() for w in worker_envs(5, 5, 2)] == [[0, 1, 2], [3, 4]]
+    # a role split that would leave a worker empty falls back to contiguous blocks
+    assert [w.tolist() for w in worker_envs(3, 1, 3)] == [[0], [1], [2]]
+
+
 def test_subprocess_env_matches_layout_and_steps():
     from hlc.env.subproc_env import SubprocLocoManipEnv
 
-    cfg = EnvConfig(**{**SMALL, "num_envs": 4, "teacher_fraction": 0.75}, workers=2, seed=2)
+    cfg = EnvConfig(**{**SMALL, "num_envs": 6, "teacher_fraction": 4 / 6}, workers=2, seed=2)
     env = SubprocLocoManipEnv(cfg, perception=False)
     try:
         obs = env.get_observations()
-        assert obs["role"][:, 0].tolist() == [0.0, 0.0, 0.0, 1.0]
-        assert env.num_teacher_envs == 3
-        # Worker 0 runs envs 0-1 with seed 2: the same as a one-process env of that slice.
+        assert obs["role"][:, 0].tolist() == [0.0, 0.0, 0.0, 0.0, 1.0, 1.0]
+        assert env.num_teacher_envs == 4
+        # Worker 0 runs teachers 0-1 and student 4 with seed 2: the same as a one-process
+        # env of those three
         ref = LocoManipEnv(
-            dataclasses.replace(cfg, num_envs=2, workers=1, teacher_fraction=1.0), perception=False
+            dataclasses.replace(cfg, num_envs=3, workers=1, teacher_fraction=2 / 3),
+            perception=False,
         )
-        act = torch.full((4, 9), 0.1)
+        mine = [0, 1, 4]
+        act = torch.full((6, 9), 0.1)
         for _ in range(2):
             obs, rew, done, _ = env.step(act)
-            r_obs, r_rew, _, _ = ref.step(act[:2])
-        assert torch.equal(obs["proprio"][:2], r_obs["proprio"])
-        assert torch.equal(rew[:2], r_rew)
+            r_obs, r_rew, _, _ = ref.step(act[mine])
+        assert torch.equal(obs["proprio"][mine], r_obs["proprio"])
+        assert torch.equal(obs["role"][mine], r_obs["role"])
+        assert torch.equal(rew[mine], r_rew)
         with pytest.raises(ValueError, match="actions must have shape"):
             env.step(torch.zeros(3, 9))
     finally:
