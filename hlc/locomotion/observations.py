@@ -12,6 +12,8 @@ joint_pos      18   legs + arm angles minus the default pose [rad]
 joint_vel      18   legs + arm velocities x :data:`JOINT_VEL_SCALE` [rad/s]
 last_action    A    the previous normalized action
 command        2    forward velocity [m/s] and yaw rate [rad/s]
+base_ref_error 3    the QP's base pose reference minus the base: heading-frame dx, dy
+                    [m], dyaw [rad] (:class:`hlc.locomotion.base_tracker.BaseTracker`)
 ee_target      9    EE target in the base frame: position [m], rotation columns 1-2
 clock          17   :func:`hlc.locomotion.gait_clock.clock_features`
 ============== ==== ===========================================================
@@ -27,6 +29,7 @@ from typing import Literal
 
 import numpy as np
 
+from hlc.locomotion.base_tracker import BASE_REF_DIM
 from hlc.locomotion.gait_clock import CLOCK_DIM
 
 Variant = Literal["legs", "full"]
@@ -62,6 +65,7 @@ def observation_terms(variant: str) -> tuple[tuple[str, int], ...]:
         ("joint_vel", 18),
         ("last_action", action_dim(variant)),
         ("command", 2),
+        ("base_ref_error", BASE_REF_DIM),
         ("ee_target", 9),
         ("clock", CLOCK_DIM),
     )
@@ -81,6 +85,7 @@ def build_observation(
     joint_vel: np.ndarray,
     last_action: np.ndarray,
     command: tuple[float, float],
+    base_ref_error: np.ndarray,
     ee_target_base: tuple[np.ndarray, np.ndarray],
     clock: np.ndarray,
 ) -> np.ndarray:
@@ -95,6 +100,7 @@ def build_observation(
         joint_vel: (18,) joint velocities (scaled here).
         last_action: previous normalized action.
         command: ``(v_x, yaw_rate)``.
+        base_ref_error: (3,) base reference minus the base (heading frame), dyaw.
         ee_target_base: EE target position (3,) and rotation (3, 3) in the base frame.
         clock: (CLOCK_DIM,) clock features.
     """
@@ -107,6 +113,7 @@ def build_observation(
         joint_vel * JOINT_VEL_SCALE,
         last_action,
         command,
+        base_ref_error,
         pos,
         rot[:, 0],
         rot[:, 1],

@@ -273,6 +273,7 @@ class QPRLLowLevel(RLLowLevel):
         """Tick the policy every control period; keep its PD targets."""
         if self._tick_in == 0:
             self.clock.update(*self.command, self.control_dt)
+            self.track_reference(data)
             action = self.policy.act(self.observe(data))
             self.apply(data, action)  # writes the PD targets into ctrl
             self._targets = data.ctrl[self._act18].copy()
@@ -296,6 +297,7 @@ class QPRLLowLevel(RLLowLevel):
         ctl = self.qp
         self._start_blend(self._targets.copy())  # the last good QP targets, held
         self.clock.take_over(ctl.gait, ctl._idle_time)
+        self.tracker.take_over(ctl.ref_xy, ctl.ref_yaw, ctl.base_offset)
         world = ctl._heading_se3() * ctl.ee_rel
         self._heading = self._heading_of(self._trunk(data))
         self.ee_rel = self._heading.actInv(world)

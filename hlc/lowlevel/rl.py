@@ -6,7 +6,9 @@ policy's ``physics_dt`` (5 ms), the EE target held in the measured base's headin
 and moved by the command's EE deltas. Every ``control_dt`` (50 Hz) it
 
 1. advances its :class:`~hlc.locomotion.GaitClock` under the command (the stand/trot
-   schedule of wbc_qp's controller, which the policy was trained to follow),
+   schedule of wbc_qp's controller, which the policy was trained to follow) and its
+   :class:`~hlc.locomotion.base_tracker.BaseTracker` (the controller's base pose
+   reference, whose error the controller's torques answer),
 2. builds the observation of :mod:`hlc.locomotion.observations` (proprioception, the
    command, the EE target in the base frame, the clock, its last action),
 3. runs the :class:`~hlc.locomotion.LocomotionPolicy` and sets the PD targets: legs
@@ -27,6 +29,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 
+from hlc.locomotion.base_tracker import BaseTracker
 from hlc.locomotion.gait_clock import GaitClock
 from hlc.locomotion.observations import ACTION_SCALE, build_observation
 from hlc.locomotion.policy import LocomotionPolicy, load_policy
@@ -89,10 +92,17 @@ class RLLowLevel(NonPhasedLowLevel):
         self.control_dt = policy.control_dt
         self.default = default_pose()
         self.clock = GaitClock()
+        self.tracker = BaseTracker()
         self.last_action = np.zeros(policy.action_dim)
         self.command = (0.0, 0.0)
+        self.ref_error = np.zeros(3)
 
     # ------------------------------------------------------------------ contract
+    def bind(self, scene) -> None:
+        """Bind to a scene of :meth:`build_scene`."""
+        super().bind(scene)
+        self._foot_sites = np.array([self._model.site(f).id for f in c.FOOT_FRAMES])
+
     def reset(
         self,
         data: mujoco.MjData,
@@ -106,6 +116,10 @@ class RLLowLevel(NonPhasedLowLevel):
         """
         super().reset(data, base_xy_yaw, non_full_body)
         self.clock = GaitClock()
+        self.tracker = BaseTracker()
+        pos, yaw = self._base_pos_yaw(data)
+        self.tracker.reset(pos, yaw, data.site_xpos[self._foot_sites])
+        self.ref_error = np.zeros(3)
         self.last_action = np.zeros(self.policy.action_dim)
         self.command = (0.0, 0.0)
 
@@ -125,6 +139,7 @@ class RLLowLevel(NonPhasedLowLevel):
         while done < n:
             k = min(self._k, n - done)
             self.clock.update(*self.command, self.control_dt)
+            self.track_reference(data)
             action = self.policy.act(self.observe(data))
             failures += not self.apply(data, action)
             self.ramp_gripper(data, goal, k)
@@ -140,6 +155,21 @@ class RLLowLevel(NonPhasedLowLevel):
         return LowLevelStatus(True, "ok", info)
 
     # ------------------------------------------------------------------ policy tick parts
+    def _base_pos_yaw(self, data: mujoco.MjData) -> tuple[np.ndarray, float]:
+        b = self._base_body
+        r = data.xmat[b]
+        return data.xpos[b].copy(), float(np.arctan2(r[3], r[0]))
+
+    def track_reference(self, data: mujoco.MjData, gait=None) -> np.ndarray:
+        """Advance the base reference one tick; ``gait``: the schedule (default the clock's)."""
+        gait = self.clock.scheduler if gait is None else gait
+        standing = gait.gait.name == "stand" and not gait.pending
+        pos, yaw = self._base_pos_yaw(data)
+        self.ref_error = self.tracker.update(
+            self.control_dt, *self.command, pos, yaw, data.site_xpos[self._foot_sites], standing
+        )
+        return self.ref_error
+
     def move_ee_target(self, ee_delta: np.ndarray) -> None:
         """Add an EE delta (heading frame) to the target, kept in the reach set."""
         rel, d = self.ee_rel, np.asarray(ee_delta, dtype=float)
@@ -166,6 +196,7 @@ class RLLowLevel(NonPhasedLowLevel):
             v,
             self.last_action,
             self.command,
+            self.ref_error,
             (target.translation, target.rotation),
             self.clock.features() if clock is None else clock,
         )

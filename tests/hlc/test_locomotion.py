@@ -46,6 +46,7 @@ def test_build_observation_refuses_a_wrong_size():
         joint_vel=np.zeros(18),
         last_action=np.zeros(12),
         command=(0.3, 0.0),
+        base_ref_error=np.zeros(3),
         ee_target_base=(np.zeros(3), np.eye(3)),
         clock=np.zeros(CLOCK_DIM),
     )
@@ -86,12 +87,19 @@ def test_expert_walks_the_pd_scene():
     ll.reset(data, (0.0, 0.0, 0.0))
     expert = QPExpert(ll, data)
     vs = []
-    for i in range(200):  # 4 s
-        targets = expert.label(data, 0.3, 0.0)
+    for i in range(200):  # 4 s: walk, then turn
+        cmd = (0.3, 0.0) if i < 150 else (0.2, 0.5)
+        ll.command = cmd
+        targets = expert.label(data, *cmd)
+        # the backend's replica of the controller's base reference matches it
+        ll.track_reference(data, expert.controller.gait)
+        ctl = expert.controller
+        np.testing.assert_allclose(ll.tracker.ref_xy, ctl.ref_xy, atol=1e-9)
+        assert ll.tracker.ref_yaw == pytest.approx(ctl.ref_yaw, abs=1e-9)
         data.ctrl[ll._act_leg] = targets[:12]
         ll._ik_tick(data)
         mujoco.mj_step(scene.model, data, ll._k)
-        if i >= 100:
+        if 100 <= i < 150:
             mujoco.mj_forward(scene.model, data)
             vs.append(ll.base_velocity(data)[0][0])
     assert not ll.fallen(data)
