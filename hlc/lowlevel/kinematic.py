@@ -408,8 +408,11 @@ class KinematicLowLevel(LowLevel):
         """
         lo, hi = self.cfg.height_bounds
         z = self.q[2] - ground
-        rot = pin.Quaternion(self.q[3:7]).toRotationMatrix()
-        _, pitch, _ = ypr(rot)
+        # pitch of Rz Ry Rx: asin(-R[2, 0]), R[2, 0] of the (x, y, z, w) quaternion as
+        # Eigen's toRotationMatrix forms it (in floats: ~25 us cheaper per update)
+        qx, qy, qz, qw = (float(v) for v in self.q[3:7])
+        r20 = qx * (2.0 * qz) - qw * (2.0 * qy)
+        pitch = float(np.arcsin(min(max(-r20, -1.0), 1.0)))  # numpy's asin, as ypr
         p = self.cfg.pitch_limit
         for i, low, high in (
             (2, (lo - z) / dt, (hi - z) / dt),
@@ -440,13 +443,19 @@ class KinematicLowLevel(LowLevel):
             self._feet_z = self._ground(feet_xy[:, 0], feet_xy[:, 1])
             self._ground_key = key
         feet_z = self._feet_z
-        base_pos = np.array([frame.xy[0], frame.xy[1], float(np.mean(feet_z)) + cfg.base_height])
+        ground = float(feet_z.sum()) / feet_z.size  # np.mean of the 4 feet, cheaper
+        base_pos = np.array([frame.xy[0], frame.xy[1], ground + cfg.base_height])
         self.base.target = pin.SE3(heading, base_pos)
         self.base.target_velocity_world = v_world
         # BaseTask refreshes its heading-frame target velocity inside compute_error,
         # which Task.velocity_reference calls *after* reading target_velocity: refresh
-        # it here, or the IK feeds the previous update's velocity forward
-        self.base.compute_error(robot)
+        # it here (as compute_error does: world axes turned by the base's yaw), or the
+        # IK feeds the previous update's velocity forward
+        rot = robot.frame_placement(self.base.frame_id).rotation
+        h = rz(float(np.arctan2(rot[1, 0], rot[0, 0]))).T
+        tv_base = np.empty(6)
+        tv_base[:3], tv_base[3:] = h @ v_world[:3], h @ v_world[3:]
+        self.base.target_velocity = tv_base
         # end effector: target and its velocity under the command
         ee = frame.ee_target()
         self.ee.target = ee
@@ -473,7 +482,7 @@ class KinematicLowLevel(LowLevel):
                 fv[1] = v_world[1] + w * rel[i, 0]
                 fv[2] = 0.0
         problem = self.ik.build(self._no_contacts if walking else None)
-        self._bound_base(problem, float(np.mean(feet_z)), dt)
+        self._bound_base(problem, ground, dt)
         v = self._solve(problem)
         frame.integrate(v_x, w, dt)
         if v is None:
