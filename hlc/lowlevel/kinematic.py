@@ -64,6 +64,8 @@ from wbc_qp import (
     RobotModel,
 )
 
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
 
 class _KinematicsModel(RobotModel):
     """RobotModel whose update computes kinematics and Jacobians only (no dynamics)."""
@@ -138,6 +140,22 @@ class KinematicLowLevel(LowLevel):
         self._tasks_stand = [self.ee, self.base, self.posture]
         self._tasks_walk = [*self._tasks_stand, *self.feet]
         self.ik = DifferentialIKQP(robot, list(self._tasks_stand), contacts, dt=cfg.ik_dt)
+        # what _ik_problem needs of the generic build: contact names, limits
+        if [ct.frame_id for ct in contacts] != [f.frame_id for f in self.feet]:
+            raise AssertionError("the stance contacts must be the feet tasks' frames")
+        self._contact_names = tuple(self.ik.contacts)
+        self._vmax = robot.v_max.copy()
+        self._vmax[: robot.n_base] = np.inf
+        limited = np.isfinite(robot.q_lower) & np.isfinite(robot.q_upper)
+        scalar = np.zeros(robot.nv, bool)
+        scalar[robot._scalar_v] = True
+        self._limit_v = np.flatnonzero(limited & scalar)
+        q_of_v = np.zeros(robot.nv, int)
+        q_of_v[robot._scalar_v] = robot._scalar_q
+        self._limit_q = q_of_v[self._limit_v]
+        self._limit_lo = robot.q_lower[self._limit_v]
+        self._limit_hi = robot.q_upper[self._limit_v]
+        self._no_ineq = (np.zeros((0, robot.nv)), np.zeros(0))
         self._kkt: dict[int, np.ndarray] = {}
         self.solver = ProxQPSolver()
         # Stand footprint: feet relative to the base, heading frame (x, y).
@@ -307,6 +325,80 @@ class KinematicLowLevel(LowLevel):
         self.q = q
         expected[:] = measured
         return True
+
+    def _ik_problem(self, heading_t: np.ndarray) -> QPProblem:
+        """Return ``self.ik.build(...)`` of the current tasks, in fewer numpy calls.
+
+        The same rows, order and arithmetic as :meth:`wbc_qp.DifferentialIKQP.build` over
+        this backend's tasks (EE pose, base, posture, walking feet; the stance contacts
+        while standing), so the same numbers (``tests/hlc/test_lowlevel.py`` compares
+        them), for about half the cost. ``heading_t`` is the transposed heading rotation
+        of the base (:class:`wbc_qp.BaseTask`'s frame) at the robot's state.
+        """
+        robot, ik = self.robot, self.ik
+        m, d, q = robot.model, robot.data, robot.q
+        walking = ik.tasks is self._tasks_walk
+        Js, refs, ws = [], [], []
+        ee, base, posture = self.ee, self.base, self.posture
+        if ee.enabled:
+            cur = d.oMf[ee.frame_id]
+            e = np.empty(6)
+            e[:3] = ee.target.translation - cur.translation
+            e[3:] = pin.log3(ee.target.rotation @ cur.rotation.T)
+            Js.append(pin.getFrameJacobian(m, d, ee.frame_id, _LWA))
+            refs.append(ee.target_velocity + ee.ik_gain * e)
+            ws.append(ee.weight)
+        if base.enabled:
+            h = heading_t
+            cur = d.oMf[base.frame_id]
+            e = np.empty(6)
+            e[:3] = base.target.translation - cur.translation
+            e[3:] = pin.log3(base.target.rotation @ cur.rotation.T)
+            Jb = pin.getFrameJacobian(m, d, base.frame_id, _LWA)
+            J = np.empty_like(Jb)
+            J[:3], J[3:] = h @ Jb[:3], h @ Jb[3:]
+            er = np.empty(6)
+            er[:3], er[3:] = h @ e[:3], h @ e[3:]
+            Js.append(J)
+            refs.append(base.target_velocity + base.ik_gain * er)
+            ws.append(base.weight)
+        if posture.enabled:
+            Js.append(posture._J)
+            diff = pin.difference(m, q, posture.target)[robot.n_base :]
+            refs.append(posture.target_velocity + posture.ik_gain * diff)
+            ws.append(posture.weight)
+        foot_jac = [pin.getFrameJacobian(m, d, f.frame_id, _LWA)[:3] for f in self.feet]
+        if walking:
+            for task, J in zip(self.feet, foot_jac, strict=True):
+                if task.enabled:
+                    e = task.target.translation - d.oMf[task.frame_id].translation
+                    Js.append(J)
+                    refs.append(task.target_velocity + task.ik_gain * e)
+                    ws.append(task.weight)
+        nv = robot.nv
+        H = np.zeros((nv, nv))
+        g = np.zeros(nv)
+        if Js:
+            J = np.vstack(Js)
+            WJ = np.concatenate(ws)[:, None] * J
+            H[:] = J.T @ WJ
+            g[:] = -WJ.T @ np.concatenate(refs)
+        H.flat[:: nv + 1] += ik.damping
+        names = self._no_contacts if walking else self._contact_names
+        A = np.zeros((3 * len(names), nv))
+        if not walking:
+            for i, J in enumerate(foot_jac):
+                A[3 * i : 3 * i + 3] = J
+        # joint position bounds over one step (DifferentialIKQP's), velocity limits
+        qj = q[self._limit_q]
+        lo = np.minimum(ik.limit_gain * (self._limit_lo - qj) / ik.dt, 0.0)
+        hi = np.maximum(ik.limit_gain * (self._limit_hi - qj) / ik.dt, 0.0)
+        lb, ub = -self._vmax, self._vmax.copy()
+        lb[self._limit_v] = np.maximum(lo, lb[self._limit_v])
+        ub[self._limit_v] = np.minimum(hi, ub[self._limit_v])
+        no_c, no_b = self._no_ineq
+        b = np.zeros(3 * len(names))
+        return QPProblem(H, g, A, b, no_c, no_b, no_b, lb, ub, key=("ik",) + names)
 
     def _solve(self, problem: QPProblem) -> np.ndarray | None:
         """Solve the IK QP: the equality-constrained optimum if it is inside the bounds.
@@ -481,7 +573,7 @@ class KinematicLowLevel(LowLevel):
                 fv[0] = v_world[0] - w * rel[i, 1]
                 fv[1] = v_world[1] + w * rel[i, 0]
                 fv[2] = 0.0
-        problem = self.ik.build(self._no_contacts if walking else None)
+        problem = self._ik_problem(h)
         self._bound_base(problem, ground, dt)
         v = self._solve(problem)
         frame.integrate(v_x, w, dt)

@@ -408,6 +408,27 @@ def test_kinematic_active_set_matches_proxqp_on_bounded_problems(kinematic):
     assert solved >= 27 and several >= 20  # measured: 29 and 25
 
 
+def test_kinematic_fast_ik_problem_equals_the_generic_build(kinematic):
+    from hlc.lowlevel.command_frame import rz
+
+    ll, scene = kinematic
+    data = _new_data(scene, ll)
+    rng = np.random.default_rng(1)
+    for i in range(6):
+        walk = i % 2 == 1
+        cmd = LowLevelCommand(rng.uniform(-0.01, 0.01, 6), 0.3 * walk, 0.2 * walk, 0.0)
+        _run(ll, data, cmd, 0.1)
+        assert ll._walking == walk
+        ll.robot.update(ll.q, np.zeros(ll.robot.nv))
+        ll.base.compute_error(ll.robot)  # refreshes its heading-frame target velocity
+        rot = ll.robot.frame_placement(ll.base.frame_id).rotation
+        fast = ll._ik_problem(rz(float(np.arctan2(rot[1, 0], rot[0, 0]))).T)
+        ref = ll.ik.build(ll._no_contacts if walk else None)
+        for name in ("H", "g", "A", "b", "C", "l", "u", "lb", "ub"):
+            assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
+        assert fast.key == ref.key
+
+
 def test_benchmark_reports_cost_and_accuracy():
     from hlc.lowlevel.benchmark import measure
 
