@@ -76,10 +76,13 @@ MIN_RL_TIME = 1.0
 CALM_TIME = 0.5
 #: Duration [s] of the linear target blend at a handover.
 BLEND_TIME = 0.1
-#: Documented bound [N m] on any actuator's force change between two physics steps
-#: within 2 * BLEND_TIME of a handover. Measured (plane, 0.3 m/s): 41-57 at handovers,
-#: against 17-18 for the QP's own steps and up to 118 for the policy's own 50 Hz target
-#: updates (kp 300); without the blend a handover steps by the targets' difference.
+#: Window [s] after a handover over which its largest per-step force change is taken.
+FORCE_WINDOW = 0.1
+#: Documented bound [N m] on any actuator's force change between two physics steps in
+#: the FORCE_WINDOW after a handover. Measured (``python benchmarks/bench_handover.py``:
+#: plane, four walk/turn/stand commands, a 0.3 s injected QP failure each): 0-66 N m with
+#: the 0.1 s blend, 12-119 N m without it; for scale, the QP's own steps change by up to
+#: ~20 N m and the policy's own 50 Hz target updates by up to ~146 N m (kp 300).
 HANDOVER_FORCE_STEP = 80.0
 
 
@@ -90,15 +93,23 @@ class QPRLLowLevel(RLLowLevel):
     Args:
         checkpoint: the fallback policy's checkpoint (default: the shipped one).
         physics_dt: physics step in [s] (the QP runs every step).
+        blend_time: duration [s] of the target blend at a handover (0: switch at once).
         **controller_config: overrides of :func:`wbc_qp.controllers.b1z1_config`.
     """
 
     name = "qp+rl"
 
     def __init__(
-        self, checkpoint: str | Path | None = None, physics_dt: float = 0.002, **controller_config
+        self,
+        checkpoint: str | Path | None = None,
+        physics_dt: float = 0.002,
+        blend_time: float = BLEND_TIME,
+        **controller_config,
     ) -> None:
         super().__init__(checkpoint, physics_dt=physics_dt)
+        if not (np.isfinite(blend_time) and 0.0 <= blend_time <= 1.0):
+            raise ValueError(f"blend_time must be in [0, 1] s; got {blend_time}")
+        self.blend_time = float(blend_time)
         self.controller_config = {"base_height": c.STAND_BASE_HEIGHT, **controller_config}
         self._pin = load_pinocchio()
         self.robot = RobotModel(self._pin, actuated_joints=c.ACTUATED_JOINTS)
@@ -340,7 +351,7 @@ class QPRLLowLevel(RLLowLevel):
         """Write the (blended) targets into ctrl."""
         target = self._targets
         if self._blend_from is not None:
-            s = (self._t - self._blend_start) / BLEND_TIME
+            s = (self._t - self._blend_start) / max(self.blend_time, 1e-12)
             if s >= 1.0:
                 self._blend_from = None
             else:
@@ -350,7 +361,7 @@ class QPRLLowLevel(RLLowLevel):
     def _track_force(self, data: mujoco.MjData) -> None:
         """Record the largest per-step actuator force change since the last handover."""
         f = data.actuator_force[self._act18]
-        if self.handover_log and self._t - self.handover_log[-1]["t"] <= 2 * BLEND_TIME:
+        if self.handover_log and self._t - self.handover_log[-1]["t"] <= FORCE_WINDOW:
             d = float(np.max(np.abs(f - self._last_force)))
             log = self.handover_log[-1]
             log["max_dforce"] = max(log["max_dforce"], d)

@@ -1,0 +1,110 @@
+"""The shipped high-level policy on every phased low level, one seeded protocol.
+
+The student (depth cameras) of ``hlc/assets/policy`` was trained on the ``kinematic``
+backend; ``hlc eval --backend <name>`` runs it unchanged on ``kinematic``, ``qp``,
+``rl`` and ``qp+rl`` with the same episodes. Usage::
+
+    python benchmarks/eval_backends.py --episodes-per-category 5
+
+writes ``benchmarks/results/eval_backends.json`` and ``.md`` (per-backend reports in
+``runs/eval_backends/``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from hlc.cli import main as hlc  # noqa: E402
+from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+BACKENDS = ("kinematic", "qp", "rl", "qp+rl")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes-per-category", type=int, default=5)
+    parser.add_argument("--backends", nargs="+", default=list(BACKENDS), choices=BACKENDS)
+    parser.add_argument("--role", default="student", choices=("student", "teacher"))
+    parser.add_argument("--checkpoint", default="hlc/assets/policy/latest.pt")
+    args = parser.parse_args()
+    out = Path("runs") / "eval_backends"
+    rows = []
+    for name in args.backends:
+        t0 = time.time()
+        stem = name.replace("+", "_")
+        rc = hlc(
+            [
+                "eval",
+                "--checkpoint",
+                args.checkpoint,
+                "--backend",
+                name,
+                "--role",
+                args.role,
+                "--protocol.episodes-per-category",
+                str(args.episodes_per_category),
+                "--num-envs",
+                "12",
+                "--out",
+                str(out),
+                "--name",
+                stem,
+            ]
+        )
+        if rc != 0:
+            raise SystemExit(f"evaluating on {name} failed ({rc})")
+        doc = json.loads((out / f"{stem}.json").read_text())
+        o = doc["overall"]
+        outcomes: dict[str, int] = {}
+        for e in doc["episodes"]:
+            outcomes[e["outcome"]] = outcomes.get(e["outcome"], 0) + 1
+        rows.append(
+            {
+                "backend": name,
+                "success": o["success_rate"],
+                "ci95": o["ci95"],
+                "lifted": o["lifted_rate"],
+                "n": o["n"],
+                "outcomes": outcomes,
+                "wall_s": time.time() - t0,
+            }
+        )
+        print(name, f"{100 * o['success_rate']:.1f} %", o["ci95"], outcomes, flush=True)
+    command = "python benchmarks/eval_backends.py " + " ".join(sys.argv[1:])
+    machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "load": os.getloadavg()}
+    atomic_write_json(
+        RESULTS / "eval_backends.json",
+        {"command": command, "machine": machine, "role": args.role, "rows": rows},
+    )
+    md = [
+        "# The shipped high-level policy on each low level",
+        "",
+        f"`{command}` on {machine['platform']}, {machine['cpus']} CPUs. The {args.role} of "
+        f"`{args.checkpoint}` (trained on `kinematic`) evaluated with `hlc eval --backend "
+        f"<name>` on the same seeded protocol ({args.episodes_per_category} episodes per "
+        "category, terrains cycled, starts 0.1/0.3/0.5 m, tables 0-0.6 m).",
+        "",
+        "| backend | success % (95% CI) | lifted and held % | n | outcomes | wall s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lo, hi = r["ci95"]
+        oc = ", ".join(f"{k} {v}" for k, v in sorted(r["outcomes"].items()))
+        md.append(
+            f"| {r['backend']} | {100 * r['success']:.1f} ({100 * lo:.1f}-{100 * hi:.1f}) | "
+            f"{100 * r['lifted']:.1f} | {r['n']} | {oc} | {r['wall_s']:.0f} |"
+        )
+    atomic_write_bytes(RESULTS / "eval_backends.md", ("\n".join(md) + "\n").encode())
+
+
+if __name__ == "__main__":
+    main()
