@@ -35,6 +35,7 @@ settings (``physics_dt=0.01`` halves the physics, see :class:`KinematicConfig`).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import replace
 
 import mujoco
@@ -185,6 +186,7 @@ class KinematicLowLevel(LowLevel):
         self._no_contacts: tuple[str, ...] = ()
         self._walking = False
         self._held = (np.zeros(0, bool), np.zeros(0, bool))
+        self._ahead: dict[tuple[float, float, float], np.ndarray] = {}
 
     # ------------------------------------------------------------------ scene
     def build_scene(
@@ -515,6 +517,32 @@ class KinematicLowLevel(LowLevel):
                 a = b = low if z < lo or pitch < -p else high
             problem.lb[i], problem.ub[i] = a, b
 
+    def _query_ahead(self, command: LowLevelCommand, n: int) -> None:
+        """Query the terrain under the feet of every IK update of this step at once.
+
+        Walking, the command frame moves on by exact arcs between the updates; each
+        update's feet are where :meth:`_ik_update` puts them from the frame it will
+        find (the same arithmetic), so one vectorized terrain query (~60 us) serves all
+        of them. A resync that moves the frame misses this table and queries anew.
+        """
+        self._ahead: dict[tuple[float, float, float], np.ndarray] = {}
+        if not command.moving or n <= self._k:
+            return
+        frame = copy.copy(self.frame)  # integrate() rebinds xy: the copy is independent
+        keys, points = [], []
+        done = 0
+        while done < n:
+            k = min(self._k, n - done)
+            rel = self._footprint @ rz(frame.yaw)[:2, :2].T
+            keys.append((frame.xy[0], frame.xy[1], frame.yaw))
+            points.append(frame.xy + rel)
+            frame.integrate(command.v_x, command.yaw_rate, k * self.physics_dt)
+            done += k
+        xy = np.concatenate(points)
+        z = self._ground(xy[:, 0], xy[:, 1])
+        nf = len(self._footprint)
+        self._ahead = {key: z[i * nf : (i + 1) * nf] for i, key in enumerate(keys)}
+
     def _ik_update(self, command: LowLevelCommand, dt: float) -> bool:
         """Advance the IK state by ``dt`` [s]; return whether the QP solved."""
         # Targets at the interval's start with their velocity fed forward: the IK state
@@ -532,7 +560,8 @@ class KinematicLowLevel(LowLevel):
         feet_xy = frame.xy + rel
         key = (frame.xy[0], frame.xy[1], frame.yaw)
         if key != self._ground_key:  # the frame moved: query the terrain (~0.1 ms)
-            self._feet_z = self._ground(feet_xy[:, 0], feet_xy[:, 1])
+            z = self._ahead.get(key)
+            self._feet_z = self._ground(feet_xy[:, 0], feet_xy[:, 1]) if z is None else z
             self._ground_key = key
         feet_z = self._feet_z
         ground = float(feet_z.sum()) / feet_z.size  # np.mean of the 4 feet, cheaper
@@ -599,6 +628,7 @@ class KinematicLowLevel(LowLevel):
         start = self._servo_q
         nxt = start.copy()
         resyncs = 0
+        self._query_ahead(command, n)
         while done < n:
             k = min(self._k, n - done)
             dt = k * self.physics_dt

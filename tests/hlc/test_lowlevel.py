@@ -429,6 +429,20 @@ def test_kinematic_fast_ik_problem_equals_the_generic_build(kinematic):
         assert fast.key == ref.key
 
 
+def test_kinematic_walking_queries_the_terrain_once_per_step(kinematic):
+    ll, scene = kinematic
+    data = _new_data(scene, ll)
+    calls = []
+    ground = ll._ground
+    ll._ground = lambda x, y: calls.append(np.size(x)) or ground(x, y)
+    try:
+        for _ in range(5):
+            ll.step(data, LowLevelCommand(np.zeros(6), 0.3, 0.2, 0.0), 0.1)
+    finally:
+        del ll._ground
+    assert calls == [8] * 5  # both IK updates' feet in one query
+
+
 def test_benchmark_reports_cost_and_accuracy():
     from hlc.lowlevel.benchmark import measure
 
