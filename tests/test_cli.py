@@ -220,3 +220,26 @@ def test_play_mp4_from_a_fresh_process_without_mujoco_gl(tiny_run, tmp_path):
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert out.stat().st_size > 1000 and out.read_bytes()[4:8] == b"ftyp"
+
+
+def test_train_lowlevel_writes_a_loadable_policy(tmp_path, capsys):
+    from hlc.locomotion import load_policy
+
+    run = tmp_path / "ll"
+    args = ["train-lowlevel", "--rounds", "1", "--ticks", "10", "--envs-per-worker", "1"]
+    rc = main([*args, "--workers", "1", "--epochs", "1", "--run-dir", str(run)])
+    assert rc == 0
+    policy = load_policy(run / "policy.pt")
+    assert policy.variant == "legs"
+    assert policy.provenance["command"].startswith("hlc train-lowlevel --rounds 1")
+    assert {"config.json", "history.json", "summary.json", "policy.pt"} <= {
+        p.name for p in run.iterdir()
+    }
+
+
+def test_train_lowlevel_rejects_bad_input(tmp_path, capsys):
+    run = tmp_path / "ll"
+    assert main(["train-lowlevel", "--variant", "arms", "--run-dir", str(run)]) == 2
+    assert main(["train-lowlevel", "--rounds", "0", "--run-dir", str(run)]) == 2
+    assert "rounds must be an integer >= 1" in capsys.readouterr().err
+    assert not run.exists()  # nothing written before the error
