@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 from dataclasses import dataclass, field
 
 import mujoco
@@ -223,6 +224,7 @@ def collect(
 ) -> Batch:
     """Run ``num_envs`` simulations for ``ticks`` policy ticks each; return the samples."""
     torch.set_num_threads(1)
+    parent = os.getppid()
     policy = LocomotionPolicy(variant)
     if state_dict is not None:
         policy.load_state_dict(state_dict)
@@ -232,7 +234,9 @@ def collect(
     obs: list = []
     act: list = []
     stats = Batch(np.zeros(0), np.zeros(0))
-    for _ in range(ticks):
+    for t in range(ticks):
+        if t % 50 == 0 and os.getppid() != parent:
+            os._exit(1)  # the trainer was killed: do not run on as an orphan
         for sim in sims:
             sim.tick(beta, obs, act, stats)
     stats.obs = np.asarray(obs, dtype=np.float32)
