@@ -16,6 +16,8 @@ base_ref_error 3    the QP's base pose reference minus the base: heading-frame d
                     [m], dyaw [rad] (:class:`hlc.locomotion.base_tracker.BaseTracker`)
 ee_target      9    EE target in the base frame: position [m], rotation columns 1-2
 clock          17   :func:`hlc.locomotion.gait_clock.clock_features`
+ee_error       6    ``full`` only: EE target minus EE pose in the base frame, position
+                    [m] and rotation vector [rad] (the arm's tracking error)
 ============== ==== ===========================================================
 
 Actions (``A`` = :func:`action_dim`) are joint position targets relative to the default
@@ -57,7 +59,7 @@ def action_dim(variant: str) -> int:
 
 def observation_terms(variant: str) -> tuple[tuple[str, int], ...]:
     """Return the ordered ``(name, dim)`` observation terms of ``variant``."""
-    return (
+    terms = (
         ("base_lin_vel", 3),
         ("base_ang_vel", 3),
         ("gravity", 3),
@@ -69,6 +71,7 @@ def observation_terms(variant: str) -> tuple[tuple[str, int], ...]:
         ("ee_target", 9),
         ("clock", CLOCK_DIM),
     )
+    return terms + (("ee_error", 6),) if variant == "full" else terms
 
 
 def observation_dim(variant: str) -> int:
@@ -88,6 +91,7 @@ def build_observation(
     base_ref_error: np.ndarray,
     ee_target_base: tuple[np.ndarray, np.ndarray],
     clock: np.ndarray,
+    ee_error: np.ndarray | None = None,
 ) -> np.ndarray:
     """Assemble one observation in :func:`observation_terms` order.
 
@@ -103,6 +107,7 @@ def build_observation(
         base_ref_error: (3,) base reference minus the base (heading frame), dyaw.
         ee_target_base: EE target position (3,) and rotation (3, 3) in the base frame.
         clock: (CLOCK_DIM,) clock features.
+        ee_error: (6,) EE tracking error (``full`` only).
     """
     pos, rot = ee_target_base
     parts = (
@@ -119,6 +124,10 @@ def build_observation(
         rot[:, 1],
         clock,
     )
+    if variant == "full":
+        if ee_error is None:
+            raise ValueError("the 'full' layout needs ee_error (6,)")
+        parts = (*parts, ee_error)
     out = np.concatenate([np.asarray(p, dtype=float).reshape(-1) for p in parts])
     if out.shape != (observation_dim(variant),):
         raise ValueError(

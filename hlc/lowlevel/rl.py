@@ -185,6 +185,13 @@ class RLLowLevel(NonPhasedLowLevel):
         self._heading = self._heading_of(trunk)
         target = trunk.actInv(self._heading * self.ee_rel)
         lin, ang = self.base_velocity(data)
+        ee_error = None
+        if self.variant == "full":
+            p, r = self.ee_pose(data)
+            ee = trunk.actInv(pin.SE3(r, p))
+            ee_error = np.concatenate(
+                (target.translation - ee.translation, pin.log3(target.rotation @ ee.rotation.T))
+            )
         q = data.qpos[self._qadr[:18]] - self.default
         v = data.qvel[self._vadr[:18]]
         return build_observation(
@@ -199,6 +206,7 @@ class RLLowLevel(NonPhasedLowLevel):
             self.ref_error,
             (target.translation, target.rotation),
             self.clock.features() if clock is None else clock,
+            ee_error,
         )
 
     def apply(self, data: mujoco.MjData, action: np.ndarray) -> bool:
