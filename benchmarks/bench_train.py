@@ -35,7 +35,14 @@ from hlc.training.train import make_env  # noqa: E402
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
-def _rollout(env_cfg: EnvConfig, steps: int) -> float:
+def _cpu_time(env) -> float:
+    """CPU time in [s] of this process and the env's worker processes (if any)."""
+    workers = env.worker_cpu_time() if hasattr(env, "worker_cpu_time") else 0.0
+    return time.process_time() + workers
+
+
+def _rollout(env_cfg: EnvConfig, steps: int) -> tuple[float, float]:
+    """Return env-steps per second of wall time and per second of CPU time (all processes)."""
     env = make_env(env_cfg)
     torch.manual_seed(0)
     runner = HlcRunner(env, make_train_cfg(TeacherStudentConfig()), None, progress=False)
@@ -44,27 +51,31 @@ def _rollout(env_cfg: EnvConfig, steps: int) -> float:
     with torch.inference_mode():
         for _ in range(3):  # warm-up
             obs, *_ = env.step(policy(obs))
-        t0 = time.perf_counter()
+        c0, t0 = _cpu_time(env), time.perf_counter()
         for _ in range(steps):
             obs, *_ = env.step(policy(obs))
-        dt = time.perf_counter() - t0
+        dt, cpu = time.perf_counter() - t0, _cpu_time(env) - c0
     if hasattr(env, "close"):
         env.close()
-    return env_cfg.num_envs * steps / dt
+    return env_cfg.num_envs * steps / dt, env_cfg.num_envs * steps / cpu
 
 
-def _train(env_cfg: EnvConfig, iterations: int) -> tuple[float, float]:
+def _train(env_cfg: EnvConfig, iterations: int) -> tuple[float, float, float]:
     env = make_env(env_cfg)
     torch.manual_seed(0)
     algo = TeacherStudentConfig()
     runner = HlcRunner(env, make_train_cfg(algo), None, progress=False)
-    t0 = time.perf_counter()
+    c0, t0 = _cpu_time(env), time.perf_counter()
     runner.learn(iterations)
-    dt = time.perf_counter() - t0
+    dt, cpu = time.perf_counter() - t0, _cpu_time(env) - c0
     if hasattr(env, "close"):
         env.close()
     steps = iterations * algo.num_steps_per_env * env_cfg.num_envs
-    return steps / dt, dt
+    return steps / dt, steps / cpu, dt
+
+
+def _load(avg: tuple[float, ...]) -> str:
+    return "(" + ", ".join(f"{x:.1f}" for x in avg) + ")"
 
 
 def main() -> None:
@@ -75,6 +86,7 @@ def main() -> None:
     steps = 10 if args.quick else 30
     w = args.workers
     base = EnvConfig(num_envs=32, workers=w, pool_size=18)
+    load_start = os.getloadavg()
     rows = []
     for name, cfg, n in (
         ("kinematic, teacher group only", dataclasses.replace(base, teacher_fraction=1.0), steps),
@@ -88,23 +100,32 @@ def main() -> None:
             max(2, steps // 10),
         ),
     ):
-        sps = _rollout(cfg, n)
-        rows.append({"row": f"rollout: {name}", "env_steps_per_s": sps, "num_envs": cfg.num_envs})
-        print(f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s")
+        sps, cps = _rollout(cfg, n)
+        rows.append(
+            {
+                "row": f"rollout: {name}",
+                "env_steps_per_s": sps,
+                "env_steps_per_cpu_s": cps,
+                "num_envs": cfg.num_envs,
+            }
+        )
+        print(f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s {cps:8.0f} per CPU-s")
     its = 2 if args.quick else 5
-    sps, dt = _train(base, its)
+    sps, cps, dt = _train(base, its)
     rows.append(
         {
             "row": "end to end: kinematic, default mix, PPO + L_rec",
             "env_steps_per_s": sps,
+            "env_steps_per_cpu_s": cps,
             "num_envs": base.num_envs,
             "seconds": dt,
         }
     )
-    print(f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s")
+    print(f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s {cps:8.0f} per CPU-s")
     machine = {
         "platform": platform.platform(),
         "cpus": os.cpu_count(),
+        "load_avg_start": load_start,
         "load_avg": os.getloadavg(),
         "torch": torch.__version__,
     }
@@ -121,13 +142,20 @@ def main() -> None:
     md = [
         "# High-level training throughput",
         "",
-        f"`{command}` on {machine['platform']}, {machine['cpus']} CPUs, "
-        f"load {machine['load_avg']}, {w} env worker processes.",
+        f"`{command}` on {machine['platform']}, {machine['cpus']} CPUs, load (1, 5, 15 min)"
+        f" {_load(machine['load_avg_start'])} at the start and {_load(machine['load_avg'])} at"
+        f" the end, {w} env worker processes. Per CPU-s: env-steps per second of CPU time"
+        " of all the processes (the parent and the workers), less sensitive than wall time"
+        " to other load on the machine.",
         "",
-        "| measurement | envs | env-steps/s |",
-        "|---|---|---|",
+        "| measurement | envs | env-steps/s | env-steps per CPU-s |",
+        "|---|---|---|---|",
     ]
-    md += [f"| {r['row']} | {r['num_envs']} | {r['env_steps_per_s']:.0f} |" for r in rows]
+    md += [
+        f"| {r['row']} | {r['num_envs']} | {r['env_steps_per_s']:.0f} |"
+        f" {r['env_steps_per_cpu_s']:.0f} |"
+        for r in rows
+    ]
     md += ["", "Targets: kinematic >= 2,500 (teacher group), >= 1,000 with perception; qp >= 300."]
     atomic_write_bytes(RESULTS / "train_throughput.md", ("\n".join(md) + "\n").encode())
 

@@ -49,6 +49,7 @@ def worker_envs(num_envs: int, num_teachers: int, workers: int) -> list[np.ndarr
 
 def _worker(conn, cfg: EnvConfig, kwargs: dict) -> None:
     import os
+    import time
 
     os.environ.setdefault("MUJOCO_GL", "egl")
     torch.set_num_threads(1)
@@ -62,6 +63,8 @@ def _worker(conn, cfg: EnvConfig, kwargs: dict) -> None:
             if cmd == "step":
                 rewards, dones = env.step_arrays(payload)
                 conn.send((env.observation_arrays, rewards, dones, env.last_episodes))
+            elif cmd == "cpu_time":
+                conn.send(time.process_time())
             elif cmd == "close":
                 break
     except Exception as exc:  # report to the parent instead of hanging it
@@ -167,6 +170,12 @@ class SubprocLocoManipEnv(VecEnv):
             torch.as_tensor(dones, dtype=torch.bool, device=self.device),
             episode_extras(self.last_episodes, self.num_envs, self.device),
         )
+
+    def worker_cpu_time(self) -> float:
+        """Return the CPU time in [s] the workers have used so far, summed over them."""
+        for conn in self._conns:
+            conn.send(("cpu_time", None))
+        return float(sum(conn.recv() for conn in self._conns))
 
     def close(self) -> None:
         """Stop the workers."""

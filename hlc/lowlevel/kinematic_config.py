@@ -23,8 +23,8 @@ class KinematicConfig:
     ``servo_frequency``) halves the physics cost and kept the shipped student's
     ``hlc eval`` success (81 % against 75 %, 20 episodes per category), but MuJoCo then
     softens the gripper pads' contacts (their 4 ms time constant is raised to two steps):
-    the jaws sink ~0.09 rad deeper into a grasped box and a lift overshoots (see
-    ``benchmarks/results/train_throughput.md``), so it is not the default."""
+    the jaws sink ~0.09 rad deeper into a grasped box and a 10 cm lift rises 13.6 cm
+    (``tests/hlc/test_lowlevel.py``'s grasp test fails), so it is not the default."""
     servo_frequency: float = 80.0
     """Natural frequency in [rad/s] of the joint servos (the scene's ``servo_bandwidth``
     is ``servo_frequency * physics_dt``, which must stay in (0, 1])."""
