@@ -14,7 +14,7 @@ falls per 100 s simulated (``track`` stops at a fall), actuator torque RMS, ener
 second, CPU time of ``LowLevel.step`` (controller and physics) per simulated second,
 per 20 ms (the high level's policy period) and per controller tick (2 ms QP, 20 ms
 policy), and QP+RL's handovers (count, reasons, largest per-step actuator force change
-within 0.2 s of a handover, fraction of time in RL mode).
+within FORCE_WINDOW (0.1 s) of a handover, fraction of time in RL mode).
 
 The high level's success rate on each low level comes from ``hlc eval --backend NAME``
 (too slow here); its tables go to ``benchmarks/results/eval_backends.md``.
@@ -52,7 +52,13 @@ import torch  # noqa: E402
 import hlc.lowlevel.qp_rl  # noqa: E402, F401  (registers "qp+rl")
 import hlc.lowlevel.rl  # noqa: E402, F401  (registers "rl")
 from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
-from hlc.locomotion.evaluate import Segment, random_segments, track  # noqa: E402
+from hlc.locomotion.evaluate import (  # noqa: E402
+    Segment,
+    chatter_segments,
+    random_segments,
+    reach_segments,
+    track,
+)
 from hlc.lowlevel import make_lowlevel  # noqa: E402
 from hlc.lowlevel.base import LowLevel  # noqa: E402
 
@@ -75,7 +81,7 @@ class Condition:
 
     name: str
     group: str
-    """``terrain``, ``mismatch``, ``push`` or ``walk``."""
+    """``terrain``, ``mismatch``, ``push``, ``walk``, ``reach`` or ``chatter``."""
     terrain: str = "plane"
     friction_scale: float = 1.0
     """Multiplies the nominal foot and terrain sliding friction."""
@@ -87,9 +93,17 @@ class Condition:
     """Constant :data:`WALK` command instead of random segments."""
     fault: bool = False
     """Inject a QP failure (QP+RL only)."""
+    reach: tuple[float, float, float] | None = None
+    """Scripted EE reach [m] from the ready pose while standing (reach_segments)."""
+    chatter: bool = False
+    """Commands redrawn every 0.1 s (chatter_segments), as a high-level policy sends."""
 
     def segments(self, seed: int, seconds: float) -> list[Segment]:
         """Return this condition's command sequence for ``seed``."""
+        if self.reach is not None:
+            return reach_segments(self.reach)
+        if self.chatter:
+            return chatter_segments(seed, seconds)
         if self.walk:
             return [Segment(WALK[0], WALK[1], 0.0)]
         return random_segments(seed, seconds, push=self.push)
@@ -106,6 +120,9 @@ CONDITIONS = (
     Condition("push 150 N", "push", push=150.0),
     Condition("push 250 N", "push", push=250.0),
     Condition("walk 0.3 m/s, 5 s", "walk", walk=True),
+    Condition("reach low ahead (+0.2, 0, -0.6) m", "reach", reach=(0.2, 0.0, -0.6)),
+    Condition("reach low left (+0.1, +0.2, -0.3) m", "reach", reach=(0.1, 0.2, -0.3)),
+    Condition("chatter: command redrawn every 0.1 s", "chatter", chatter=True),
     Condition(f"walk + QP fault at {FAULT_AT:g} s", "walk", walk=True, fault=True),
 )
 
@@ -305,11 +322,11 @@ def markdown(meta: dict, table: dict, labels: list[str], goal_lines: list) -> st
         f"- torch threads: {meta['torch_threads']}",
         "",
         "CPU: time in `LowLevel.step` (controller + physics) per simulated second, per 20 ms "
-        "(the high level's period) and per controller tick (QP and QP+RL: 2 ms; RL: 20 ms "
+        "(the learned policy's period) and per controller tick (QP and QP+RL: 2 ms; RL: 20 ms "
         "policy period). Falls: `track` stops at a fall, so a fallen run has fewer seconds. "
         "Energy: sum of |tau dq| over the joints per second. QP+RL handovers: "
         "to RL / back to QP (reasons), the largest per-step actuator force change within "
-        "0.2 s of a handover, and the fraction of time in RL mode.",
+        "0.1 s (`qp_rl.FORCE_WINDOW`) of a handover, and the fraction of time in RL mode.",
         "",
         "| condition | controller | s | falls (/100 s) | v_x RMSE m/s | yaw RMSE rad/s "
         "| EE err mm | torque RMS Nm | energy J/s | CPU ms/sim s | ms/20 ms | ms/tick "

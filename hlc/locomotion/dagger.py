@@ -14,6 +14,8 @@ policy's otherwise, so later rounds visit the states the student drives into
   ranges; the EE target either held, or moving toward a goal drawn in the whole-body
   reach set (ahead of the shoulder, from ground level to above the trunk: the reaches a
   high-level policy asks for at tables of 0-0.6 m) with a random rotation drift;
+- chattering segments: the command redrawn every 0.1 s, as a high-level policy trained
+  on the ideal low level sends it;
 - pushes: horizontal forces on the trunk.
 
 Episodes end after ``episode_s`` or when the robot falls (counted).
@@ -66,6 +68,13 @@ class CollectConfig:
     """Probability that a command segment stands still."""
     reach_prob: float = 0.6
     """Probability that a segment moves the EE target toward a new goal."""
+    chatter_prob: float = 0.25
+    """Probability that a segment redraws the whole command every ``chatter_period``:
+    velocities uniform over their ranges and EE deltas uniform up to the high level's
+    action bounds (+-2 cm, +-0.06 rad per 0.1 s). PPO high-level policies trained on
+    the ideal ``kinematic`` backend command like this (bang-bang yaw, stop-and-go)."""
+    chatter_period: float = 0.1
+    """The high level's period in [s] for chattering segments."""
     ee_speed: float = 0.15
     """Largest EE target speed toward its goal in [m/s]."""
     push_force: tuple[float, float] = (0.0, 120.0)
@@ -88,6 +97,9 @@ class Batch:
     expert_failures: int = 0
     extras: dict = field(default_factory=dict)
 
+
+#: Largest EE delta of a chattering command per high-level period: [m] x3, [rad] x3.
+CHATTER_DELTA = np.array([0.02, 0.02, 0.02, 0.06, 0.06, 0.06])
 
 #: Compiled scenes of this process, by (terrain, seed, amplitude).
 _SCENES: dict[tuple[str, int, float], Scene] = {}
@@ -128,6 +140,9 @@ class _Sim:
         self.next_push = rng.exponential(cfg.push_interval_s)
         self.push_end = -1.0
         self.command = (0.0, 0.0)
+        self.chatter = False
+        self.chatter_delta = np.zeros(6)
+        self.next_chatter = 0.0
         self.ee_goal: np.ndarray | None = None
         self.ee_speed = 0.0
         self.ee_rot0 = ll.ee_rel.rotation.copy()
@@ -143,7 +158,10 @@ class _Sim:
             kind = rng.integers(3)  # walk, turn, both
             self.command = (v if kind != 1 else 0.0, w if kind != 0 else 0.0)
         self.ee_goal = None
-        if rng.random() < cfg.reach_prob:
+        self.chatter = bool(rng.random() < cfg.chatter_prob)
+        self.chatter_delta = np.zeros(6)
+        self.next_chatter = self.t
+        if not self.chatter and rng.random() < cfg.reach_prob:
             ll = self.ll
             az = rng.uniform(-1.0, 1.0)  # [rad] from straight ahead
             el = rng.uniform(-1.2, 0.7)  # [rad] below / above the shoulder
@@ -174,7 +192,18 @@ class _Sim:
         if self.t >= self.next_command:
             self._draw_command()
         delta = np.zeros(6)
-        if self.ee_goal is not None:
+        if self.chatter:
+            if self.t >= self.next_chatter - 1e-9:
+                rng = self.rng
+                self.command = (
+                    float(rng.uniform(*cfg.v_x_range)),
+                    float(rng.uniform(*cfg.yaw_rate_range)),
+                )
+                ticks = cfg.chatter_period / ll.control_dt
+                self.chatter_delta = rng.uniform(-1, 1, 6) * CHATTER_DELTA / ticks
+                self.next_chatter = self.t + cfg.chatter_period
+            delta = self.chatter_delta.copy()
+        elif self.ee_goal is not None:
             step = self.ee_goal - ll.ee_rel.translation
             dist = float(np.linalg.norm(step))
             lim = self.ee_speed * ll.control_dt

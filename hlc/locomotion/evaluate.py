@@ -31,6 +31,30 @@ class Segment:
     yaw_rate: float = 0.0
     push: tuple[float, float] = (0.0, 0.0)
     """Horizontal force [N] on the trunk during the segment's first 0.15 s."""
+    ee_velocity: tuple[float, ...] = (0.0,) * 6
+    """EE target velocity in the command frame, [m/s] x3 and [rad/s] x3 (sent as EE deltas)."""
+
+
+def reach_segments(direction: tuple[float, float, float], seconds: float = 4.0) -> list[Segment]:
+    """Stand 1 s, move the EE target by ``direction`` [m] over ``seconds``, hold 3 s."""
+    v = tuple(float(x) / seconds for x in direction) + (0.0, 0.0, 0.0)
+    return [Segment(1.0), Segment(seconds, ee_velocity=v), Segment(3.0)]
+
+
+def chatter_segments(seed: int, total: float, period: float = 0.1) -> list[Segment]:
+    """Return ``total`` seconds of commands redrawn every ``period`` (a high level's way).
+
+    Velocities uniform over SPEC.md's ranges, EE deltas uniform up to the high level's
+    bounds (+-2 cm, +-0.06 rad per 0.1 s), as an untrained or bang-bang policy sends.
+    """
+    rng = np.random.default_rng(seed)
+    bound = np.array([0.02, 0.02, 0.02, 0.06, 0.06, 0.06]) / 0.1
+    out = []
+    for _ in range(round(total / period)):
+        v, w = float(rng.uniform(-0.6, 0.6)), float(rng.uniform(-1.0, 1.0))
+        ee = tuple(float(x) for x in rng.uniform(-1, 1, 6) * bound)
+        out.append(Segment(period, v, w, ee_velocity=ee))
+    return out
 
 
 def random_segments(seed: int, total: float, push: float = 0.0) -> list[Segment]:
@@ -76,9 +100,10 @@ def track(
     statuses: dict[str, int] = {}
     for seg in segments:
         t_seg = 0.0
-        cmd = LowLevelCommand(v_x=seg.v_x, yaw_rate=seg.yaw_rate)
+        ee_vel = np.asarray(seg.ee_velocity, dtype=float)
         while t_seg < seg.duration - 1e-9 and not fell:
             dt = min(step, seg.duration - t_seg)
+            cmd = LowLevelCommand(ee_vel * dt, v_x=seg.v_x, yaw_rate=seg.yaw_rate)
             data.xfrc_applied[base, :2] = seg.push if t_seg < 0.15 else (0.0, 0.0)
             q0 = data.qpos.copy()
             t0 = time.perf_counter()
@@ -96,8 +121,9 @@ def track(
                 lin, ang = lowlevel.base_velocity(data)
                 ev.append(lin[0] - seg.v_x)
                 ew.append(ang[2] - seg.yaw_rate)
-                p, _ = lowlevel.ee_pose(data)
-                ee.append(float(np.linalg.norm(p - lowlevel.ee_target()[0])))
+                if not ee_vel.any():  # EE error once the target holds still
+                    p, _ = lowlevel.ee_pose(data)
+                    ee.append(float(np.linalg.norm(p - lowlevel.ee_target()[0])))
             fell = lowlevel.fallen(data)
         if fell:
             break
