@@ -125,14 +125,16 @@ def test_checkpoint_layout_mismatch_is_refused(tmp_path):
         make_lowlevel("rl", checkpoint=tmp_path / "missing.pt")
 
 
-def test_shipped_checkpoint_walks_5s_at_0_3():
-    """The shipped policy (rl backend) walks 5 s at 0.3 m/s on the plane without falling."""
-    ll = make_lowlevel("rl")
+@pytest.mark.parametrize("name, ee_tol", [("legs.pt", 0.02), ("full.pt", 0.05)])
+def test_shipped_checkpoint_walks_5s_at_0_3(name, ee_tol):
+    """Each shipped policy (rl backend) walks 5 s at 0.3 m/s on the plane without falling."""
+    ll = make_lowlevel("rl", checkpoint=DEFAULT_CHECKPOINT.parent / name)
+    assert ll.variant == name.removesuffix(".pt")
     assert ll.policy.provenance.get("command", "").startswith("hlc train-lowlevel")
     r = track(ll, [Segment(1.0), Segment(5.0, 0.3)])
     assert r["falls"] == 0
-    assert r["v_x_rmse"] < 0.1, r
-    assert r["ee_error_mean"] < 0.02, r
+    assert r["v_x_rmse"] < 0.1, r  # measured: legs 0.015, full 0.026
+    assert r["ee_error_mean"] < ee_tol, r  # measured: legs 3.8 mm, full 22 mm
 
 
 def test_rl_backend_turns_and_follows_ee_deltas():
