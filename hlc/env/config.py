@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Literal
 
 from robots.scene import OBJECT_CATEGORIES, TERRAINS
@@ -62,6 +63,9 @@ class EnvConfig:
     tracking, fast), ``qp`` (wbc_qp's inverse dynamics with its gait), ``non_phased``
     (ablation: the policy emits leg joint targets and the gripper pose itself), ``rl``
     (the learned locomotion policy), ``qp+rl`` (the QP with the policy as fallback)."""
+    lowlevel_checkpoint: str = ""
+    """Learned low-level policy for the ``rl`` and ``qp+rl`` backends (a ``hlc
+    train-lowlevel`` ``policy.pt``); empty: the shipped ``hlc/assets/locomotion/legs.pt``."""
     non_full_body: bool = False
     """Ablation: the low level locks base height and pitch."""
     seed: int = 0
@@ -115,6 +119,14 @@ class EnvConfig:
         from hlc.lowlevel import LOWLEVELS
 
         check_choice("backend", self.backend, sorted(LOWLEVELS))
+        if self.lowlevel_checkpoint:
+            if self.backend not in ("rl", "qp+rl"):
+                raise ValueError(
+                    "lowlevel_checkpoint is only used by the 'rl' and 'qp+rl' backends; "
+                    f"backend is {self.backend!r}"
+                )
+            if not Path(self.lowlevel_checkpoint).is_file():
+                raise ValueError(f"lowlevel_checkpoint: no file at {self.lowlevel_checkpoint}")
         check_seed("seed", self.seed)
         check_range("control_dt", self.control_dt, 0.02, 0.5)
         check_int("episode_steps", self.episode_steps, 1, 100_000)

@@ -31,6 +31,8 @@ class EvalConfig:
     """Which episodes: per category, terrains, start distances, table heights, seed."""
     backend: Backend | None = None
     """Low level to evaluate on (default: the one the policy was trained on)."""
+    lowlevel_checkpoint: str = ""
+    """Learned low-level policy for ``--backend rl`` / ``qp+rl`` (default: the shipped one)."""
     role: Role = "student"
     """Which policy acts: the deployable ``student`` (cameras) or the ``teacher``."""
     num_envs: int = 8
@@ -73,6 +75,7 @@ def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
         num_envs=cfg.num_envs,
         workers=min(cfg.workers, cfg.num_envs),
         backend=cfg.backend or env_cfg.backend,
+        lowlevel_checkpoint=cfg.lowlevel_checkpoint or env_cfg.lowlevel_checkpoint,
         teacher_fraction=1.0 if cfg.role == "teacher" else 0.0,
         terrains=tuple(dict.fromkeys(env_cfg.terrains + cfg.protocol.terrains)),
         categories=tuple(dict.fromkeys(env_cfg.categories + cfg.protocol.categories)),

@@ -192,3 +192,15 @@ def test_every_backend_smoke(backend):
         assert obs["privileged"].shape == (2, group_dim(env.privileged_terms))
         assert all(torch.isfinite(v).all() for v in obs.values())
         assert torch.isfinite(rew).all()
+
+
+def test_learned_lowlevel_checkpoint_reaches_the_backend():
+    ckpt = "hlc/assets/locomotion/full.pt"
+    env = LocoManipEnv(EnvConfig(**SMALL, backend="rl", lowlevel_checkpoint=ckpt))
+    assert env.slots[0].backend.variant == "full"
+    obs, *_ = env.step(torch.zeros(env.num_envs, env.num_actions))
+    assert torch.isfinite(obs["proprio"]).all()
+    with pytest.raises(ValueError, match="only used by the 'rl' and 'qp\\+rl' backends"):
+        EnvConfig(lowlevel_checkpoint=ckpt)
+    with pytest.raises(ValueError, match="lowlevel_checkpoint: no file"):
+        EnvConfig(backend="rl", lowlevel_checkpoint="missing.pt")
