@@ -7,7 +7,8 @@ backend; ``hlc eval --backend <name>`` runs it unchanged on ``kinematic``, ``qp`
     python benchmarks/eval_backends.py --episodes-per-category 5
 
 writes ``benchmarks/results/eval_backends.json`` and ``.md`` (per-backend reports in
-``runs/eval_backends/``).
+``runs/eval_backends/``; ``--reuse kinematic qp`` takes those backends' existing reports
+instead of evaluating again).
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ import json
 import os
 import platform
 import sys
-import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -29,18 +29,41 @@ RESULTS = Path(__file__).resolve().parent / "results"
 BACKENDS = ("kinematic", "qp", "rl", "qp+rl")
 
 
+def _row(name: str, doc: dict) -> dict:
+    """Return the table row of one ``hlc eval`` report."""
+    o = doc["overall"]
+    outcomes: dict[str, int] = {}
+    for e in doc["episodes"]:
+        outcomes[e["outcome"]] = outcomes.get(e["outcome"], 0) + 1
+    return {
+        "backend": name,
+        "success": o["success_rate"],
+        "ci95": o["ci95"],
+        "lifted": o["lifted_rate"],
+        "n": o["n"],
+        "outcomes": outcomes,
+        "wall_s": doc["header"]["wall_time_s"],
+        "command": doc["header"]["command"],
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes-per-category", type=int, default=5)
     parser.add_argument("--backends", nargs="+", default=list(BACKENDS), choices=BACKENDS)
     parser.add_argument("--role", default="student", choices=("student", "teacher"))
     parser.add_argument("--checkpoint", default="hlc/assets/policy/latest.pt")
+    parser.add_argument(
+        "--reuse", nargs="*", default=[], choices=BACKENDS, help="use these backends' reports"
+    )
     args = parser.parse_args()
     out = Path("runs") / "eval_backends"
     rows = []
     for name in args.backends:
-        t0 = time.time()
         stem = name.replace("+", "_")
+        if name in args.reuse and (out / f"{stem}.json").is_file():
+            rows.append(_row(name, json.loads((out / f"{stem}.json").read_text())))
+            continue
         rc = hlc(
             [
                 "eval",
@@ -62,23 +85,9 @@ def main() -> None:
         )
         if rc != 0:
             raise SystemExit(f"evaluating on {name} failed ({rc})")
-        doc = json.loads((out / f"{stem}.json").read_text())
-        o = doc["overall"]
-        outcomes: dict[str, int] = {}
-        for e in doc["episodes"]:
-            outcomes[e["outcome"]] = outcomes.get(e["outcome"], 0) + 1
-        rows.append(
-            {
-                "backend": name,
-                "success": o["success_rate"],
-                "ci95": o["ci95"],
-                "lifted": o["lifted_rate"],
-                "n": o["n"],
-                "outcomes": outcomes,
-                "wall_s": time.time() - t0,
-            }
-        )
-        print(name, f"{100 * o['success_rate']:.1f} %", o["ci95"], outcomes, flush=True)
+        rows.append(_row(name, json.loads((out / f"{stem}.json").read_text())))
+        r = rows[-1]
+        print(name, f"{100 * r['success']:.1f} %", r["ci95"], r["outcomes"], flush=True)
     command = "python benchmarks/eval_backends.py " + " ".join(sys.argv[1:])
     machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "load": os.getloadavg()}
     atomic_write_json(

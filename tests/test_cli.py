@@ -243,3 +243,18 @@ def test_train_lowlevel_rejects_bad_input(tmp_path, capsys):
     assert main(["train-lowlevel", "--rounds", "0", "--run-dir", str(run)]) == 2
     assert "rounds must be an integer >= 1" in capsys.readouterr().err
     assert not run.exists()  # nothing written before the error
+
+
+def test_train_lowlevel_ppo_stage_from_a_checkpoint(tmp_path, capsys):
+    from hlc.locomotion import load_policy
+
+    run = tmp_path / "ppo"
+    init = "hlc/assets/locomotion/legs.pt"
+    args = ["train-lowlevel", "--rounds", "0", "--init-checkpoint", init, "--run-dir", str(run)]
+    assert main([*args, "--ppo-iterations", "1", "--ppo-envs", "4"]) == 0
+    policy = load_policy(run / "policy.pt")
+    assert policy.provenance["trainer"].startswith("hlc.locomotion.finetune")
+    assert policy.provenance["dagger"]["command"].startswith("hlc train-lowlevel")
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["ppo"]["iterations"] == 1
+    assert main([*args, "--variant", "full", "--ppo-iterations", "1"]) == 2  # legs only

@@ -1,4 +1,8 @@
-"""Train the learned low level: DAgger from wbc_qp's QP controller (``hlc train-lowlevel``).
+"""Train the learned low level: DAgger from wbc_qp's QP controller, then optionally PPO.
+
+``hlc train-lowlevel``. With ``ppo_iterations`` > 0 the DAgger policy is then fine-tuned
+with rsl-rl's PPO on ``mujoco.batch`` (:mod:`hlc.locomotion.finetune`); with
+``init_checkpoint`` and ``rounds 0`` only that second stage runs.
 
 Round 0 runs the expert alone (behaviour cloning data); each later round lets the
 student act with probability ``1 - beta_r`` (``beta_r = beta_decay ** r``) while the
@@ -26,7 +30,7 @@ import torch
 from hlc.io import atomic_write_json
 from hlc.locomotion.dagger import Batch, CollectConfig, collect
 from hlc.locomotion.evaluate import Segment, random_segments, track
-from hlc.locomotion.policy import LocomotionPolicy
+from hlc.locomotion.policy import LocomotionPolicy, load_policy
 
 
 @dataclass(frozen=True)
@@ -36,7 +40,15 @@ class LowLevelTrainConfig:
     variant: Literal["legs", "full"] = "legs"
     """``legs``: RL legs, arm on wbc_qp's IK; ``full``: legs and arm from the policy."""
     rounds: int = 20
-    """DAgger rounds (round 0: expert only)."""
+    """DAgger rounds (round 0: expert only); 0 with ``init_checkpoint``: PPO only."""
+    init_checkpoint: str = ""
+    """Start from this policy (a ``policy.pt``) instead of a new network."""
+    ppo_iterations: int = 0
+    """PPO fine-tuning iterations after DAgger (rsl-rl PPO on mujoco.batch,
+    :mod:`hlc.locomotion.finetune`; ``legs`` variant only); 0: none."""
+    ppo_envs: int = 128
+    """Parallel simulations of the PPO stage (one ``mujoco.batch`` pool, ``workers``
+    threads)."""
     ticks: int = 400
     """Policy ticks (50 Hz) per simulation per round."""
     envs_per_worker: int = 8
@@ -69,8 +81,17 @@ class LowLevelTrainConfig:
     def __post_init__(self) -> None:
         for name in ("rounds", "ticks", "envs_per_worker", "workers", "epochs", "batch_size"):
             value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1; got {value!r}")
+            low = 0 if name == "rounds" and self.init_checkpoint else 1
+            if not isinstance(value, int) or value < low:
+                raise ValueError(f"{name} must be an integer >= {low}; got {value!r}")
+        if self.init_checkpoint and not Path(self.init_checkpoint).is_file():
+            raise ValueError(f"init_checkpoint: no file at {self.init_checkpoint}")
+        if not isinstance(self.ppo_iterations, int) or self.ppo_iterations < 0:
+            raise ValueError(f"ppo_iterations must be an integer >= 0; got {self.ppo_iterations!r}")
+        if self.ppo_iterations and self.variant != "legs":
+            raise ValueError("ppo_iterations: PPO fine-tuning supports the 'legs' variant only")
+        if not isinstance(self.ppo_envs, int) or not 1 <= self.ppo_envs <= 4096:
+            raise ValueError(f"ppo_envs must be an integer in [1, 4096]; got {self.ppo_envs!r}")
         if self.variant not in ("legs", "full"):
             raise ValueError(f"variant must be 'legs' or 'full'; got {self.variant!r}")
         if not 0.0 <= self.beta_decay <= 1.0:
@@ -130,7 +151,14 @@ def train_lowlevel(
     atomic_write_json(run / "config.json", _jsonable(dataclasses.asdict(cfg)))
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
-    policy = LocomotionPolicy(cfg.variant, cfg.hidden_dims)
+    if cfg.init_checkpoint:
+        policy = load_policy(cfg.init_checkpoint)
+        if policy.variant != cfg.variant:
+            raise ValueError(
+                f"init_checkpoint is a {policy.variant!r} policy; variant is {cfg.variant!r}"
+            )
+    else:
+        policy = LocomotionPolicy(cfg.variant, cfg.hidden_dims)
     history: list[dict] = []
     obs_all: list[np.ndarray] = []
     act_all: list[np.ndarray] = []
@@ -158,7 +186,7 @@ def train_lowlevel(
                 act_all.append(b.actions)
             obs = np.concatenate(obs_all)
             act = np.concatenate(act_all)
-            if r == 0:  # normalizer statistics from the expert's data, then frozen
+            if r == 0 and not cfg.init_checkpoint:  # statistics of the expert's data, frozen
                 policy.obs_normalizer.train()
                 policy.obs_normalizer.update(torch.as_tensor(obs))
             loss = _fit(policy, obs, act, cfg, rng)
@@ -199,10 +227,15 @@ def train_lowlevel(
                     f"{row['wall_s'] / 60:.1f} min)",
                     flush=True,
                 )
+    ppo = None
+    if cfg.ppo_iterations:
+        policy, ppo = _ppo_stage(policy, cfg, run, command)
+        policy.save(run / "policy.pt")
     summary = {
         "command": command,
+        "ppo": ppo,
         "wall_s": time.perf_counter() - t_start,
-        "samples": history[-1]["samples"],
+        "samples": history[-1]["samples"] if history else 0,
         "walk_0.3": _walk_check(policy, [Segment(1.0), Segment(5.0, 0.3)]),
         "random_30s": _walk_check(policy, random_segments(cfg.seed, 30.0)),
     }
@@ -211,6 +244,34 @@ def train_lowlevel(
         w = summary["walk_0.3"]
         print(f"walk 0.3 m/s: v_x RMSE {w['v_x_rmse']:.3f} m/s, falls {w['falls']}", flush=True)
     return policy
+
+
+def _ppo_stage(
+    policy: LocomotionPolicy, cfg: LowLevelTrainConfig, run: Path, command: str
+) -> tuple[LocomotionPolicy, dict]:
+    """Fine-tune with rsl-rl PPO on mujoco.batch (:func:`hlc.locomotion.finetune.finetune_ppo`)."""
+    from hlc.locomotion.finetune import PPOFinetuneConfig, finetune_ppo
+    from hlc.locomotion.ppo_env import PPOEnvConfig
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # the physics pool has the cores; small networks
+    try:
+        t0 = time.perf_counter()
+        pcfg = PPOFinetuneConfig(
+            env=PPOEnvConfig(num_envs=cfg.ppo_envs, nthread=cfg.workers),
+            iterations=cfg.ppo_iterations,
+            run_dir=run / "ppo",
+            save_interval=25,
+            seed=cfg.seed,
+            device=cfg.device,
+        )
+        dagger = dict(policy.provenance)
+        out = finetune_ppo(policy, pcfg)
+    finally:
+        torch.set_num_threads(threads)
+    out.provenance = {**out.provenance, "command": command, "dagger": dagger}
+    info = {"iterations": cfg.ppo_iterations, "wall_s": time.perf_counter() - t0}
+    return out, info
 
 
 def _walk_check(policy: LocomotionPolicy, segments: list[Segment]) -> dict:
