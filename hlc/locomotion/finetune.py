@@ -42,7 +42,7 @@ from typing import Literal
 import torch
 from rsl_rl.utils.log_writer import LogWriter
 
-from hlc.io import atomic_write_json
+from hlc.io import atomic_write_json, jsonable
 from hlc.locomotion.policy import LocomotionPolicy
 from hlc.locomotion.ppo_env import PPOEnvConfig, PPOLocomotionEnv
 from hlc.training.runner import HlcRunner
@@ -289,7 +289,7 @@ def finetune_ppo(policy: LocomotionPolicy, cfg: PPOFinetuneConfig) -> Locomotion
         raise ValueError(f"cfg must be a PPOFinetuneConfig; got {type(cfg).__name__}")
     t0 = time.perf_counter()
     if cfg.run_dir is not None:
-        atomic_write_json(Path(cfg.run_dir) / "config.json", _jsonable(cfg.to_dict()))
+        atomic_write_json(Path(cfg.run_dir) / "config.json", jsonable(cfg.to_dict()))
     runner, _ = build_runner(policy, cfg)
     alg = runner.alg
     actor = alg.get_policy()
@@ -307,7 +307,7 @@ def finetune_ppo(policy: LocomotionPolicy, cfg: PPOFinetuneConfig) -> Locomotion
     out.provenance = {
         "trainer": "hlc.locomotion.finetune (rsl-rl PPO on mujoco.batch, from imitation)",
         "parent": dict(policy.provenance),
-        "config": _jsonable(cfg.to_dict()),
+        "config": jsonable(cfg.to_dict()),
         "iterations": cfg.iterations,
         "critic_warmup_iterations": cfg.critic_warmup_iterations,
         "env_steps": iters * cfg.num_steps_per_env * cfg.env.num_envs,
@@ -317,13 +317,3 @@ def finetune_ppo(policy: LocomotionPolicy, cfg: PPOFinetuneConfig) -> Locomotion
     if cfg.run_dir is not None:
         out.save(Path(cfg.run_dir) / "policy.pt")
     return out
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj

@@ -27,7 +27,7 @@ from typing import Literal
 import numpy as np
 import torch
 
-from hlc.io import atomic_write_json
+from hlc.io import atomic_write_json, jsonable
 from hlc.locomotion.dagger import Batch, CollectConfig, collect
 from hlc.locomotion.evaluate import Segment, random_segments, track
 from hlc.locomotion.policy import LocomotionPolicy, load_policy
@@ -148,7 +148,7 @@ def train_lowlevel(
     """
     run = Path(cfg.run_dir)
     run.mkdir(parents=True, exist_ok=True)
-    atomic_write_json(run / "config.json", _jsonable(dataclasses.asdict(cfg)))
+    atomic_write_json(run / "config.json", jsonable(dataclasses.asdict(cfg)))
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     if cfg.init_checkpoint:
@@ -212,7 +212,7 @@ def train_lowlevel(
             policy.provenance = {
                 "trainer": "hlc train-lowlevel (DAgger from wbc_qp)",
                 "command": command,
-                "config": _jsonable(dataclasses.asdict(cfg)),
+                "config": jsonable(dataclasses.asdict(cfg)),
                 "rounds_done": r + 1,
                 "samples": int(obs.shape[0]),
                 "wall_s": row["wall_s"],
@@ -278,13 +278,3 @@ def _walk_check(policy: LocomotionPolicy, segments: list[Segment]) -> dict:
     from hlc.lowlevel.rl import RLLowLevel
 
     return track(RLLowLevel(policy=policy), segments)
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj

@@ -25,6 +25,27 @@ from robots.b1z1.wbc import B1Z1WholeBodyController
 from wbc_qp.controllers import LeggedManipulatorController, b1z1_config
 
 
+def send_command(ctl: LeggedManipulatorController, command: LowLevelCommand) -> None:
+    """Give ``command`` to a controller, its accumulated EE target kept in the reach set.
+
+    (The controller projects the target every tick but keeps accumulating: a policy
+    pushing out of reach would wind it up.)
+    """
+    ctl.set_command(
+        v_x=command.v_x,
+        yaw_rate=command.yaw_rate,
+        gripper=command.gripper,
+        ee_delta=np.asarray(command.ee_delta),
+    )
+    locked = ctl.non_full_body
+    reach = ReachSet(
+        ctl.cfg.reach_radius_locked if locked else ctl.cfg.reach_radius,
+        ctl.cfg.reach_height_locked if locked else ctl.cfg.reach_height,
+    )
+    rel = ctl.ee_rel
+    ctl.ee_rel = pin.SE3(rel.rotation, clip_to_reach(rel.translation, ctl.shoulder_rel, reach))
+
+
 @register
 class QPLowLevel(LowLevel):
     """Whole-body inverse-dynamics QP (Pinocchio + ProxQP) tracking the command.
@@ -109,22 +130,7 @@ class QPLowLevel(LowLevel):
         if self.wbc is None:
             raise RuntimeError("call reset() before step()")
         n = self.n_steps(duration)
-        ctl = self.wbc.controller
-        ctl.set_command(
-            v_x=command.v_x,
-            yaw_rate=command.yaw_rate,
-            gripper=command.gripper,
-            ee_delta=np.asarray(command.ee_delta),
-        )
-        # the accumulated target stays in the reach set (the controller projects it per
-        # tick but keeps accumulating: a policy pushing out of reach would wind it up)
-        locked = ctl.non_full_body
-        reach = ReachSet(
-            ctl.cfg.reach_radius_locked if locked else ctl.cfg.reach_radius,
-            ctl.cfg.reach_height_locked if locked else ctl.cfg.reach_height,
-        )
-        rel = ctl.ee_rel
-        ctl.ee_rel = pin.SE3(rel.rotation, clip_to_reach(rel.translation, ctl.shoulder_rel, reach))
+        send_command(self.wbc.controller, command)
         m = self._model
         failures = 0
         projected = False

@@ -47,10 +47,9 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 
 from hlc.lowlevel.base import LowLevelCommand, LowLevelStatus
-from hlc.lowlevel.command_frame import ReachSet, clip_to_reach
+from hlc.lowlevel.qp import send_command
 from hlc.lowlevel.registry import register
 from hlc.lowlevel.rl import RLLowLevel
 from robots.b1z1 import constants as c
@@ -170,7 +169,7 @@ class QPRLLowLevel(RLLowLevel):
         n = self.n_steps(duration)
         self.command = (command.v_x, command.yaw_rate)
         goal = c.GRIPPER_CLOSED if command.close_gripper else c.GRIPPER_OPEN
-        self._command_qp(command)
+        send_command(self.qp, command)
         self.move_ee_target(command.ee_delta)
         failures = switches = 0
         m = self._model
@@ -224,22 +223,6 @@ class QPRLLowLevel(RLLowLevel):
         q, _ = self._bridge.to_pinocchio(data.qpos, data.qvel)
         cfg = b1z1_config(dt=self.physics_dt, **self.controller_config)
         return LeggedManipulatorController(self.robot, cfg, q, self._non_full_body)
-
-    def _command_qp(self, command: LowLevelCommand) -> None:
-        ctl = self.qp
-        ctl.set_command(
-            v_x=command.v_x,
-            yaw_rate=command.yaw_rate,
-            gripper=command.gripper,
-            ee_delta=np.asarray(command.ee_delta),
-        )
-        locked = ctl.non_full_body
-        reach = ReachSet(
-            ctl.cfg.reach_radius_locked if locked else ctl.cfg.reach_radius,
-            ctl.cfg.reach_height_locked if locked else ctl.cfg.reach_height,
-        )
-        rel = ctl.ee_rel
-        ctl.ee_rel = pin.SE3(rel.rotation, clip_to_reach(rel.translation, ctl.shoulder_rel, reach))
 
     def _qp_step(self, data: mujoco.MjData) -> tuple[bool, str]:
         """One QP tick; return (ok, reason to switch)."""

@@ -73,8 +73,12 @@ def arm_info(name: str) -> ArmInfo:
 def load_arm(name: str) -> RobotDescription:
     """Parse arm ``name``'s URDF (Pinocchio model plus collision geometry)."""
     info = arm_info(name)
-    return load_urdf(robot_file(info.urdf), floating_base=False, package_dirs=[share_dir()],
-                     armature=dict(info.armature))
+    return load_urdf(
+        robot_file(info.urdf),
+        floating_base=False,
+        package_dirs=[share_dir()],
+        armature=dict(info.armature),
+    )
 
 
 def load_pinocchio(name: str) -> pin.Model:
