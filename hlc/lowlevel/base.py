@@ -217,6 +217,32 @@ class LowLevel(ABC):
             raise ValueError(f"duration must be finite and >= 0; got {duration}")
         return round(duration / self.physics_dt)
 
+    def _begin_step(
+        self, command, duration: float, ready: bool, kind: type = LowLevelCommand
+    ) -> int:
+        """Check a :meth:`step` call; return its number of physics steps.
+
+        Raises ``TypeError`` unless ``command`` is a ``kind``, ``RuntimeError`` unless the
+        backend is ``ready`` (bound and reset), ``ValueError`` for a bad ``duration``.
+        """
+        if not isinstance(command, kind):
+            raise TypeError(f"command must be a {kind.__name__}; got {type(command).__name__}")
+        if not ready:
+            raise RuntimeError("call bind() and reset() before step()")
+        return self.n_steps(duration)
+
+    def _end_step(self, data: mujoco.MjData, info: dict, failure: str = "") -> LowLevelStatus:
+        """Return a step's status: ``fallen`` first, then ``failure`` if set, else ``ok``.
+
+        Adds ``body_contact`` (:meth:`body_contact`) to ``info``.
+        """
+        info["body_contact"] = self.body_contact(data)
+        if self.fallen(data):
+            return LowLevelStatus(False, "fallen", info)
+        if failure:
+            return LowLevelStatus(False, failure, info)
+        return LowLevelStatus(True, "ok", info)
+
     def _check_timestep(self, model: mujoco.MjModel) -> None:
         """Raise ``ValueError`` unless ``model``'s timestep is :attr:`physics_dt`."""
         if abs(model.opt.timestep - self.physics_dt) > 1e-12:

@@ -616,9 +616,7 @@ class KinematicLowLevel(LowLevel):
         self, data: mujoco.MjData, command: LowLevelCommand, duration: float
     ) -> LowLevelStatus:
         """Track ``command`` for ``duration`` [s]: IK every ``ik_dt``, servos in between."""
-        if not isinstance(command, LowLevelCommand):
-            raise TypeError(f"command must be a LowLevelCommand; got {type(command).__name__}")
-        n = self.n_steps(duration)
+        n = self._begin_step(command, duration, True)
         m = self._model
         reach = self.cfg.reach_locked if self.non_full_body else self.cfg.reach
         self.frame.apply_delta(command.ee_delta, reach)
@@ -648,17 +646,8 @@ class KinematicLowLevel(LowLevel):
         data.ctrl[self._act_ids] = 0.0
         mujoco.mj_forward(m, data)
         self._ik_failures += failures
-        info = {
-            "ik_failures": failures,
-            "resyncs": resyncs,
-            "walking": self._walking,
-            "body_contact": self.body_contact(data),
-        }
-        if self.fallen(data):
-            return LowLevelStatus(False, "fallen", info)
-        if failures:
-            return LowLevelStatus(False, "ik_failed", info)
-        return LowLevelStatus(True, "ok", info)
+        info = {"ik_failures": failures, "resyncs": resyncs, "walking": self._walking}
+        return self._end_step(data, info, "ik_failed" if failures else "")
 
     def ee_target(self) -> tuple[np.ndarray, np.ndarray]:
         """Return the accumulated EE target (world): position (3,) [m], rotation (3, 3)."""

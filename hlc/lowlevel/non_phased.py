@@ -397,16 +397,9 @@ class NonPhasedLowLevel(LowLevel):
         self, data: mujoco.MjData, command: NonPhasedCommand, duration: float
     ) -> LowLevelStatus:
         """Track ``command`` for ``duration`` [s]: arm IK every ``ik_dt``, PD in MuJoCo."""
-        if not isinstance(command, NonPhasedCommand):
-            raise TypeError(f"command must be a NonPhasedCommand; got {type(command).__name__}")
-        if self._model is None:
-            raise RuntimeError("call bind() and reset() before step()")
-        n = self.n_steps(duration)
+        n = self._begin_step(command, duration, self._model is not None, NonPhasedCommand)
         m = self._model
-        rel = self.ee_rel
-        d = command.ee_delta
-        p = clip_to_reach(rel.translation + d[:3], self._shoulder, self.reach)
-        self.ee_rel = pin.SE3(pin.exp3(np.asarray(d[3:])) @ rel.rotation, p)
+        self.move_ee_target(command.ee_delta)
         data.ctrl[self._act_leg] = command.leg_targets
         goal = c.GRIPPER_CLOSED if command.close_gripper else c.GRIPPER_OPEN
         failures = 0
@@ -415,20 +408,25 @@ class NonPhasedLowLevel(LowLevel):
             k = min(self._k, n - done)
             if not self._ik_tick(data):
                 failures += 1
-            step = GRIPPER_SPEED * k * self.physics_dt
-            self._grip_target += float(np.clip(goal - self._grip_target, -step, step))
-            data.ctrl[self._act_grip] = self._grip_target
+            self.ramp_gripper(data, goal, k)
             mujoco.mj_step(m, data, k)
             done += k
         mujoco.mj_forward(m, data)
         self._heading = self._heading_of(self._trunk(data))
         self._ik_failures += failures
-        info = {"ik_failures": failures, "body_contact": self.body_contact(data)}
-        if self.fallen(data):
-            return LowLevelStatus(False, "fallen", info)
-        if failures:
-            return LowLevelStatus(False, "ik_failed", info)
-        return LowLevelStatus(True, "ok", info)
+        return self._end_step(data, {"ik_failures": failures}, "ik_failed" if failures else "")
+
+    def move_ee_target(self, ee_delta: np.ndarray) -> None:
+        """Add an EE delta (heading frame) to the target, kept in the reach set."""
+        rel, d = self.ee_rel, np.asarray(ee_delta, dtype=float)
+        p = clip_to_reach(rel.translation + d[:3], self._shoulder, self.reach)
+        self.ee_rel = pin.SE3(pin.exp3(d[3:]) @ rel.rotation, p)
+
+    def ramp_gripper(self, data: mujoco.MjData, goal: float, k: int) -> None:
+        """Move the gripper target toward ``goal`` for ``k`` physics steps."""
+        step = GRIPPER_SPEED * k * self.physics_dt
+        self._grip_target += float(np.clip(goal - self._grip_target, -step, step))
+        data.ctrl[self._act_grip] = self._grip_target
 
     def ee_target(self) -> tuple[np.ndarray, np.ndarray]:
         """Return the EE target in the world (heading frame at the last step's end).

@@ -125,11 +125,7 @@ class QPLowLevel(LowLevel):
         self, data: mujoco.MjData, command: LowLevelCommand, duration: float
     ) -> LowLevelStatus:
         """Track ``command`` for ``duration`` [s], the QP every physics step."""
-        if not isinstance(command, LowLevelCommand):
-            raise TypeError(f"command must be a LowLevelCommand; got {type(command).__name__}")
-        if self.wbc is None:
-            raise RuntimeError("call reset() before step()")
-        n = self.n_steps(duration)
+        n = self._begin_step(command, duration, self.wbc is not None)
         send_command(self.wbc.controller, command)
         m = self._model
         failures = 0
@@ -144,16 +140,8 @@ class QPLowLevel(LowLevel):
             self._target = out.ee_target
             projected = out.projected
         mujoco.mj_forward(m, data)
-        info = {
-            "qp_failures": failures,
-            "projected": projected,
-            "body_contact": self.body_contact(data),
-        }
-        if self.fallen(data):
-            return LowLevelStatus(False, "fallen", info)
-        if failures:
-            return LowLevelStatus(False, "qp_failed", info)
-        return LowLevelStatus(True, "ok", info)
+        info = {"qp_failures": failures, "projected": projected}
+        return self._end_step(data, info, "qp_failed" if failures else "")
 
     def ee_target(self) -> tuple[np.ndarray, np.ndarray]:
         """Return the controller's (reach-projected) EE target, world: (3,) [m], (3, 3)."""

@@ -162,11 +162,7 @@ class QPRLLowLevel(RLLowLevel):
         self, data: mujoco.MjData, command: LowLevelCommand, duration: float
     ) -> LowLevelStatus:
         """Track ``command`` for ``duration`` [s] in QP or RL mode, switching by the rules."""
-        if not isinstance(command, LowLevelCommand):
-            raise TypeError(f"command must be a LowLevelCommand; got {type(command).__name__}")
-        if self.qp is None:
-            raise RuntimeError("call bind() and reset() before step()")
-        n = self.n_steps(duration)
+        n = self._begin_step(command, duration, self.qp is not None)
         self.command = (command.v_x, command.yaw_rate)
         goal = c.GRIPPER_CLOSED if command.close_gripper else c.GRIPPER_OPEN
         send_command(self.qp, command)
@@ -192,17 +188,8 @@ class QPRLLowLevel(RLLowLevel):
             self._track_force(data)
         mujoco.mj_forward(m, data)
         self._heading = self._heading_of(self._trunk(data))
-        info = {
-            "qp_failures": failures,
-            "switches": switches,
-            "mode": self.mode,
-            "body_contact": self.body_contact(data),
-        }
-        if self.fallen(data):
-            return LowLevelStatus(False, "fallen", info)
-        if failures:
-            return LowLevelStatus(False, "qp_failed", info)
-        return LowLevelStatus(True, "ok", info)
+        info = {"qp_failures": failures, "switches": switches, "mode": self.mode}
+        return self._end_step(data, info, "qp_failed" if failures else "")
 
     def ee_target(self) -> tuple[np.ndarray, np.ndarray]:
         """Return the active controller's EE target in the world: (3,) [m], (3, 3)."""

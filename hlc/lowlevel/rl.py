@@ -34,11 +34,9 @@ from hlc.locomotion.gait_clock import GaitClock
 from hlc.locomotion.observations import ACTION_SCALE, build_observation
 from hlc.locomotion.policy import LocomotionPolicy, load_policy
 from hlc.lowlevel.base import ARM_READY, LowLevel, LowLevelCommand, LowLevelStatus
-from hlc.lowlevel.command_frame import clip_to_reach
 from hlc.lowlevel.non_phased import NonPhasedLowLevel, leg_stand
 from hlc.lowlevel.registry import register
 from robots.b1z1 import constants as c
-from robots.b1z1.kinematic import GRIPPER_SPEED
 
 #: The shipped checkpoint the ``rl`` backend loads by default.
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "assets" / "locomotion" / "legs.pt"
@@ -127,11 +125,7 @@ class RLLowLevel(NonPhasedLowLevel):
         self, data: mujoco.MjData, command: LowLevelCommand, duration: float
     ) -> LowLevelStatus:
         """Track ``command`` for ``duration`` [s], the policy every ``control_dt``."""
-        if not isinstance(command, LowLevelCommand):
-            raise TypeError(f"command must be a LowLevelCommand; got {type(command).__name__}")
-        if self._model is None:
-            raise RuntimeError("call bind() and reset() before step()")
-        n = self.n_steps(duration)
+        n = self._begin_step(command, duration, self._model is not None)
         self.move_ee_target(command.ee_delta)
         self.command = (command.v_x, command.yaw_rate)
         goal = c.GRIPPER_CLOSED if command.close_gripper else c.GRIPPER_OPEN
@@ -147,12 +141,7 @@ class RLLowLevel(NonPhasedLowLevel):
             done += k
         mujoco.mj_forward(self._model, data)
         self._heading = self._heading_of(self._trunk(data))
-        info = {"ik_failures": failures, "body_contact": self.body_contact(data)}
-        if self.fallen(data):
-            return LowLevelStatus(False, "fallen", info)
-        if failures:
-            return LowLevelStatus(False, "ik_failed", info)
-        return LowLevelStatus(True, "ok", info)
+        return self._end_step(data, {"ik_failures": failures}, "ik_failed" if failures else "")
 
     # ------------------------------------------------------------------ policy tick parts
     def _base_pos_yaw(self, data: mujoco.MjData) -> tuple[np.ndarray, float]:
@@ -169,12 +158,6 @@ class RLLowLevel(NonPhasedLowLevel):
             self.control_dt, *self.command, pos, yaw, data.site_xpos[self._foot_sites], standing
         )
         return self.ref_error
-
-    def move_ee_target(self, ee_delta: np.ndarray) -> None:
-        """Add an EE delta (heading frame) to the target, kept in the reach set."""
-        rel, d = self.ee_rel, np.asarray(ee_delta, dtype=float)
-        p = clip_to_reach(rel.translation + d[:3], self._shoulder, self.reach)
-        self.ee_rel = pin.SE3(pin.exp3(d[3:]) @ rel.rotation, p)
 
     def observe(self, data: mujoco.MjData, clock: np.ndarray | None = None) -> np.ndarray:
         """Return the policy observation of ``data`` (``data`` forwarded or just stepped).
@@ -220,12 +203,6 @@ class RLLowLevel(NonPhasedLowLevel):
             data.ctrl[self._act_arm] = self.default[12:] + ACTION_SCALE * a[12:18]
             return True
         return self._ik_tick(data)
-
-    def ramp_gripper(self, data: mujoco.MjData, goal: float, k: int) -> None:
-        """Move the gripper target toward ``goal`` for ``k`` physics steps."""
-        step = GRIPPER_SPEED * k * self.physics_dt
-        self._grip_target += float(np.clip(goal - self._grip_target, -step, step))
-        data.ctrl[self._act_grip] = self._grip_target
 
     def targets_to_action(self, targets: np.ndarray) -> np.ndarray:
         """Return the normalized action of joint targets (12 or 18,) [rad]."""
