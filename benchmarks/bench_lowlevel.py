@@ -26,8 +26,13 @@ from hlc.lowlevel.benchmark import measure  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SETTINGS = (
-    ("kinematic (default: 20 Hz IK, 5 ms physics)", "kinematic", {}),
-    ("kinematic, 10 Hz IK", "kinematic", {"ik_dt": 0.1, "ik_correction": 1.0}),
+    ("kinematic (default: 10 Hz IK, contact-free physics skipped)", "kinematic", {}),
+    ("kinematic, physics every step", "kinematic", {"skip_free_physics": False}),
+    (
+        "kinematic, 20 Hz IK, physics every step",
+        "kinematic",
+        {"ik_dt": 0.05, "ik_correction": 0.8, "skip_free_physics": False},
+    ),
     ("qp (2 ms physics, QP every step)", "qp", {}),
     ("qp, QP every 2nd step", "qp", {"decimation": 2}),
 )

@@ -1,6 +1,6 @@
 """KinematicLowLevel: ideal whole-body tracking from wbc_qp's differential IK.
 
-For fast, cheap high-level training. At ``ik_dt`` (20 Hz by default) a
+For fast, cheap high-level training. At ``ik_dt`` (10 Hz by default) a
 :class:`wbc_qp.DifferentialIKQP` over the floating-base model solves for the
 whole-body velocity with these tasks (base rows in the heading frame
 ``[fwd, lat, z, roll, pitch, yaw]``):
@@ -27,10 +27,15 @@ configuration and the command frame is kept near the base, so nothing winds up. 
 gripper servo ramps at 3 rad/s toward open or closed under a 6 N m cap;
 gripper-object contact is simulated.
 
-Cost per 0.1 s step (CPU, this machine): ~1.3 ms at the default 20 Hz IK and a 5 ms
-physics step, of which ~0.5 ms physics (more with contacts: the solver then iterates);
-``python -m hlc.lowlevel.benchmark`` measures it and the tracking errors for other
-settings (``physics_dt=0.01`` halves the physics, see :class:`KinematicConfig`).
+Where no robot geom can touch anything and the object rests on its support
+(:mod:`hlc.lowlevel.contact_free`, checked per servo interval with MuJoCo's collision
+detection at inflated margins), and the gripper is still, the physics is skipped: the
+joints are set to the ramp's end, which is what the ideal servos reach.
+
+Cost per 0.1 s step (CPU, this machine): ~0.4 ms at the default 10 Hz IK with the
+physics skipped, ~1 ms with it (5 ms physics step; more with contacts: the solver then
+iterates); ``python -m hlc.lowlevel.benchmark`` measures it and the tracking errors for
+other settings (``physics_dt=0.01`` halves the physics, see :class:`KinematicConfig`).
 """
 
 from __future__ import annotations
@@ -44,6 +49,7 @@ import pinocchio as pin
 
 from hlc.lowlevel.base import LowLevel, LowLevelCommand, LowLevelStatus
 from hlc.lowlevel.command_frame import CommandFrame, rx, ry, rz, ypr
+from hlc.lowlevel.contact_free import ContactFreeCheck
 from hlc.lowlevel.kinematic_config import KinematicConfig
 from hlc.lowlevel.registry import register
 from robots.b1z1 import constants as c
@@ -66,6 +72,10 @@ from wbc_qp import (
 )
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: Gripper joint speed in [rad/s] below which it counts as settled (physics may be
+#: skipped and the joint is held): its servo then creeps the last ~0.015 rad to the target
+#: with a ~0.3 s time constant (joint friction loss 1 N m against kp 20 N m/rad).
+GRIPPER_REST_SPEED = 0.05
 
 
 class _KinematicsModel(RobotModel):
@@ -221,6 +231,13 @@ class KinematicLowLevel(LowLevel):
         self._grip_vadr = int(m.joint(c.GRIPPER_JOINT).dofadr[0])
         self._grip_actadr = int(m.actuator_actadr[self._grip_act])
         self._bind_readouts(scene)
+        lo, hi = m.actuator_actrange[self._grip_act]
+        self._grip_range = (float(lo), float(hi))
+        self._free_check = (
+            ContactFreeCheck(m, self._base_body, self.cfg.free_margin)
+            if self.cfg.skip_free_physics
+            else None
+        )
         # fallen() runs at the end of step() and again in the caller, at the same base
         # position: remember the last point query (one terrain query instead of two)
         self._height_at = _LastPointHeight(scene.info.terrain.height_at)
@@ -612,6 +629,48 @@ class KinematicLowLevel(LowLevel):
         self.q = pin.integrate(robot.model, self.q, v * dt)
         return True
 
+    def _skip_physics(
+        self, data: mujoco.MjData, nxt: np.ndarray, vel: np.ndarray, dt: float
+    ) -> bool:
+        """Run one servo interval without physics if nothing can touch (see ContactFreeCheck).
+
+        Then the servo joints are set to the ramp's end ``nxt`` at velocity ``vel`` (what
+        the stiff servos reach with no contact), the activations as the physics would
+        leave them, and the time advances by ``dt``. The gripper must be settled (its
+        target at the end the command drives it to, the joint still): its torque-capped,
+        damped servo is not ideal, so while it moves the physics runs. Returns False
+        (``data`` unchanged) when the physics must run: the caller steps.
+        """
+        check = self._free_check
+        if check is None or abs(data.qvel[self._grip_vadr]) > GRIPPER_REST_SPEED:
+            return False
+        grip_act, (lo, hi) = float(data.act[self._grip_actadr]), self._grip_range
+        if not (grip_act == (hi if data.ctrl[self._grip_act] > 0 else lo)):
+            return False
+        if not check.at_rest(data):
+            return False
+        m, qpos = self._model, data.qpos
+        p0 = data.geom_xpos[check.robot]  # a copy (fancy indexing)
+        start = qpos[self._qadr_s].copy()
+        qpos[self._qadr_s] = nxt
+        mujoco.mj_kinematics(m, data)
+        margins = check.margins(p0, data.geom_xpos[check.robot])
+        if check.touching(data, margins):
+            qpos[self._qadr_s] = start
+            return False
+        qpos[self._qadr_s] = start
+        mujoco.mj_kinematics(m, data)
+        if check.touching(data, margins):
+            return False
+        qpos[self._qadr_s] = nxt
+        mujoco.mj_kinematics(m, data)  # the next interval's check starts from here
+        data.qvel[self._vadr_s] = vel
+        data.qvel[self._grip_vadr] = 0.0
+        data.ctrl[self._act_ids] = vel
+        data.act[self._actadr] = nxt + self._lag * vel
+        data.time += dt
+        return True
+
     def step(
         self, data: mujoco.MjData, command: LowLevelCommand, duration: float
     ) -> LowLevelStatus:
@@ -626,6 +685,7 @@ class KinematicLowLevel(LowLevel):
         start = self._servo_q
         nxt = start.copy()
         resyncs = 0
+        skipped = 0
         self._query_ahead(command, n)
         while done < n:
             k = min(self._k, n - done)
@@ -636,9 +696,12 @@ class KinematicLowLevel(LowLevel):
                 failures += 1
             self._servo_targets(self.q, nxt)
             vel = (nxt - start) / dt
-            data.ctrl[self._act_ids] = vel
-            data.act[self._actadr] = start + self._lag * vel
-            mujoco.mj_step(m, data, k)
+            if self._skip_physics(data, nxt, vel, dt):
+                skipped += k
+            else:
+                data.ctrl[self._act_ids] = vel
+                data.act[self._actadr] = start + self._lag * vel
+                mujoco.mj_step(m, data, k)
             start[:] = nxt
             done += k
         # the ramp ends at the last target (drop the lag offset, hold still)
@@ -646,7 +709,12 @@ class KinematicLowLevel(LowLevel):
         data.ctrl[self._act_ids] = 0.0
         mujoco.mj_forward(m, data)
         self._ik_failures += failures
-        info = {"ik_failures": failures, "resyncs": resyncs, "walking": self._walking}
+        info = {
+            "ik_failures": failures,
+            "resyncs": resyncs,
+            "walking": self._walking,
+            "physics_skipped": skipped,
+        }
         return self._end_step(data, info, "ik_failed" if failures else "")
 
     def ee_target(self) -> tuple[np.ndarray, np.ndarray]:

@@ -28,16 +28,17 @@ class KinematicConfig:
     servo_frequency: float = 80.0
     """Natural frequency in [rad/s] of the joint servos (the scene's ``servo_bandwidth``
     is ``servo_frequency * physics_dt``, which must stay in (0, 1])."""
-    ik_dt: float = 0.05
+    ik_dt: float = 0.1
     """Period in [s] of the differential-IK update (a multiple of ``physics_dt``):
-    20 Hz, two updates per 0.1 s high-level step. Measured per 0.1 s step (CPU time,
-    this 2-core machine, no contacts but the feet): 0.9 ms at 10 Hz (with
-    ``ik_correction=1``), 1.3 ms at 20 Hz, 2.0 ms at 40 Hz, 2.3 ms at 50 Hz; EE errors
-    after a 2 cm + 2 cm step: 0.7, 0.4, 0.07 and 0.8 mm after 0.1 s, < 0.1 mm after
-    0.5 s."""
-    ik_correction: float = 0.8
+    10 Hz, one update per 0.1 s high-level step (the EE target changes once per step).
+    ``python -m hlc.lowlevel.benchmark kinematic --set ik_dt=...`` measures the cost per
+    0.1 s step and the EE error after a 2 cm + 2 cm step (this machine, no contacts but
+    the feet, physics skipped): 0.4 ms and 0.8 mm after 0.1 s at 10 Hz, 0.7 ms and 1.3 mm
+    at 20 Hz (with ``ik_correction`` 0.8); < 0.1 mm after 0.5 s either way."""
+    ik_correction: float = 1.0
     """Fraction of the EE, base and feet task errors corrected per IK update (the
-    tasks' error gain is ``ik_correction / ik_dt`` in [1/s])."""
+    tasks' error gain is ``ik_correction / ik_dt`` in [1/s]); 1 at 10 Hz (0.8 leaves
+    6 mm of a 2 cm + 2 cm step after 0.1 s)."""
     posture_gain: float = 2.0
     """Error gain in [1/s] of the posture task."""
     ee_weight: tuple[float, ...] = (30.0, 30.0, 30.0, 3.0, 3.0, 3.0)
@@ -66,6 +67,13 @@ class KinematicConfig:
     reach_locked: ReachSet = ReachSet(_QP.reach_radius_locked, _QP.reach_height_locked)
     """Arm-only reach set (``non_full_body``), the qp backend's."""
 
+    skip_free_physics: bool = True
+    """Skip MuJoCo's physics over servo intervals where no robot geom can touch anything
+    and the object rests on its support (:mod:`hlc.lowlevel.contact_free`): the ideal
+    servos then only follow their ramps, which is set directly (~20x cheaper)."""
+    free_margin: float = 0.02
+    """Clearance in [m] beyond the motion bound below which the physics runs."""
+
     resync_tolerance: tuple[float, float] = (0.02, 0.1)
     """Servo lag in [m] (base position) and [rad] (other joints) beyond which the IK
     restarts from the measured configuration (see :meth:`KinematicLowLevel._resync`)."""
@@ -77,6 +85,8 @@ class KinematicConfig:
     def __post_init__(self) -> None:
         if not (0 < self.ik_correction <= 1):
             raise ValueError(f"ik_correction must be in (0, 1]; got {self.ik_correction}")
+        if not (np.isfinite(self.free_margin) and self.free_margin >= 0):
+            raise ValueError(f"free_margin must be finite and >= 0; got {self.free_margin}")
         for name in ("physics_dt", "ik_dt", "posture_gain", "base_height", "servo_frequency"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):

@@ -443,7 +443,8 @@ def test_kinematic_walking_queries_the_terrain_once_per_step(kinematic):
             ll.step(data, LowLevelCommand(np.zeros(6), 0.3, 0.2, 0.0), 0.1)
     finally:
         del ll._ground
-    assert calls == [8] * 5  # both IK updates' feet in one query
+    updates = -(-round(0.1 / ll.physics_dt) // ll._k)  # IK updates per 0.1 s step
+    assert calls == [4 * updates] * 5  # every IK update's feet in one query
 
 
 def test_benchmark_reports_cost_and_accuracy():

@@ -7,6 +7,7 @@ along z; sizes are MuJoCo sizes in [m] (radii, half extents, half lengths).
 from __future__ import annotations
 
 import math
+import weakref
 
 import numpy as np
 from scipy.spatial import ConvexHull
@@ -196,33 +197,39 @@ def sample_hull(hull: ConvexHull, n: int, rng: np.random.Generator) -> np.ndarra
     return (1.0 - s) * a + s * (1.0 - t) * b + s * t * c
 
 
-def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distances (n, T) from points (n, 1, 3) to segments a-b (T, 3)."""
-    ab = b - a
-    t = np.clip(np.einsum("ntk,tk->nt", p - a, ab) / np.einsum("tk,tk->t", ab, ab), 0.0, 1.0)
-    return np.linalg.norm(p - a - t[..., None] * ab, axis=2)
+#: Per-hull constants of :func:`hull_sdf` (corners, edges, in-triangle normals).
+_HULL_QUERY: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def hull_sdf(hull: ConvexHull, points: np.ndarray, chunk: int = 2048) -> np.ndarray:
+def _hull_query(hull: ConvexHull) -> tuple[np.ndarray, ...]:
+    got = _HULL_QUERY.get(hull)
+    if got is None:
+        tri = hull.points[hull.simplices]
+        a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+        normal = np.cross(b - a, c - a)
+        corners = np.stack([a, b, c])  # (3, T, 3): each edge's start u
+        edges = np.stack([b - a, c - b, a - c])  # (3, T, 3): v - u
+        # (v - u) x (q - u) . n >= 0  <=>  (q - u) . (n x (v - u)) >= 0
+        inward = np.cross(normal[None], edges)
+        got = (hull.equations, corners, edges, inward, (edges * edges).sum(axis=2))
+        _HULL_QUERY[hull] = got
+    return got
+
+
+def hull_sdf(hull: ConvexHull, points: np.ndarray, chunk: int = 512) -> np.ndarray:
     """Return the exact signed distance in [m] of points (n, 3) to a convex hull."""
-    eq = hull.equations
-    tri = hull.points[hull.simplices]
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    normal = np.cross(b - a, c - a)
+    eq, corners, edges, inward, length2 = _hull_query(hull)
     out = np.empty(len(points))
     for start in range(0, len(points), chunk):
         p = points[start : start + chunk]
-        plane = p @ eq[:, :3].T + eq[:, 3]
+        plane = p @ eq[:, :3].T + eq[:, 3]  # (n, T): signed distance to each face's plane
         inside = plane.max(axis=1)
-        q = p[:, None, :]
+        d = p[:, None, None, :] - corners[None]  # (n, 3, T, 3)
         # Closest point: the projection when it falls in the triangle, else an edge.
-        in_tri = np.ones((len(p), len(tri)), dtype=bool)
-        for u, v in ((a, b), (b, c), (c, a)):
-            in_tri &= np.einsum("ntk,tk->nt", np.cross(v - u, q - u), normal) >= 0.0
-        face = np.abs(np.einsum("ntk,tk->nt", q - a, normal)) / np.linalg.norm(normal, axis=1)
-        edge = np.minimum.reduce(
-            [_segment_distance(q, a, b), _segment_distance(q, b, c), _segment_distance(q, c, a)]
-        )
-        dist = np.where(in_tri, face, edge).min(axis=1)
+        in_tri = (np.einsum("nktj,ktj->nkt", d, inward) >= 0.0).all(axis=1)
+        t = np.clip(np.einsum("nktj,ktj->nkt", d, edges) / length2, 0.0, 1.0)
+        gap = d - t[..., None] * edges
+        edge = np.sqrt((gap * gap).sum(axis=3)).min(axis=1)
+        dist = np.where(in_tri, np.abs(plane), edge).min(axis=1)
         out[start : start + chunk] = np.where(inside > 0.0, dist, inside)
     return out
