@@ -90,6 +90,36 @@ def test_resume_continues_iterations(tiny_run, tmp_path):
     assert len(cfg["resumed"]) == 1
 
 
+def test_init_checkpoint_starts_a_new_run_from_the_weights(tiny_run, tmp_path, capsys):
+    import torch
+
+    from hlc.algorithms import make_train_cfg
+    from hlc.training.run_config import load_run_config
+    from hlc.training.runner import HlcRunner
+    from hlc.training.train import init_from, make_env
+
+    ckpt = tiny_run / "latest.pt"
+    env_cfg, algo, _ = load_run_config(ckpt)
+    runner = HlcRunner(make_env(env_cfg), make_train_cfg(algo), None, progress=False)
+    init_from(runner, ckpt)
+    saved = torch.load(ckpt, weights_only=False)["actor_state_dict"]
+    mine = runner.alg._raw_actor.state_dict()
+    assert all(torch.equal(mine[k], saved[k]) for k in saved)
+    assert runner.current_learning_iteration == 0
+    # a new run on another backend, from the kinematic-trained weights
+    args = [*TINY_ENV, "--env.backend", "rl", "--algo.num-steps-per-env", "2"]
+    args += ["--iterations", "1", "--log-root", str(tmp_path), "--run-name", "ft"]
+    assert main(["train", *args, "--init-checkpoint", str(ckpt), "--no-progress"]) == 0
+    hist = json.loads((tmp_path / "ft" / "history.json").read_text())
+    assert [h["iteration"] for h in hist] == [0]
+    cfg = json.loads((tmp_path / "ft" / "config.json").read_text())
+    assert cfg["config"]["env"]["backend"] == "rl"
+    assert cfg["config"]["init_checkpoint"] == str(ckpt)
+    bad = ["train", "--init-checkpoint", str(ckpt), "--resume", str(tiny_run), "--no-progress"]
+    assert main(bad) == 2
+    assert "init_checkpoint" in capsys.readouterr().err
+
+
 def test_eval_writes_tables(tiny_run, tmp_path, capsys):
     out = tmp_path / "ev"
     args = [

@@ -54,6 +54,11 @@ class TrainConfig:
     resume: Path | None = None
     """A run folder (its ``latest.pt``) or checkpoint to continue: iterations and logs go on,
     with the run's saved env/algo config and seed (other options from the command line)."""
+    init_checkpoint: Path | None = None
+    """Start a new run from this checkpoint's networks and normalizers (actor with both
+    encoders, critic), not its optimizer state or iteration count: e.g. fine-tune a policy
+    trained on the ``kinematic`` backend on ``--env.backend rl``. The observation layout
+    must match (it does across the 9-D-command backends)."""
     progress: bool = True
     """Show the progress bar."""
 
@@ -65,6 +70,13 @@ class TrainConfig:
             raise ValueError(f"device must be 'cpu' or 'cuda[:N]'; got {self.device!r}")
         if self.resume is not None and not Path(self.resume).exists():
             raise ValueError(f"resume: {self.resume} does not exist")
+        if self.init_checkpoint is not None:
+            if self.resume is not None:
+                raise ValueError("init_checkpoint and resume exclude each other")
+            if self.method != "concurrent":
+                raise ValueError("init_checkpoint applies to method 'concurrent' only")
+            if not Path(self.init_checkpoint).is_file():
+                raise ValueError(f"init_checkpoint: no checkpoint file at {self.init_checkpoint}")
         if self.method == "two_stage" and self.ablation == "no_rec":
             raise ValueError("ablation 'no_rec' applies to method 'concurrent' only")
 
@@ -140,6 +152,20 @@ def make_env(env_cfg: EnvConfig, device: str = "cpu", **kwargs):
     return LocoManipEnv(env_cfg, device="cpu", **kwargs)
 
 
+def init_from(runner, checkpoint: Path, device: str = "cpu") -> None:
+    """Load ``checkpoint``'s actor (encoders, policy, normalizer) and critic into ``runner``.
+
+    The optimizers and the iteration count stay fresh (a new run, not a resume); a
+    checkpoint of another observation layout is refused (:meth:`HlcRunner.load`).
+    """
+    runner.load(
+        str(checkpoint),
+        load_cfg={"actor": True, "critic": True, "optimizer": False, "iteration": False},
+        map_location=device,
+    )
+    runner.current_learning_iteration = 0
+
+
 def run_train(cfg: TrainConfig, argv: list[str] | None = None) -> dict:
     """Train; returns a summary (run folder, checkpoint, wall time, last success rate)."""
     run_dir = _run_dir(cfg)
@@ -192,6 +218,8 @@ def run_train(cfg: TrainConfig, argv: list[str] | None = None) -> dict:
         runner = HlcRunner(env, make_train_cfg(cfg.algo), str(run_dir), cfg.device, cfg.progress)
         if cfg.resume is not None:
             runner.load(str(_checkpoint(cfg.resume)), map_location=cfg.device)
+        elif cfg.init_checkpoint is not None:
+            init_from(runner, Path(cfg.init_checkpoint), cfg.device)
         runner.learn(cfg.iterations)
         history = runner.logger.history
         summary = {
