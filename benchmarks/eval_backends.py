@@ -8,7 +8,8 @@ backend; ``hlc eval --backend <name>`` runs it unchanged on ``kinematic``, ``qp`
 
 writes ``benchmarks/results/eval_backends.json`` and ``.md`` (per-backend reports in
 ``runs/eval_backends/``; ``--reuse kinematic qp`` takes those backends' existing reports
-instead of evaluating again).
+instead of evaluating again). ``--checkpoint`` evaluates another policy (for example one
+fine-tuned on ``rl`` with ``hlc train --init-checkpoint``), ``--name`` names its files.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hlc.cli import main as hlc  # noqa: E402
 from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
+from hlc.training.run_config import load_run_config  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 BACKENDS = ("kinematic", "qp", "rl", "qp+rl")
@@ -56,8 +58,9 @@ def main() -> None:
     parser.add_argument(
         "--reuse", nargs="*", default=[], choices=BACKENDS, help="use these backends' reports"
     )
+    parser.add_argument("--name", default="eval_backends", help="results file stem")
     args = parser.parse_args()
-    out = Path("runs") / "eval_backends"
+    out = Path("runs") / args.name
     rows = []
     for name in args.backends:
         stem = name.replace("+", "_")
@@ -90,15 +93,16 @@ def main() -> None:
         print(name, f"{100 * r['success']:.1f} %", r["ci95"], r["outcomes"], flush=True)
     command = "python benchmarks/eval_backends.py " + " ".join(sys.argv[1:])
     machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "load": os.getloadavg()}
+    trained_on = load_run_config(Path(args.checkpoint))[0].backend
     atomic_write_json(
-        RESULTS / "eval_backends.json",
+        RESULTS / f"{args.name}.json",
         {"command": command, "machine": machine, "role": args.role, "rows": rows},
     )
     md = [
         "# The shipped high-level policy on each low level",
         "",
         f"`{command}` on {machine['platform']}, {machine['cpus']} CPUs. The {args.role} of "
-        f"`{args.checkpoint}` (trained on `kinematic`) evaluated with `hlc eval --backend "
+        f"`{args.checkpoint}` (trained on `{trained_on}`) evaluated with `hlc eval --backend "
         f"<name>` on the same seeded protocol ({args.episodes_per_category} episodes per "
         "category, terrains cycled, starts 0.1/0.3/0.5 m, tables 0-0.6 m).",
         "",
@@ -112,7 +116,7 @@ def main() -> None:
             f"| {r['backend']} | {100 * r['success']:.1f} ({100 * lo:.1f}-{100 * hi:.1f}) | "
             f"{100 * r['lifted']:.1f} | {r['n']} | {oc} | {r['wall_s']:.0f} |"
         )
-    atomic_write_bytes(RESULTS / "eval_backends.md", ("\n".join(md) + "\n").encode())
+    atomic_write_bytes(RESULTS / f"{args.name}.md", ("\n".join(md) + "\n").encode())
 
 
 if __name__ == "__main__":

@@ -31,9 +31,9 @@ class TrainConfig:
     """The environment (backend, number of envs, randomization, rewards)."""
     algo: TeacherStudentConfig = field(default_factory=TeacherStudentConfig)
     """PPO, L_rec and network hyper-parameters."""
-    iterations: int = 1000
+    iterations: int = 2601
     """Learning iterations (each: ``algo.num_steps_per_env`` steps of every env); the
-    default is the shipped policy's budget (768k env-steps, ~53 min on 2 CPUs)."""
+    default is the shipped policy's budget (2.0M env-steps, ~59 min on 2 CPUs)."""
     seed: int = 0
     """Seeds torch, the environment and the algorithm (overrides env.seed and algo.seed)."""
     device: str = "cpu"

@@ -50,7 +50,7 @@ def _run(role: str, episodes: int) -> list[dict]:
 
 # Two seeded episodes per category on the plane, tables 0.15-0.45 m, starts 0.1/0.3 m. An
 # untrained policy moves ~1 object in 12 (random actions: ~6 %); measured here: teacher
-# 9 of 12, student 10 of 12.
+# 12 of 12, student 12 of 12 (the previous, shorter-trained policy: 9 and 10).
 # The bounds leave room for floating-point differences between machines (contact-rich
 # episodes diverge), not for a broken policy.
 
@@ -58,10 +58,10 @@ def _run(role: str, episodes: int) -> list[dict]:
 def test_shipped_teacher_moves_objects():
     episodes = _run("teacher", 12)
     assert len(episodes) == 12
-    assert sum(e["success"] for e in episodes) >= 5, [e["outcome"] for e in episodes]
+    assert sum(e["success"] for e in episodes) >= 9, [e["outcome"] for e in episodes]
 
 
 def test_shipped_student_moves_objects_from_its_cameras():
     episodes = _run("student", 12)
     assert len(episodes) == 12 and all(e["role"] == "student" for e in episodes)
-    assert sum(e["success"] for e in episodes) >= 4, [e["outcome"] for e in episodes]
+    assert sum(e["success"] for e in episodes) >= 8, [e["outcome"] for e in episodes]
