@@ -2,8 +2,10 @@
 
 Rows (each measured in this one run, side by side):
 - rollout only (policy inference + env step), per backend and group mix: ``kinematic``
-  teacher group only, the default mix (25 % students with perception), students only;
-  ``qp`` teacher group;
+  teacher group only, the default mix (25 % students with perception), students only,
+  each with a freshly initialized policy (the start of training); the teacher group and
+  the default mix with the shipped trained policy (later in training: the kinematic low
+  level then skips the physics where nothing can touch); ``qp`` teacher group;
 - end to end (rollout + PPO update + L_rec) with the default training config.
 
 Usage: ``python benchmarks/bench_train.py [--quick]``; writes
@@ -29,10 +31,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from hlc.algorithms import TeacherStudentConfig, make_train_cfg  # noqa: E402
 from hlc.env import EnvConfig  # noqa: E402
 from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
+from hlc.training.evaluate import load_policy  # noqa: E402
+from hlc.training.run_config import load_run_config  # noqa: E402
 from hlc.training.runner import HlcRunner  # noqa: E402
 from hlc.training.train import make_env  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
+SHIPPED = Path(__file__).resolve().parents[1] / "hlc" / "assets" / "policy" / "latest.pt"
 
 
 def _cpu_time(env) -> float:
@@ -41,12 +46,20 @@ def _cpu_time(env) -> float:
     return time.process_time() + workers
 
 
-def _rollout(env_cfg: EnvConfig, steps: int) -> tuple[float, float]:
-    """Return env-steps per second of wall time and per second of CPU time (all processes)."""
+def _rollout(env_cfg: EnvConfig, steps: int, checkpoint: Path | None = None) -> tuple[float, float]:
+    """Return env-steps per second of wall time and per second of CPU time (all processes).
+
+    The policy is a freshly initialized one (as at the start of training: its random
+    actions toggle the gripper, so the kinematic low level rarely skips the physics) or,
+    with ``checkpoint``, a trained one (as later in training).
+    """
     env = make_env(env_cfg)
     torch.manual_seed(0)
-    runner = HlcRunner(env, make_train_cfg(TeacherStudentConfig()), None, progress=False)
-    policy = runner.get_inference_policy()
+    if checkpoint is None:
+        runner = HlcRunner(env, make_train_cfg(TeacherStudentConfig()), None, progress=False)
+        policy = runner.get_inference_policy()
+    else:
+        policy = load_policy(checkpoint, env, load_run_config(checkpoint)[1])
     obs = env.get_observations()
     with torch.inference_mode():
         for _ in range(3):  # warm-up
@@ -88,19 +101,28 @@ def main() -> None:
     base = EnvConfig(num_envs=32, workers=w, pool_size=18)
     load_start = os.getloadavg()
     rows = []
-    for name, cfg, n in (
-        ("kinematic, teacher group only", dataclasses.replace(base, teacher_fraction=1.0), steps),
-        ("kinematic, default mix (25 % students)", base, steps),
-        ("kinematic, student group only", dataclasses.replace(base, teacher_fraction=0.0), steps),
+    teachers = dataclasses.replace(base, teacher_fraction=1.0)
+    for name, cfg, n, checkpoint in (
+        ("kinematic, teacher group only", teachers, steps, None),
+        ("kinematic, default mix (25 % students)", base, steps, None),
+        (
+            "kinematic, student group only",
+            dataclasses.replace(base, teacher_fraction=0.0),
+            steps,
+            None,
+        ),
+        ("kinematic, teacher group only, shipped policy", teachers, 3 * steps, SHIPPED),
+        ("kinematic, default mix, shipped policy", base, 3 * steps, SHIPPED),
         (
             "qp, teacher group only",
             dataclasses.replace(
                 base, backend="qp", num_envs=4, workers=min(w, 4), teacher_fraction=1.0
             ),
             max(2, steps // 10),
+            None,
         ),
     ):
-        sps, cps = _rollout(cfg, n)
+        sps, cps = _rollout(cfg, n, checkpoint)
         rows.append(
             {
                 "row": f"rollout: {name}",

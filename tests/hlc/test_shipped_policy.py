@@ -9,11 +9,14 @@ from hlc.training.evaluate import load_policy
 from hlc.training.run_config import load_run_config
 from hlc.training.train import make_env
 
-POLICY = Path(__file__).resolve().parents[2] / "hlc" / "assets" / "policy" / "latest.pt"
+ASSETS = Path(__file__).resolve().parents[2] / "hlc" / "assets"
+POLICY = ASSETS / "policy" / "latest.pt"
+#: fine-tuned on the ``rl`` low level from POLICY (hlc/assets/policy_rl/README.md)
+POLICY_RL = ASSETS / "policy_rl" / "latest.pt"
 
 
-def _run(role: str, episodes: int) -> list[dict]:
-    env_cfg, algo, _ = load_run_config(POLICY)
+def _run(role: str, episodes: int, checkpoint: Path = POLICY) -> list[dict]:
+    env_cfg, algo, _ = load_run_config(checkpoint)
     env_cfg = env_cfg.__class__(
         **{
             **env_cfg.__dict__,
@@ -32,7 +35,7 @@ def _run(role: str, episodes: int) -> list[dict]:
         seed=3,
     )
     env = make_env(env_cfg, sampler=EvalSampler(protocol))
-    policy = load_policy(POLICY, env, algo)
+    policy = load_policy(checkpoint, env, algo)
     obs = env.get_observations()
     done: dict[int, dict] = {}
     with torch.inference_mode():
@@ -65,3 +68,13 @@ def test_shipped_student_moves_objects_from_its_cameras():
     episodes = _run("student", 12)
     assert len(episodes) == 12 and all(e["role"] == "student" for e in episodes)
     assert sum(e["success"] for e in episodes) >= 8, [e["outcome"] for e in episodes]
+
+
+def test_shipped_rl_student_moves_objects_on_the_learned_low_level():
+    # the same 12 episodes on the rl backend (its config's): measured 10 of 12; the
+    # kinematic-trained policy it started from moves 10 % of its objects on rl
+    # (benchmarks/results/eval_backends.md), mostly falling
+    episodes = _run("student", 12, POLICY_RL)
+    assert load_run_config(POLICY_RL)[0].backend == "rl"
+    assert len(episodes) == 12
+    assert sum(e["success"] for e in episodes) >= 6, [e["outcome"] for e in episodes]
