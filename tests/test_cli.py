@@ -172,6 +172,10 @@ def test_cli_rejects_bad_input(tmp_path, capsys):
     assert "num_envs" in capsys.readouterr().err
     assert main(["eval", "--checkpoint", str(tmp_path / "missing.pt")]) == 2
     assert "checkpoint" in capsys.readouterr().err
+    assert main(["eval", "--qp-decimation", "0", "--out", str(tmp_path / "e")]) == 2
+    assert "qp_decimation" in capsys.readouterr().err
+    assert main(["train", "--env.qp-decimation", "2", "--log-root", str(tmp_path)]) == 2
+    assert "qp_decimation is only used" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
 
 

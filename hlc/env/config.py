@@ -66,6 +66,10 @@ class EnvConfig:
     lowlevel_checkpoint: str = ""
     """Learned low-level policy for the ``rl`` and ``qp+rl`` backends (a ``hlc
     train-lowlevel`` ``policy.pt``); empty: the shipped ``hlc/assets/locomotion/legs.pt``."""
+    qp_decimation: int = 1
+    """``qp`` backend only: the QP ticks every this many 2 ms physics steps (1-4; the
+    torques are held in between). 2 halves the cost per step (``benchmarks/results/
+    lowlevel.md``); 1 is the reference setting."""
     non_full_body: bool = False
     """Ablation: the low level locks base height and pitch."""
     seed: int = 0
@@ -127,6 +131,11 @@ class EnvConfig:
                 )
             if not Path(self.lowlevel_checkpoint).is_file():
                 raise ValueError(f"lowlevel_checkpoint: no file at {self.lowlevel_checkpoint}")
+        check_int("qp_decimation", self.qp_decimation, 1, 4)
+        if self.qp_decimation != 1 and self.backend != "qp":
+            raise ValueError(
+                f"qp_decimation is only used by the 'qp' backend; backend is {self.backend!r}"
+            )
         check_seed("seed", self.seed)
         check_range("control_dt", self.control_dt, 0.02, 0.5)
         check_int("episode_steps", self.episode_steps, 1, 100_000)

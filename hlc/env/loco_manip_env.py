@@ -167,7 +167,9 @@ class LocoManipEnv(VecEnv):
         self.perception = bool(perception)
         self._rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 1]))
 
-        ll_cfg = {"checkpoint": cfg.lowlevel_checkpoint} if cfg.lowlevel_checkpoint else {}
+        ll_cfg: dict = {"checkpoint": cfg.lowlevel_checkpoint} if cfg.lowlevel_checkpoint else {}
+        if cfg.backend == "qp":
+            ll_cfg["decimation"] = cfg.qp_decimation
         self.slots = [_EnvSlot(make_lowlevel(cfg.backend, **ll_cfg)) for _ in range(self.num_envs)]
         self.physics_dt = self.slots[0].backend.physics_dt
         self.num_actions = int(self.slots[0].backend.action_dim)

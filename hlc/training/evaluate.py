@@ -33,6 +33,8 @@ class EvalConfig:
     """Low level to evaluate on (default: the one the policy was trained on)."""
     lowlevel_checkpoint: str = ""
     """Learned low-level policy for ``--backend rl`` / ``qp+rl`` (default: the shipped one)."""
+    qp_decimation: int | None = None
+    """``--backend qp``: the QP every this many physics steps (1-4; default: the run's)."""
     role: Role = "student"
     """Which policy acts: the deployable ``student`` (cameras) or the ``teacher``."""
     num_envs: int = 8
@@ -55,6 +57,8 @@ class EvalConfig:
             raise ValueError(f"checkpoint: no {CONFIG_FILE} next to {self.checkpoint}")
         check_int("num_envs", self.num_envs, 1, 4096)
         check_int("workers", self.workers, 1, 256)
+        if self.qp_decimation is not None:
+            check_int("qp_decimation", self.qp_decimation, 1, 4)
 
 
 def load_policy(checkpoint: Path, env, algo: TeacherStudentConfig, device: str = "cpu"):
@@ -70,12 +74,14 @@ def load_policy(checkpoint: Path, env, algo: TeacherStudentConfig, device: str =
 def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
     """Run the protocol; write and return the report."""
     env_cfg, algo, record = load_run_config(cfg.checkpoint)
+    backend = cfg.backend or env_cfg.backend
     env_cfg = dataclasses.replace(
         env_cfg,
         num_envs=cfg.num_envs,
         workers=min(cfg.workers, cfg.num_envs),
-        backend=cfg.backend or env_cfg.backend,
+        backend=backend,
         lowlevel_checkpoint=cfg.lowlevel_checkpoint or env_cfg.lowlevel_checkpoint,
+        qp_decimation=cfg.qp_decimation or (env_cfg.qp_decimation if backend == "qp" else 1),
         teacher_fraction=1.0 if cfg.role == "teacher" else 0.0,
         terrains=tuple(dict.fromkeys(env_cfg.terrains + cfg.protocol.terrains)),
         categories=tuple(dict.fromkeys(env_cfg.categories + cfg.protocol.categories)),

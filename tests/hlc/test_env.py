@@ -204,3 +204,16 @@ def test_learned_lowlevel_checkpoint_reaches_the_backend():
         EnvConfig(lowlevel_checkpoint=ckpt)
     with pytest.raises(ValueError, match="lowlevel_checkpoint: no file"):
         EnvConfig(backend="rl", lowlevel_checkpoint="missing.pt")
+
+
+def test_qp_decimation_reaches_the_backend():
+    small = {**SMALL, "num_envs": 1, "workers": 1}
+    cfg = EnvConfig(**small, backend="qp", qp_decimation=4, episode_steps=2)
+    env = LocoManipEnv(cfg, perception=False)
+    assert env.slots[0].backend.decimation == 4
+    obs, rew, *_ = env.step(torch.zeros(1, env.num_actions))
+    assert torch.isfinite(obs["proprio"]).all() and torch.isfinite(rew).all()
+    with pytest.raises(ValueError, match="qp_decimation"):
+        EnvConfig(backend="qp", qp_decimation=5)
+    with pytest.raises(ValueError, match="qp_decimation is only used by the 'qp' backend"):
+        EnvConfig(qp_decimation=2)
