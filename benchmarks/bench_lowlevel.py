@@ -35,6 +35,7 @@ SETTINGS = (
     ),
     ("qp (2 ms physics, QP every step)", "qp", {}),
     ("qp, QP every 2nd step", "qp", {"decimation": 2}),
+    ("qp, QP every 4th step (hlc train --env.qp-decimation 4)", "qp", {"decimation": 4}),
 )
 
 

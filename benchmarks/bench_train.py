@@ -5,7 +5,8 @@ Rows (each measured in this one run, side by side):
   teacher group only, the default mix (25 % students with perception), students only,
   each with a freshly initialized policy (the start of training); the teacher group and
   the default mix with the shipped trained policy (later in training: the kinematic low
-  level then skips the physics where nothing can touch); ``qp`` teacher group;
+  level then skips the physics where nothing can touch); ``qp`` teacher group, with the
+  QP every physics step (the reference) and every 4th (``--env.qp-decimation 4``);
 - end to end (rollout + PPO update + L_rec) with the default training config.
 
 Usage: ``python benchmarks/bench_train.py [--quick]``; writes
@@ -119,6 +120,19 @@ def main() -> None:
                 base, backend="qp", num_envs=4, workers=min(w, 4), teacher_fraction=1.0
             ),
             max(2, steps // 10),
+            None,
+        ),
+        (
+            "qp, teacher group only, QP every 4th physics step",
+            dataclasses.replace(
+                base,
+                backend="qp",
+                qp_decimation=4,
+                num_envs=4,
+                workers=min(w, 4),
+                teacher_fraction=1.0,
+            ),
+            max(4, steps // 3),
             None,
         ),
     ):

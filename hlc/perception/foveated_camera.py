@@ -81,6 +81,20 @@ class FoveatedCamera:
         self.two_pass = bool(np.all(model.geom_group[static] == GROUP_WORLD))
         """Cast in two passes (see the module); False casts every ray against every geom."""
         self._static_top: float | None = None
+        self._mask_key: bytes | None = None
+        self._mask = np.zeros(model.ngeom + 1, bool)
+
+    def _object_mask(self, geom_ids: np.ndarray) -> np.ndarray:
+        """Lookup (ngeom + 1,): entry ``g + 1`` is whether geom ``g`` (-1: no hit) is the object.
+
+        ``mask[geom + 1]`` is ``np.isin(geom, geom_ids)`` at a tenth of its cost.
+        """
+        key = np.asarray(geom_ids, np.int64).tobytes()
+        if key != self._mask_key:
+            self._mask[:] = False
+            self._mask[np.asarray(geom_ids, np.int64) + 1] = True
+            self._mask_key = key
+        return self._mask
 
     def points(
         self,
@@ -116,7 +130,7 @@ class FoveatedCamera:
             return self._window(data, pose, geom_ids, box, self._zoom(box)) @ rot.T + trans
         image = self._render(data, geom_ids)
         self.rays += image.depth.size
-        seen = np.isin(image.geom_id, geom_ids)
+        seen = self._object_mask(geom_ids)[image.geom_id + 1]
         box = self._box(seen, prior, rot, trans)
         if box is None:
             return np.zeros((0, 3))
@@ -166,7 +180,7 @@ class FoveatedCamera:
             )  # fmt: skip
             return geom, dist
         mujoco.mj_multiRay(m, data, pos, flat, RAYCAST_GROUPS, 0, -1, geom, dist, None, n, cutoff)
-        obj = np.flatnonzero(np.isin(geom, geom_ids))
+        obj = np.flatnonzero(self._object_mask(geom_ids)[geom + 1])
         if obj.size == 0:
             return geom, dist
         # a static geom can only come first where the ray passes below its top: the
@@ -256,7 +270,7 @@ class FoveatedCamera:
         geom, dist = self._cast(data, pose.pos, vec, cutoff, geom_ids)
         self.rays += nray
         depth = dist / norm
-        keep = np.isin(geom, geom_ids) & (depth >= cfg.near) & (depth <= cfg.far)
+        keep = self._object_mask(geom_ids)[geom + 1] & (depth >= cfg.near) & (depth <= cfg.far)
         if cfg.dropout > 0.0:
             keep &= self._rng.random(nray) >= cfg.dropout
         depth = depth[keep]
