@@ -9,6 +9,7 @@ collision at such a seam can return sideways normals that make a resting ball ro
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -107,7 +108,23 @@ class PaddedSurface:
     """Pads (m, 4) as (xmin, xmax, ymin, ymax) in [m]."""
 
     def __call__(self, x: float | np.ndarray, y: float | np.ndarray) -> float | np.ndarray:
-        """Return the height in [m] at (x, y) in [m]."""
+        """Return the height in [m] at (x, y) in [m].
+
+        The relief is evaluated only where a point is off every pad (a scalar point on a
+        pad, the common query next to the table, costs a few comparisons).
+        """
+        if np.ndim(x) == 0 and np.ndim(y) == 0:
+            xf, yf = float(x), float(y)
+            for xmin, xmax, ymin, ymax in self._rect_list:
+                if xmin <= xf <= xmax and ymin <= yf <= ymax:
+                    return 0.0
+            return float(self.relief(xf, yf))
         x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-        z = np.where(distance_to_pads(x, y, self.rects) <= 0.0, 0.0, self.relief(x, y))
-        return float(z) if z.ndim == 0 else z
+        on_pad = distance_to_pads(x, y, self.rects) <= 0.0
+        if on_pad.all():
+            return np.zeros(on_pad.shape)
+        return np.where(on_pad, 0.0, self.relief(x, y))
+
+    @functools.cached_property
+    def _rect_list(self) -> list[tuple[float, float, float, float]]:
+        return [tuple(float(v) for v in r) for r in self.rects]

@@ -204,3 +204,24 @@ def test_bad_input_raises_before_building(kwargs, match):
     with pytest.raises(ValueError, match=match):
         add_terrain(spec, **args)
     assert len(spec.geoms) == 0 and len(spec.hfields) == 0 and len(spec.meshes) == 0
+
+
+@pytest.mark.parametrize("terrain", ["heightfield", "trimesh"])
+def test_padded_surface_equals_relief_off_the_pads_and_zero_on_them(terrain):
+    """The scalar and all-on-pad fast paths give exactly the reference formula."""
+    from robots.scene.flat_patches import distance_to_pads
+
+    info, _, _ = _build(terrain)
+    surface = info.surface
+    rects = surface.rects
+    rng = np.random.default_rng(2)
+    corners = np.array([(r[i], r[j]) for r in rects for i in (0, 1) for j in (2, 3)])
+    xy = np.concatenate([_random_xy(rng, 200), corners, corners + 1e-9, corners - 1e-9])
+    x, y = xy[:, 0], xy[:, 1]
+    reference = np.where(distance_to_pads(x, y, rects) <= 0.0, 0.0, surface.relief(x, y))
+    scalar = np.array([surface(a, b) for a, b in xy])
+    assert np.array_equal(scalar, reference)
+    assert np.array_equal(surface(x, y), reference)
+    inside = xy[distance_to_pads(x, y, rects) <= 0.0]
+    assert len(inside) > 10
+    assert np.array_equal(surface(inside[:, 0], inside[:, 1]), np.zeros(len(inside)))
