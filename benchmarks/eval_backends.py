@@ -9,7 +9,8 @@ backend; ``hlc eval --backend <name>`` runs it unchanged on ``kinematic``, ``qp`
 writes ``benchmarks/results/eval_backends.json`` and ``.md`` (per-backend reports in
 ``runs/eval_backends/``; ``--reuse kinematic qp`` takes those backends' existing reports
 instead of evaluating again). ``--checkpoint`` evaluates another policy (for example one
-fine-tuned on ``rl`` with ``hlc train --init-checkpoint``), ``--name`` names its files.
+fine-tuned on ``rl`` with ``hlc train --init-checkpoint``), ``--name`` names its files,
+``--qp-decimation`` sets how often the ``qp`` backend's QP ticks.
 """
 
 from __future__ import annotations
@@ -59,6 +60,12 @@ def main() -> None:
         "--reuse", nargs="*", default=[], choices=BACKENDS, help="use these backends' reports"
     )
     parser.add_argument("--name", default="eval_backends", help="results file stem")
+    parser.add_argument(
+        "--qp-decimation",
+        type=int,
+        choices=(1, 2, 3, 4),
+        help="the qp backend's QP every N physics steps (default: the run's; 1 if not qp)",
+    )
     args = parser.parse_args()
     out = Path("runs") / args.name
     rows = []
@@ -85,6 +92,11 @@ def main() -> None:
                 "--name",
                 stem,
             ]
+            + (
+                ["--qp-decimation", str(args.qp_decimation)]
+                if name == "qp" and args.qp_decimation
+                else []
+            )
         )
         if rc != 0:
             raise SystemExit(f"evaluating on {name} failed ({rc})")
@@ -93,7 +105,14 @@ def main() -> None:
         print(name, f"{100 * r['success']:.1f} %", r["ci95"], r["outcomes"], flush=True)
     command = "python benchmarks/eval_backends.py " + " ".join(sys.argv[1:])
     machine = {"platform": platform.platform(), "cpus": os.cpu_count(), "load": os.getloadavg()}
-    trained_on = load_run_config(Path(args.checkpoint))[0].backend
+    run_env = load_run_config(Path(args.checkpoint))[0]
+    trained_on = run_env.backend
+    if trained_on == "qp":
+        trained_on += f", QP every {run_env.qp_decimation} physics steps"
+    qp_note = ""
+    if "qp" in args.backends:
+        dec = args.qp_decimation or (run_env.qp_decimation if run_env.backend == "qp" else 1)
+        qp_note = f" On `qp` the QP ticks every {dec} physics step(s) of 2 ms."
     atomic_write_json(
         RESULTS / f"{args.name}.json",
         {"command": command, "machine": machine, "role": args.role, "rows": rows},
@@ -104,7 +123,7 @@ def main() -> None:
         f"`{command}` on {machine['platform']}, {machine['cpus']} CPUs. The {args.role} of "
         f"`{args.checkpoint}` (trained on `{trained_on}`) evaluated with `hlc eval --backend "
         f"<name>` on the same seeded protocol ({args.episodes_per_category} episodes per "
-        "category, terrains cycled, starts 0.1/0.3/0.5 m, tables 0-0.6 m).",
+        f"category, terrains cycled, starts 0.1/0.3/0.5 m, tables 0-0.6 m).{qp_note}",
         "",
         "| backend | success % (95% CI) | lifted and held % | n | outcomes | wall s |",
         "|---|---|---|---|---|---|",
