@@ -41,8 +41,6 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pinocchio as pin
-import proxsuite
-import qpsolvers
 import tyro
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -56,8 +54,9 @@ from wbc_qp.constraints.point_contact import PointContact  # noqa: E402
 from wbc_qp.formulations import DifferentialIKQP  # noqa: E402
 from wbc_qp.formulations.qp_problem import QPProblem  # noqa: E402
 from wbc_qp.model import RobotModel  # noqa: E402
+from wbc_qp.solvers._proxsuite import proxsuite  # noqa: E402 (before qpsolvers: its build)
 from wbc_qp.solvers.proxqp_solver import ProxQPSolver  # noqa: E402
-from wbc_qp.solvers.qpsolvers_solver import QpsolversSolver  # noqa: E402
+from wbc_qp.solvers.qpsolvers_solver import QpsolversSolver, qpsolvers  # noqa: E402
 from wbc_qp.tasks.base_task import BaseTask  # noqa: E402
 from wbc_qp.tasks.frame_task import FrameTask  # noqa: E402
 from wbc_qp.tasks.posture_task import PostureTask  # noqa: E402

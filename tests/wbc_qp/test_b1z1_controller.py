@@ -112,3 +112,31 @@ def test_commands_are_clipped_or_rejected():
         ctl.set_command(ee_delta=np.zeros(3))
     with pytest.raises(ValueError, match=r"q must have shape \(26,\)"):
         ctl.compute(np.zeros(7), np.zeros(25))
+
+
+def test_fresh_controllers_from_one_state_give_bit_identical_torques():
+    """The same start and commands give the same numbers, run after run (seeds reproduce).
+
+    ProxSuite's AVX-512 build solves one QP slightly differently from run to run (its
+    vector loops meet its heap buffers at varying alignment); ``wbc_qp`` loads the
+    baseline build (``wbc_qp.solvers._proxsuite``). With the AVX-512 build about half of
+    these runs differ from the first in the last bits at the first walking tick.
+    """
+    from wbc_qp.solvers._proxsuite import DETERMINISTIC
+
+    assert DETERMINISTIC
+    model, data0 = _scene()
+    runs = []
+    for _ in range(10):
+        data = mujoco.MjData(model)
+        data.qpos[:], data.qvel[:] = data0.qpos, data0.qvel
+        mujoco.mj_forward(model, data)
+        wbc = B1Z1WholeBodyController(model)
+        wbc.controller.set_command(v_x=0.3, yaw_rate=0.2)
+        taus = []
+        for _ in range(20):
+            taus.append(wbc.step(data).tau.copy())
+            mujoco.mj_step(model, data)
+        runs.append(np.array(taus))
+    for taus in runs[1:]:
+        assert np.array_equal(taus, runs[0])

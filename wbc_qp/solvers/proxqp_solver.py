@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-import proxsuite
 
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.formulations.qp_problem import QPProblem
+from wbc_qp.solvers._proxsuite import proxsuite
 from wbc_qp.solvers.solution import QPSolution
 
 _INF = 1e20
