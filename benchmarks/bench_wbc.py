@@ -54,7 +54,7 @@ from wbc_qp.constraints.point_contact import PointContact  # noqa: E402
 from wbc_qp.formulations import DifferentialIKQP  # noqa: E402
 from wbc_qp.formulations.qp_problem import QPProblem  # noqa: E402
 from wbc_qp.model import RobotModel  # noqa: E402
-from wbc_qp.solvers._proxsuite import proxsuite  # noqa: E402 (before qpsolvers: its build)
+from wbc_qp.solvers._proxsuite import BUILD, proxsuite  # noqa: E402 (before qpsolvers)
 from wbc_qp.solvers.proxqp_solver import ProxQPSolver  # noqa: E402
 from wbc_qp.solvers.qpsolvers_solver import QpsolversSolver, qpsolvers  # noqa: E402
 from wbc_qp.tasks.base_task import BaseTask  # noqa: E402
@@ -554,7 +554,7 @@ def machine() -> dict:
         "python": platform.python_version(),
         "mujoco": mujoco.__version__,
         "pinocchio": pin.__version__,
-        "proxsuite": proxsuite.__version__,
+        "proxsuite": f"{proxsuite.__version__} ({BUILD.rsplit('.', 1)[-1]})",
         "numpy": np.__version__,
         "qpsolvers": qpsolvers.__version__,
         "daqp": daqp_version,
