@@ -68,8 +68,8 @@ class EnvConfig:
     train-lowlevel`` ``policy.pt``); empty: the shipped ``hlc/assets/locomotion/legs.pt``."""
     qp_decimation: int = 1
     """``qp`` backend only: the QP ticks every this many 2 ms physics steps (1-4; the
-    torques are held in between). 2 halves the cost per step (``benchmarks/results/
-    lowlevel.md``); 1 is the reference setting."""
+    torques are held in between). 2 halves the cost per step, 4 cuts it ~3.4x
+    (``benchmarks/results/lowlevel.md``); 1 is the reference setting."""
     non_full_body: bool = False
     """Ablation: the low level locks base height and pitch."""
     seed: int = 0

@@ -87,7 +87,7 @@ class FoveatedCamera:
     def _object_mask(self, geom_ids: np.ndarray) -> np.ndarray:
         """Lookup (ngeom + 1,): entry ``g + 1`` is whether geom ``g`` (-1: no hit) is the object.
 
-        ``mask[geom + 1]`` is ``np.isin(geom, geom_ids)`` at a tenth of its cost.
+        ``mask[geom + 1]`` is ``np.isin(geom, geom_ids)`` at about a seventh of its cost.
         """
         key = np.asarray(geom_ids, np.int64).tobytes()
         if key != self._mask_key:
