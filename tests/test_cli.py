@@ -85,6 +85,9 @@ def test_resume_continues_iterations(tiny_run, tmp_path):
     assert main(["train", "--resume", str(run), "--iterations", "1", "--no-progress"]) == 0
     hist = json.loads((run / "history.json").read_text())
     assert [h["iteration"] for h in hist] == [0, 1, 2]
+    # the step count and the training time go on from the run's, not from zero
+    assert [h["steps"] for h in hist] == [8, 16, 24]  # 2 envs x 4 steps per iteration
+    assert hist[2]["time_s"] > hist[1]["time_s"] > hist[0]["time_s"] > 0
     cfg = json.loads((run / "config.json").read_text())
     assert cfg["config"]["env"]["num_envs"] == 2  # the run's own config, not the defaults
     assert len(cfg["resumed"]) == 1

@@ -136,7 +136,13 @@ class HlcRunner(OnPolicyRunner):
         )
         self._past_history = []
         if old.log_dir is not None and (Path(old.log_dir) / "history.json").is_file():
-            self._past_history = json.loads((Path(old.log_dir) / "history.json").read_text())
+            past = json.loads((Path(old.log_dir) / "history.json").read_text())
+            it = self.current_learning_iteration
+            self._past_history = [r for r in past if r["iteration"] < it]
+        if self._past_history:  # a resumed run: steps and training time continue
+            last = self._past_history[-1]
+            self.logger.tot_timesteps = int(last.get("steps", 0))
+            self.logger.tot_time = float(last.get("time_s", 0.0))
         t0 = time.time()
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)

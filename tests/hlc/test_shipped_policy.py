@@ -83,13 +83,13 @@ def test_shipped_rl_student_moves_objects_on_the_learned_low_level():
 
 
 def test_shipped_qp_student_moves_objects_on_the_model_based_low_level():
-    # the first 6 of those episodes on the qp backend with the QP every 4th physics step
-    # (its config's): measured 5 of 6 in ~15 s (the kinematic-trained policy it started
-    # from: 3 of 6, all timeouts; an untrained one moves ~6 %). The bound guards a broken
+    # the same 12 episodes on the qp backend with the QP every 4th physics step (its
+    # config's): measured 11 of 12 in ~30 s (the kinematic-trained policy it started from:
+    # 8 of 12, the rest timeouts; an untrained one moves ~6 %). The bound guards a broken
     # policy or low level; the fine-tuning's gain is measured in benchmarks/results/
-    # eval_backends_qp_*.md (30 episodes), not asserted on 6
+    # eval_backends_qp_*.md (30 episodes), not asserted here
     env_cfg = load_run_config(POLICY_QP)[0]
     assert env_cfg.backend == "qp" and env_cfg.qp_decimation == 4
-    episodes = _run("student", 6, POLICY_QP)
-    assert len(episodes) == 6
-    assert sum(e["success"] for e in episodes) >= 3, [e["outcome"] for e in episodes]
+    episodes = _run("student", 12, POLICY_QP)
+    assert len(episodes) == 12
+    assert sum(e["success"] for e in episodes) >= 7, [e["outcome"] for e in episodes]
