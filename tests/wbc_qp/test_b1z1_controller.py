@@ -117,10 +117,10 @@ def test_commands_are_clipped_or_rejected():
 def test_fresh_controllers_from_one_state_give_bit_identical_torques():
     """The same start and commands give the same numbers, run after run (seeds reproduce).
 
-    ProxSuite's AVX-512 build solves one QP slightly differently from run to run (its
-    vector loops meet its heap buffers at varying alignment); ``wbc_qp`` loads the
-    baseline build (``wbc_qp.solvers._proxsuite``). With the AVX-512 build about half of
-    these runs differ from the first in the last bits at the first walking tick.
+    ProxSuite's AVX-512 build solves one QP slightly differently from run to run;
+    ``wbc_qp`` loads the baseline build (``wbc_qp.solvers._proxsuite``). With the AVX-512
+    build most of these runs differ from the first in the last bits at the first walking
+    tick (``benchmarks/results/proxsuite_builds.md``: 13 of 19).
     """
     from wbc_qp.solvers._proxsuite import DETERMINISTIC
 

@@ -2,13 +2,13 @@
 
 ProxSuite's Python package loads its AVX-512 (or AVX2) extension where the CPU has it.
 That build's solutions of one and the same QP differ in the last bits from run to run
-(measured here: 9 of 20 fresh solves of a bit-identical walking-tick QP gave a solution
-1.6e-12 away from the others; the baseline build: 0 of 20): its vector loops start at
-addresses of the solver's own heap buffers, which are not aligned to the 64-byte
-vectors. In a closed loop with contacts such differences grow into different episodes,
-so the same seed would not give the same numbers. The baseline (SSE2) build costs ~9 %
-more per solve (~140 vs ~129 us on the stance QP, ~1 % of a controller tick) and is
-deterministic.
+(``python benchmarks/bench_proxsuite_builds.py``: 13 of 19 fresh controllers' first
+walking-tick solutions differed from the first one's, by up to 1.6e-12, with the QPs
+bit-identical; the baseline build: 0 of 19), most likely because its vector loops meet
+the solver's own heap buffers at varying alignment to the 64-byte vectors. In a closed
+loop with contacts such differences grow into different episodes, so the same seed would
+not give the same numbers. The baseline (SSE2) build costs ~9 % more per solve (140 vs
+128 us on the walking QPs, ~1 % of a controller tick) and is deterministic.
 
 So this module blocks the vectorized extensions before the package's first import. Set
 ``WBC_QP_PROXSUITE_SIMD=1`` to let ProxSuite pick them. If ``proxsuite`` was imported
