@@ -46,6 +46,7 @@ def _row(name: str, doc: dict) -> dict:
         "n": o["n"],
         "outcomes": outcomes,
         "wall_s": doc["header"]["wall_time_s"],
+        "qp_decimation": doc["header"].get("qp_decimation"),
         "command": doc["header"]["command"],
     }
 
@@ -109,10 +110,11 @@ def main() -> None:
     trained_on = run_env.backend
     if trained_on == "qp":
         trained_on += f", QP every {run_env.qp_decimation} physics steps"
-    qp_note = ""
-    if "qp" in args.backends:
-        dec = args.qp_decimation or (run_env.qp_decimation if run_env.backend == "qp" else 1)
-        qp_note = f" On `qp` the QP ticks every {dec} physics step(s) of 2 ms."
+    qp_note = "".join(
+        f" On `qp` the QP ticks every {r['qp_decimation']} physics step(s) of 2 ms."
+        for r in rows
+        if r["qp_decimation"] is not None
+    )
     atomic_write_json(
         RESULTS / f"{args.name}.json",
         {"command": command, "machine": machine, "role": args.role, "rows": rows},

@@ -147,6 +147,16 @@ def test_eval_writes_tables(tiny_run, tmp_path, capsys):
     assert {r["category"] for r in doc["tables"]["category"]} == {"cuboidal", "spherical"}
     assert sorted(e["tag"] for e in doc["episodes"]) == [0, 1, 2, 3]
     assert (out / "eval_height.png").is_file() and "success" in capsys.readouterr().out
+    # the report names what its numbers depend on: the ProxSuite build, the QP rate on qp
+    assert doc["header"]["proxsuite_build"] == "proxsuite.proxsuite_pywrap"
+    assert "qp_decimation" not in doc["header"]  # a kinematic evaluation
+    qp = tmp_path / "qp"
+    args[args.index("--out") + 1] = str(qp)
+    args += ["--backend", "qp", "--qp-decimation", "4", "--protocol.episodes-per-category", "1"]
+    args += ["--protocol.categories", "cuboidal"]
+    assert main(args) == 0
+    header = json.loads((qp / "eval.json").read_text())["header"]
+    assert header["backend"] == "qp" and header["qp_decimation"] == 4
 
 
 def test_play_writes_gif(tiny_run, tmp_path):

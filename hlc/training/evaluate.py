@@ -17,6 +17,7 @@ from hlc.evaluation import EvalProtocol, EvalSampler, write_report
 from hlc.training.run_config import load_run_config
 from hlc.training.train import CONFIG_FILE, machine, make_env
 from robots.validation import check_int
+from wbc_qp.solvers._proxsuite import BUILD as PROXSUITE_BUILD
 
 Role = Literal["student", "teacher"]
 
@@ -74,6 +75,7 @@ def load_policy(checkpoint: Path, env, algo: TeacherStudentConfig, device: str =
 def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
     """Run the protocol; write and return the report."""
     env_cfg, algo, record = load_run_config(cfg.checkpoint)
+    trained_backend = env_cfg.backend
     backend = cfg.backend or env_cfg.backend
     env_cfg = dataclasses.replace(
         env_cfg,
@@ -111,8 +113,10 @@ def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
         "command": "hlc eval " + " ".join(sys.argv[1:] if argv is None else argv),
         "checkpoint": str(cfg.checkpoint),
         "trained_with": " ; then ".join([record.get("command", "?"), *record.get("resumed", [])]),
-        "trained_backend": load_run_config(cfg.checkpoint)[0].backend,
+        "trained_backend": trained_backend,
         "backend": env_cfg.backend,
+        **({"qp_decimation": env_cfg.qp_decimation} if env_cfg.backend == "qp" else {}),
+        "proxsuite_build": PROXSUITE_BUILD,
         "role": cfg.role,
         "episodes": total,
         "protocol": dataclasses.asdict(cfg.protocol),
