@@ -144,10 +144,33 @@ class HlcRunner(OnPolicyRunner):
             self.logger.tot_timesteps = int(last.get("steps", 0))
             self.logger.tot_time = float(last.get("time_s", 0.0))
         t0 = time.time()
+        threads = torch.get_num_threads()
+        workers = int(getattr(getattr(self.env, "cfg", None), "workers", 1) or 1)
+        update = self.alg.update
+        patched = "update" in vars(self.alg)  # an instance attribute to put back
+        switch = workers > 1 and threads > 1
+        if switch:
+            # While the env workers step, they have the cores: the parent's policy
+            # inference runs on one thread (more only spin against the workers); the
+            # PPO update, while the workers wait, gets all of them.
+            def update_all_threads(*args, **kwargs):
+                torch.set_num_threads(threads)
+                try:
+                    return update(*args, **kwargs)
+                finally:
+                    torch.set_num_threads(1)
+
+            self.alg.update = update_all_threads
+            torch.set_num_threads(1)
         try:
             super().learn(num_learning_iterations, init_at_random_ep_len)
         finally:
             self.logger.close()
+            torch.set_num_threads(threads)
+            if switch and patched:
+                self.alg.update = update
+            elif switch:
+                del self.alg.update  # the class's method again
         self.wall_time = time.time() - t0
         # rsl-rl leaves the counter on the last iteration run; the next one follows it.
         self.current_learning_iteration += 1

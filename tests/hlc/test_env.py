@@ -217,3 +217,39 @@ def test_qp_decimation_reaches_the_backend():
         EnvConfig(backend="qp", qp_decimation=5)
     with pytest.raises(ValueError, match="qp_decimation is only used by the 'qp' backend"):
         EnvConfig(qp_decimation=2)
+
+
+def test_runner_gives_the_workers_the_cores_during_rollouts():
+    # with env workers the parent infers on one thread and updates on all of them;
+    # afterwards its thread count and the algorithm's update are as before
+    from hlc.algorithms import TeacherStudentConfig, make_train_cfg
+    from hlc.env.subproc_env import SubprocLocoManipEnv
+    from hlc.training.runner import HlcRunner
+
+    cfg = EnvConfig(**{**SMALL, "num_envs": 2}, workers=2, seed=2)
+    env = SubprocLocoManipEnv(cfg, perception=False)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        runner = HlcRunner(
+            env, make_train_cfg(TeacherStudentConfig(num_steps_per_env=2)), None, progress=False
+        )
+        seen = {"step": set(), "update": set()}
+        step, update = env.step, runner.alg.update
+
+        def spy_step(actions):
+            seen["step"].add(torch.get_num_threads())
+            return step(actions)
+
+        def spy_update(*args, **kwargs):
+            seen["update"].add(torch.get_num_threads())
+            return update(*args, **kwargs)
+
+        env.step, runner.alg.update = spy_step, spy_update
+        runner.learn(2)
+        assert seen == {"step": {1}, "update": {2}}
+        assert torch.get_num_threads() == 2
+        assert runner.alg.update is spy_update  # what it was before learn()
+    finally:
+        torch.set_num_threads(threads)
+        env.close()
