@@ -1,13 +1,17 @@
 """High-level training throughput: env-steps/s of rollouts and of whole PPO iterations.
 
 Rows (each measured in this one run, side by side):
-- rollout only (policy inference + env step), per backend and group mix: ``kinematic``
-  teacher group only, the default mix (25 % students with perception), students only,
-  each with a freshly initialized policy (the start of training); the teacher group and
-  the default mix with the shipped trained policy (later in training: the kinematic low
-  level then skips the physics where nothing can touch); ``qp`` teacher group, with the
-  QP every physics step (the reference) and every 4th (``--env.qp-decimation 4``);
-- end to end (rollout + PPO update + L_rec) with the default training config.
+- rollout only (the training policy's sampled actions + env step), per backend and group
+  mix: ``kinematic`` teacher group only, the default mix (25 % students with
+  perception), students only, each with a freshly initialized policy (the start of
+  training: its random actions toggle the gripper and wander); the teacher group and the
+  default mix with the shipped trained policy (late in training: the robot then works at
+  the table, where the kinematic low level cannot skip the physics); ``qp`` teacher
+  group, with the QP every physics step (the reference) and every 4th
+  (``--env.qp-decimation 4``);
+- end to end (rollout + PPO update + L_rec, ``hlc train``'s loop) with the default
+  training config: the default mix and the teacher group alone from a fresh policy, and
+  the default mix from the shipped policy (late in training).
 
 Usage: ``python benchmarks/bench_train.py [--quick]``; writes
 ``benchmarks/results/train_throughput.json`` and ``.md``. Targets (issue 4): kinematic
@@ -32,10 +36,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from hlc.algorithms import TeacherStudentConfig, make_train_cfg  # noqa: E402
 from hlc.env import EnvConfig  # noqa: E402
 from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
-from hlc.training.evaluate import load_policy  # noqa: E402
-from hlc.training.run_config import load_run_config  # noqa: E402
 from hlc.training.runner import HlcRunner  # noqa: E402
-from hlc.training.train import make_env  # noqa: E402
+from hlc.training.train import init_from, make_env  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SHIPPED = Path(__file__).resolve().parents[1] / "hlc" / "assets" / "policy" / "latest.pt"
@@ -47,38 +49,43 @@ def _cpu_time(env) -> float:
     return time.process_time() + workers
 
 
+def _runner(env, checkpoint: Path | None) -> HlcRunner:
+    """Return a training runner on ``env``: a fresh policy, or ``checkpoint``'s."""
+    torch.manual_seed(0)
+    runner = HlcRunner(env, make_train_cfg(TeacherStudentConfig()), None, progress=False)
+    if checkpoint is not None:
+        init_from(runner, checkpoint)
+    return runner
+
+
 def _rollout(env_cfg: EnvConfig, steps: int, checkpoint: Path | None = None) -> tuple[float, float]:
     """Return env-steps per second of wall time and per second of CPU time (all processes).
 
-    The policy is a freshly initialized one (as at the start of training: its random
-    actions toggle the gripper, so the kinematic low level rarely skips the physics) or,
-    with ``checkpoint``, a trained one (as later in training).
+    Actions are the training policy's samples (``alg.act``, as ``hlc train`` collects
+    them): a freshly initialized policy (the start of training) or, with ``checkpoint``,
+    a trained one (late in training).
     """
     env = make_env(env_cfg)
-    torch.manual_seed(0)
-    if checkpoint is None:
-        runner = HlcRunner(env, make_train_cfg(TeacherStudentConfig()), None, progress=False)
-        policy = runner.get_inference_policy()
-    else:
-        policy = load_policy(checkpoint, env, load_run_config(checkpoint)[1])
+    runner = _runner(env, checkpoint)
     obs = env.get_observations()
     with torch.inference_mode():
         for _ in range(3):  # warm-up
-            obs, *_ = env.step(policy(obs))
+            obs, *_ = env.step(runner.alg.act(obs))
         c0, t0 = _cpu_time(env), time.perf_counter()
         for _ in range(steps):
-            obs, *_ = env.step(policy(obs))
+            obs, *_ = env.step(runner.alg.act(obs))
         dt, cpu = time.perf_counter() - t0, _cpu_time(env) - c0
     if hasattr(env, "close"):
         env.close()
     return env_cfg.num_envs * steps / dt, env_cfg.num_envs * steps / cpu
 
 
-def _train(env_cfg: EnvConfig, iterations: int) -> tuple[float, float, float]:
+def _train(
+    env_cfg: EnvConfig, iterations: int, checkpoint: Path | None = None
+) -> tuple[float, float, float]:
     env = make_env(env_cfg)
-    torch.manual_seed(0)
     algo = TeacherStudentConfig()
-    runner = HlcRunner(env, make_train_cfg(algo), None, progress=False)
+    runner = _runner(env, checkpoint)
     c0, t0 = _cpu_time(env), time.perf_counter()
     runner.learn(iterations)
     dt, cpu = time.perf_counter() - t0, _cpu_time(env) - c0
@@ -97,7 +104,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="fewer steps (noisier)")
     parser.add_argument("--workers", type=int, default=2, help="env processes")
     args = parser.parse_args()
-    steps = 10 if args.quick else 30
+    steps = 24 if args.quick else 48
     w = args.workers
     base = EnvConfig(num_envs=32, workers=w, pool_size=18)
     load_start = os.getloadavg()
@@ -146,18 +153,23 @@ def main() -> None:
             }
         )
         print(f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s {cps:8.0f} per CPU-s")
-    its = 2 if args.quick else 5
-    sps, cps, dt = _train(base, its)
-    rows.append(
-        {
-            "row": "end to end: kinematic, default mix, PPO + L_rec",
-            "env_steps_per_s": sps,
-            "env_steps_per_cpu_s": cps,
-            "num_envs": base.num_envs,
-            "seconds": dt,
-        }
-    )
-    print(f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s {cps:8.0f} per CPU-s")
+    its = 3 if args.quick else 6
+    for name, cfg, checkpoint in (
+        ("default mix", base, None),
+        ("teacher group only", teachers, None),
+        ("default mix, from the shipped policy", base, SHIPPED),
+    ):
+        sps, cps, dt = _train(cfg, its, checkpoint)
+        rows.append(
+            {
+                "row": f"end to end: kinematic, {name}, PPO + L_rec",
+                "env_steps_per_s": sps,
+                "env_steps_per_cpu_s": cps,
+                "num_envs": cfg.num_envs,
+                "seconds": dt,
+            }
+        )
+        print(f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s {cps:8.0f} per CPU-s")
     machine = {
         "platform": platform.platform(),
         "cpus": os.cpu_count(),
