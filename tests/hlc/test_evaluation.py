@@ -17,6 +17,19 @@ def test_wilson_interval_known_values():
     assert lo == 0.0 and 0.0 < hi < 0.1
     with pytest.raises(ValueError, match="successes must be in"):
         wilson_interval(3, 2)
+    # all or none succeeded: that bound is the rate exactly (49 of 49 rounded to
+    # 0.9999999999999999 and broke the report's error bars)
+    for n in range(1, 400):
+        assert wilson_interval(n, n)[1] == 1.0 and wilson_interval(0, n)[0] == 0.0
+
+
+def test_report_plots_a_bin_where_every_episode_succeeded(tmp_path):
+    records = [
+        {**r, "table_height": 0.05 if i < 49 else 0.35, "success": True if i < 49 else r["success"]}
+        for i, r in enumerate(_records(n=98))
+    ]
+    write_report(records, tmp_path, {"title": "t"}, name="all_ok")
+    assert (tmp_path / "all_ok_height.png").stat().st_size > 0
 
 
 def _records(n=60, seed=0):
