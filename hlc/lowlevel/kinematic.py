@@ -29,10 +29,8 @@ gripper-object contact is simulated.
 
 Where no robot geom can touch anything and the object rests on its support
 (:mod:`hlc.lowlevel.contact_free`, checked per servo interval with MuJoCo's collision
-detection at inflated margins), the physics is skipped: the joints are set to the
-ramp's end, which is what the ideal servos reach, and the gripper follows its target
-ramp (no lag; with random gripper commands, as early in training, it is nearly always
-moving, so requiring it still kept the physics running in ~99 % of the intervals).
+detection at inflated margins), and the gripper is still, the physics is skipped: the
+joints are set to the ramp's end, which is what the ideal servos reach.
 
 Cost per 0.1 s step (CPU, this machine): ~0.4 ms at the default 10 Hz IK with the
 physics skipped, ~1 ms with it (5 ms physics step; more with contacts: the solver then
@@ -74,6 +72,10 @@ from wbc_qp import (
 )
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+#: Gripper joint speed in [rad/s] below which it counts as settled (physics may be
+#: skipped and the joint is held): its servo then creeps the last ~0.015 rad to the target
+#: with a ~0.3 s time constant (joint friction loss 1 N m against kp 20 N m/rad).
+GRIPPER_REST_SPEED = 0.05
 
 
 class _KinematicsModel(RobotModel):
@@ -634,46 +636,38 @@ class KinematicLowLevel(LowLevel):
 
         Then the servo joints are set to the ramp's end ``nxt`` at velocity ``vel`` (what
         the stiff servos reach with no contact), the activations as the physics would
-        leave them, and the time advances by ``dt``. The gripper moves as an ideal servo
-        too: its target ramps at ``GRIPPER_SPEED`` toward open or closed (the activation
-        MuJoCo integrates) and the joint follows it, at most ``GRIPPER_SPEED * dt`` per
-        interval (its torque-capped servo lags the ramp by ~0.1 rad under physics; with
-        nothing in reach of the jaws, which the check includes, that lag is all it adds).
-        Returns False (``data`` unchanged) when the physics must run: the caller steps.
+        leave them, and the time advances by ``dt``. The gripper must be settled (its
+        target at the end the command drives it to, the joint still): its torque-capped,
+        damped servo is not ideal, so while it moves the physics runs. Returns False
+        (``data`` unchanged) when the physics must run: the caller steps.
         """
         check = self._free_check
-        if check is None or not check.at_rest(data):
+        if check is None or abs(data.qvel[self._grip_vadr]) > GRIPPER_REST_SPEED:
+            return False
+        grip_act, (lo, hi) = float(data.act[self._grip_actadr]), self._grip_range
+        if not (grip_act == (hi if data.ctrl[self._grip_act] > 0 else lo)):
+            return False
+        if not check.at_rest(data):
             return False
         m, qpos = self._model, data.qpos
-        lo, hi = self._grip_range
-        ga, gq = self._grip_actadr, self._gripper_qadr
-        grip_act = min(max(float(data.act[ga]) + float(data.ctrl[self._grip_act]) * dt, lo), hi)
-        grip0 = float(qpos[gq])
-        step = GRIPPER_SPEED * dt
-        grip1 = grip0 + min(max(grip_act - grip0, -step), step)
         p0 = data.geom_xpos[check.robot]  # a copy (fancy indexing)
         start = qpos[self._qadr_s].copy()
         qpos[self._qadr_s] = nxt
-        qpos[gq] = grip1
         mujoco.mj_kinematics(m, data)
         margins = check.margins(p0, data.geom_xpos[check.robot])
         if check.touching(data, margins):
             qpos[self._qadr_s] = start
-            qpos[gq] = grip0
             return False
         qpos[self._qadr_s] = start
-        qpos[gq] = grip0
         mujoco.mj_kinematics(m, data)
         if check.touching(data, margins):
             return False
         qpos[self._qadr_s] = nxt
-        qpos[gq] = grip1
         mujoco.mj_kinematics(m, data)  # the next interval's check starts from here
         data.qvel[self._vadr_s] = vel
-        data.qvel[self._grip_vadr] = (grip1 - grip0) / dt
+        data.qvel[self._grip_vadr] = 0.0
         data.ctrl[self._act_ids] = vel
         data.act[self._actadr] = nxt + self._lag * vel
-        data.act[ga] = grip_act
         data.time += dt
         return True
 

@@ -36,37 +36,26 @@ def _commands(n: int, seed: int = 0) -> list[LowLevelCommand]:
 
 
 def test_free_space_skips_the_physics_and_matches_it():
-    # every step skipped, the gripper closing at step 5 included (nothing is in reach of
-    # its jaws: it follows its target ramp); the measured gaps to the physics are printed
-    # by -s
+    # measured: skipped until the gripper is told to close, physics while it closes
+    # (~1.1 s), skipped again once it is still; then joints within 4e-4 rad, the gripper
+    # 0.010 rad (held where it settled; the physics creeps on), base 5e-6 m, EE 0.15 mm
     runs = []
     for skip in (True, False):
         ll, scene, data = _robot(skip, -1.2)  # table front edge ~0.7 m ahead
         ll.step(data, LowLevelCommand(), 0.5)  # the object settles
-        skipped, opening = [], []
+        skipped = []
         for cmd in _commands(20):
             status = ll.step(data, cmd, 0.1)
             assert status.ok
             skipped.append(status.info["physics_skipped"])
-            opening.append(ll.gripper_opening(data))
         q, _ = ll.joint_state(data)
-        runs.append((skipped, q, ll.base_pose(data)[0], ll.ee_pose(data)[0], opening))
-    (skipped, q, base, ee, opening), (phys_skipped, q_ref, base_ref, ee_ref, opening_ref) = runs
-    assert skipped == [STEPS] * 20
+        runs.append((skipped, q, ll.base_pose(data)[0], ll.ee_pose(data)[0]))
+    (skipped, q, base, ee), (phys_skipped, q_ref, base_ref, ee_ref) = runs
+    assert skipped[:5] == [STEPS] * 5 and skipped[5:8] == [0] * 3
+    assert skipped[-3:] == [STEPS] * 3
     assert phys_skipped == [0] * 20
     grip = c.ACTUATED_JOINTS.index(c.GRIPPER_JOINT)
     others = np.arange(len(q)) != grip
-    print(
-        f"joints {np.abs(q - q_ref)[others].max():.1e} rad, gripper"
-        f" {abs(q[grip] - q_ref[grip]):.3f} rad, base {np.linalg.norm(base - base_ref):.1e} m,"
-        f" EE {np.linalg.norm(ee - ee_ref):.1e} m"
-    )
-    assert q[grip] == c.GRIPPER_CLOSED  # ideal: at its target
-    # while it closes the ideal gripper leads the physics' by its servo's lag only (measured
-    # up to 0.23 of the opening, 0.27 rad: the torque cap binds), and the lag then decays
-    lead = np.array(opening_ref) - np.array(opening)
-    assert opening[4] == 1.0 and opening[9] == 0.0  # closes in 0.4 s (1.2 rad at 3 rad/s)
-    assert lead.min() > -0.01 and lead.max() < 0.3 and lead[-1] < 0.01
     assert np.abs(q - q_ref)[others].max() < 2e-3
     assert abs(q[grip] - q_ref[grip]) < 0.03
     assert np.linalg.norm(base - base_ref) < 1e-3
