@@ -130,8 +130,7 @@ def _plot_height(rows: list[dict], path: Path, title: str) -> None:
     lo = np.array([100 * r["ci95"][0] for r in rows])
     hi = np.array([100 * r["ci95"][1] for r in rows])
     ax.bar(x, rate, color="#4477aa")
-    err = np.maximum([rate - lo, hi - rate], 0.0)  # matplotlib refuses negative bars
-    ax.errorbar(x, rate, yerr=err, fmt="none", ecolor="k", capsize=3)
+    ax.errorbar(x, rate, yerr=[rate - lo, hi - rate], fmt="none", ecolor="k", capsize=3)
     ax.set_xticks(x, [r["height_bin"] for r in rows])
     ax.set_xlabel("table height [m]")
     ax.set_ylabel("success [%]")
