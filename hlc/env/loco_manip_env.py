@@ -49,6 +49,8 @@ from robots.b1z1 import constants as c
 NUM_ACTIONS = LowLevel.action_dim
 #: The object's settle time in [s] after reset, before its start pose is recorded.
 SETTLE_TIME = 0.04
+#: Ended episodes' models and data kept per pool entry for reuse by later resets.
+MAX_SPARES = 2
 #: Horizontal clearance in [m] kept between the robot's start and the table's front edge.
 TABLE_CLEARANCE = 0.6
 OUTCOMES = ("success", "lifted", "dropped", "fallen", "invalid_spawn", "timeout")
@@ -212,6 +214,9 @@ class LocoManipEnv(VecEnv):
         """If set, each step runs the low level in ``frame_slices`` slices and calls
         ``frame_hook(env_id, slot)`` after each (``hlc play`` renders frames there)."""
         self.frame_slices = 1
+        self._spares: dict[int, list[tuple[mujoco.MjModel, mujoco.MjData]]] = {}
+        """Ended episodes' models and data per pool entry, reused by resets (copying a
+        model and allocating its data cost ~1 ms, a quarter of a reset)."""
         for i in range(n):
             self._reset_env(i)
         self._compute_observations()
@@ -356,10 +361,17 @@ class LocoManipEnv(VecEnv):
         if not isinstance(spec, EpisodeSpec) or not 0 <= spec.pool_index < len(self.pool):
             raise ValueError(f"sampler returned an invalid EpisodeSpec: {spec!r}")
         entry = self.pool[spec.pool_index]
-        model = randomized_model(entry.scene, spec.params)
+        if slot.spec is not None:  # recycle the ended episode's model and data
+            spares = self._spares.setdefault(slot.spec.pool_index, [])
+            if len(spares) < MAX_SPARES:
+                spares.append((slot.model, slot.data))
+        spares = self._spares.get(spec.pool_index)
+        model, data = spares.pop() if spares else (None, None)
+        model = randomized_model(entry.scene, spec.params, into=model)
         scene = dataclasses.replace(entry.scene, model=model)
         slot.backend.bind(scene)
-        data = mujoco.MjData(model)
+        if data is None:
+            data = mujoco.MjData(model)
         mujoco.mj_setConst(model, data)  # derived constants after the mass changes
         mujoco.mj_resetDataKeyframe(model, data, model.key(c.STAND_KEY).id)
         support_z = set_table_height(model, data, entry.scene, spec.params.table_height)

@@ -83,8 +83,12 @@ def fill(terms: tuple[ObsTerm, ...], snapshot: RobotSnapshot, out: np.ndarray) -
     """Write the terms of ``snapshot`` into ``out`` (one row) in order, checking sizes."""
     i = 0
     for t in terms:
-        v = np.asarray(t.func(snapshot), dtype=np.float32).reshape(-1)
-        if v.size != t.dim:
-            raise ValueError(f"observation term {t.name!r} has size {v.size}, expected {t.dim}")
+        v = t.func(snapshot)
+        # a flat array of the right size is written as is (the slice assignment casts it
+        # to ``out``'s dtype, as np.asarray(v, out.dtype) would); anything else is checked
+        if not (isinstance(v, np.ndarray) and v.shape == (t.dim,)):
+            v = np.asarray(v, dtype=out.dtype).reshape(-1)
+            if v.size != t.dim:
+                raise ValueError(f"observation term {t.name!r} has size {v.size}, expected {t.dim}")
         out[i : i + t.dim] = v
         i += t.dim

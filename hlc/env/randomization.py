@@ -30,7 +30,9 @@ def _id(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str) -> int:
     return i
 
 
-def randomized_model(scene: Scene, params: EpisodeParams) -> mujoco.MjModel:
+def randomized_model(
+    scene: Scene, params: EpisodeParams, into: mujoco.MjModel | None = None
+) -> mujoco.MjModel:
     """Return a copy of ``scene.model`` with ``params``' physics applied.
 
     The pooled model is untouched. (The table height is set on the data:
@@ -39,8 +41,21 @@ def randomized_model(scene: Scene, params: EpisodeParams) -> mujoco.MjModel:
     Friction scales the sliding friction of every static colliding geom (terrain, table),
     the object's geoms and the feet; the trunk's mass and inertia scale together and its
     centre of mass moves by ``com_offset`` in [m] (trunk frame).
+
+    ``into``: an earlier copy of ``scene.model`` (from this function) to reuse instead of
+    copying anew (~0.4 ms): the randomized fields are rewritten from the pooled model's,
+    so the result is the same as a fresh copy's. Derived constants are not: call
+    ``mujoco.mj_setConst`` after, as after any mass change.
     """
-    m = copy.copy(scene.model)
+    src = scene.model
+    if into is None:
+        m = copy.copy(src)
+    else:
+        m = into
+        if m is src or (m.nbody, m.ngeom) != (src.nbody, src.ngeom):
+            raise ValueError("into must be an earlier randomized_model copy of scene.model")
+        for name in _RANDOMIZED:
+            getattr(m, name)[:] = getattr(src, name)
     base = _id(m, mujoco.mjtObj.mjOBJ_BODY, c.BASE_BODY)
     m.body_mass[base] *= params.base_mass_scale
     m.body_inertia[base] *= params.base_mass_scale
@@ -57,6 +72,10 @@ def randomized_model(scene: Scene, params: EpisodeParams) -> mujoco.MjModel:
     geoms = np.flatnonzero(colliding & (static | on_obj | is_foot))
     m.geom_friction[geoms, 0] *= params.friction_scale
     return m
+
+
+#: The model fields :func:`randomized_model` writes (restored before reusing a copy).
+_RANDOMIZED = ("body_mass", "body_inertia", "body_ipos", "geom_friction")
 
 
 def draw_params(

@@ -75,6 +75,34 @@ def test_same_seed_same_numbers():
     assert torch.equal(ra, rb)
 
 
+def test_recycled_models_give_the_same_episodes(monkeypatch):
+    """Resets that reuse an ended episode's model and data run as fresh copies do."""
+    import hlc.env.loco_manip_env as lme
+
+    cfg = EnvConfig(
+        **{**SMALL, "pool_size": 1, "categories": ("cuboidal",)}, seed=5, episode_steps=3
+    )
+    real = mujoco.MjData
+    runs = []
+    for spares in (lme.MAX_SPARES, 0):
+        monkeypatch.setattr(lme, "MAX_SPARES", spares)
+        made = []
+        monkeypatch.setattr(mujoco, "MjData", lambda m, made=made: made.append(m) or real(m))
+        env = LocoManipEnv(cfg)
+        rng = np.random.default_rng(0)
+        trace = []
+        for _ in range(7):  # two whole episodes per env and a step of a third
+            a = torch.as_tensor(rng.uniform(-1, 1, (2, 9)), dtype=torch.float32)
+            obs, rew, _, _ = env.step(a)
+            trace.append((obs["proprio"].clone(), obs["privileged"].clone(), rew.clone()))
+        runs.append((trace, len(made)))
+    (reused, n_reused), (fresh, n_fresh) = runs
+    assert n_fresh - n_reused >= 3  # 6 resets after the first 2: most reused a model
+    for a, b in zip(reused, fresh, strict=True):
+        for x, y in zip(a, b, strict=True):
+            assert torch.equal(x, y)
+
+
 def test_table_height_and_object_on_it(env):
     slot = env.slots[0]
     h = slot.spec.params.table_height
@@ -253,3 +281,21 @@ def test_runner_gives_the_workers_the_cores_during_rollouts():
     finally:
         torch.set_num_threads(threads)
         env.close()
+
+
+def test_fill_writes_terms_in_order_and_checks_sizes():
+    from hlc.env.observations import ObsTerm, RobotSnapshot, fill
+
+    z3 = np.zeros(3)
+    snap = RobotSnapshot(z3, z3, z3, np.eye(3), z3, z3, z3, z3, z3, z3, np.eye(3))
+    terms = (
+        ObsTerm("flat", 2, lambda s: np.array([1.0, 2.0])),
+        ObsTerm("matrix", 4, lambda s: np.array([[3.0, 4.0], [5.0, 6.0]])),  # flattened
+        ObsTerm("list", 1, lambda s: [7.0]),
+    )
+    out = np.zeros(7, np.float32)
+    fill(terms, snap, out)
+    assert out.tolist() == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0]
+    bad = (ObsTerm("short", 3, lambda s: np.zeros(2)),)
+    with pytest.raises(ValueError, match="'short' has size 2, expected 3"):
+        fill(bad, snap, np.zeros(3, np.float32))

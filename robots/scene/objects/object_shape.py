@@ -90,6 +90,8 @@ class ObjectShape:
         pts = np.atleast_2d(check_finite("points", points))
         if pts.ndim != 2 or pts.shape[1] != 3:
             raise ValueError(f"points must have shape (n, 3); got {pts.shape}")
+        if len(self.pieces) == 1:  # most objects: no list to reduce
+            return self.pieces[0].sdf(pts)
         return np.min([p.sdf(pts) for p in self.pieces], axis=0)
 
     def support(self, direction: np.ndarray) -> float:
