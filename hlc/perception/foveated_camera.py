@@ -19,6 +19,7 @@ hit. On the training scenes that is 3-4x fewer ray-cast microseconds on rough te
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import replace
 
@@ -33,6 +34,22 @@ _WORLD_GROUPS = np.zeros_like(RAYCAST_GROUPS)
 _WORLD_GROUPS[GROUP_WORLD] = 1
 #: Slack in [m] on the static geoms' top when deciding that a ray passes above them.
 _TOP_SLACK = 1e-6
+
+
+@functools.lru_cache(maxsize=32)
+def _unit_rays(config: DepthCameraConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Norms (H, W) and unit directions (H, W, 3) of :func:`camera_rays` ``(config)``.
+
+    Read-only and shared, like the rays; a window's slice of them equals (bit for bit)
+    the norm and direction computed from the slice of the rays.
+    """
+    rays = camera_rays(config)
+    norm = np.linalg.norm(rays.reshape(-1, 3), axis=1)
+    dirs = (rays.reshape(-1, 3) / norm[:, None]).reshape(rays.shape)
+    norm = norm.reshape(rays.shape[:2])
+    norm.flags.writeable = False
+    dirs.flags.writeable = False
+    return norm, dirs
 
 
 class FoveatedCamera:
@@ -65,10 +82,14 @@ class FoveatedCamera:
         self.zoom, self.margin, self.window_rays = zoom, margin, window_rays
         optics = replace(config, seed=0)  # rays do not depend on the noise seed: shared cache
         self._coarse_rays = camera_rays(optics)
-        self._fine_rays = {
-            z: camera_rays(replace(optics, width=config.width * z, height=config.height * z))
-            for z in range(1, zoom + 1)
-        }
+        fine = {z: replace(optics, width=config.width * z, height=config.height * z)
+                for z in range(1, zoom + 1)}  # fmt: skip
+        self._fine_rays = {z: camera_rays(c) for z, c in fine.items()}
+        self._fine_unit = {z: _unit_rays(c) for z, c in fine.items()}
+        # constants of :meth:`_project`
+        self._focal = config.focal_length
+        self._half_w, self._half_h = 0.5 * config.width, 0.5 * config.height
+        self._neg_near = -config.near
         norm = np.linalg.norm(self._coarse_rays.reshape(-1, 3), axis=1)
         self._coarse_cutoff = config.far * float(norm.max())  # as DepthCamera's own
         self._rng = np.random.default_rng([config.seed, 1])
@@ -81,7 +102,7 @@ class FoveatedCamera:
         self.two_pass = bool(np.all(model.geom_group[static] == GROUP_WORLD))
         """Cast in two passes (see the module); False casts every ray against every geom."""
         self._static_top: float | None = None
-        self._mask_key: bytes | None = None
+        self._mask_key: tuple[np.dtype, bytes] | None = None
         self._mask = np.zeros(model.ngeom + 1, bool)
 
     def _object_mask(self, geom_ids: np.ndarray) -> np.ndarray:
@@ -89,10 +110,11 @@ class FoveatedCamera:
 
         ``mask[geom + 1]`` is ``np.isin(geom, geom_ids)`` at about a seventh of its cost.
         """
-        key = np.asarray(geom_ids, np.int64).tobytes()
+        ids = geom_ids if isinstance(geom_ids, np.ndarray) else np.asarray(geom_ids, np.int64)
+        key = (ids.dtype, ids.tobytes())  # no int64 copy per call (called ~5x a frame)
         if key != self._mask_key:
             self._mask[:] = False
-            self._mask[np.asarray(geom_ids, np.int64) + 1] = True
+            self._mask[np.asarray(ids, np.int64) + 1] = True
             self._mask_key = key
         return self._mask
 
@@ -124,11 +146,11 @@ class FoveatedCamera:
         rot = base_mat.T @ pose.mat  # camera -> base
         trans = base_mat.T @ (pose.pos - base_pos)
         if not acquire:
-            box = self._box(np.zeros((0, 0), bool), prior, rot, trans)
+            box = self._box(None, prior, rot, trans)
             if box is None:
                 return np.zeros((0, 3))
             return self._window(data, pose, geom_ids, box, self._zoom(box)) @ rot.T + trans
-        image = self._render(data, geom_ids)
+        image = self._render(data, geom_ids, pose)
         self.rays += image.depth.size
         seen = self._object_mask(geom_ids)[image.geom_id + 1]
         box = self._box(seen, prior, rot, trans)
@@ -199,22 +221,20 @@ class FoveatedCamera:
             dist[obj[nearer]] = d2[nearer]
         return geom, dist
 
-    def _render(self, data: mujoco.MjData, geom_ids: np.ndarray) -> DepthImage:
+    def _render(self, data: mujoco.MjData, geom_ids: np.ndarray, pose: Pose) -> DepthImage:
         """Return the coarse image of :meth:`DepthCamera.render`, cast by :meth:`_cast`.
 
+        ``pose`` is the site's world pose in ``data`` (a copy of ``site_xpos``/``site_xmat``).
         The same noise draws and the same depth and segmentation at the object's pixels;
         elsewhere a pixel may show another geom than a full cast would (unused here).
         """
         cam = self.camera
-        pos = data.site_xpos[cam.site_id].copy()
-        mat = data.site_xmat[cam.site_id].reshape(3, 3).copy()
-        if not mat.any():
+        if not pose.mat.any():
             raise RuntimeError("site_xmat is zero: run mujoco.mj_forward(model, data) first")
-        geom, dist = self._cast(data, pos, cam.directions @ mat.T, self._coarse_cutoff, geom_ids)
+        vec = cam.directions @ pose.mat.T
+        geom, dist = self._cast(data, pose.pos, vec, self._coarse_cutoff, geom_ids)
         depth, geom = cam._finish(dist, geom)  # the camera's own clipping, noise and rng
-        return DepthImage(
-            depth.reshape(cam.shape), geom.reshape(cam.shape), Pose(pos, mat), self.config
-        )
+        return DepthImage(depth.reshape(cam.shape), geom.reshape(cam.shape), pose, self.config)
 
     def _zoom(self, box: tuple[int, int, int, int]) -> int:
         """Return the window zoom: the largest within ``zoom`` and the ray budget (>= 1)."""
@@ -223,33 +243,60 @@ class FoveatedCamera:
         return max(1, min(self.zoom, math.isqrt(self.window_rays // area)))
 
     def _box(
-        self, seen: np.ndarray, prior: np.ndarray | None, rot: np.ndarray, trans: np.ndarray
+        self,
+        seen: np.ndarray | None,
+        prior: np.ndarray | None,
+        rot: np.ndarray,
+        trans: np.ndarray,
     ) -> tuple[int, int, int, int] | None:
-        """Coarse-pixel box (row0, row1, col0, col1) of the object, margin included."""
-        rows, cols = np.nonzero(seen)
-        if prior is not None and len(prior):
-            pr, pc = self._project((prior - trans) @ rot)
-            rows, cols = np.concatenate([rows, pr]), np.concatenate([cols, pc])
-        if rows.size == 0:
-            return None
-        h, w, m = self.config.height, self.config.width, self.margin
-        return (
-            max(int(rows.min()) - m, 0),
-            min(int(rows.max()) + 1 + m, h),
-            max(int(cols.min()) - m, 0),
-            min(int(cols.max()) + 1 + m, w),
-        )
+        """Coarse-pixel box (row0, row1, col0, col1) of the object, margin included.
 
-    def _project(self, pts_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Coarse pixel (row, col) of camera-frame points in front of it and in the image."""
-        front = pts_cam[:, 2] < -self.config.near
-        p = pts_cam[front]
-        f = self.config.focal_length
-        cols = np.floor(f * p[:, 0] / -p[:, 2] + 0.5 * self.config.width).astype(int)
-        rows = np.floor(-f * p[:, 1] / -p[:, 2] + 0.5 * self.config.height).astype(int)
-        inside = (rows >= 0) & (rows < self.config.height) & (cols >= 0)
-        inside &= cols < self.config.width
-        return rows[inside], cols[inside]
+        It bounds the object's pixels ``seen`` (H, W) of the coarse image (None: no image)
+        and the pixels where ``prior`` (base frame) projects; None where there are neither.
+        """
+        h, w, m = self.config.height, self.config.width, self.margin
+        boxes = []  # inclusive (row_min, row_max, col_min, col_max) of each source
+        if seen is not None:
+            idx = seen.ravel().nonzero()[0]  # sorted flat indices: cheaper than np.nonzero
+            if idx.size:
+                cols = idx % w
+                boxes.append(
+                    (int(idx[0]) // w, int(idx[-1]) // w, int(cols.min()), int(cols.max()))
+                )
+        if prior is not None and len(prior):
+            box = self._project((prior - trans) @ rot)
+            if box is not None:
+                boxes.append(box)
+        if not boxes:
+            return None
+        r_lo, r_hi, c_lo, c_hi = boxes[0]
+        for b in boxes[1:]:
+            r_lo, r_hi, c_lo, c_hi = (
+                min(r_lo, b[0]),
+                max(r_hi, b[1]),
+                min(c_lo, b[2]),
+                max(c_hi, b[3]),
+            )
+        return max(r_lo - m, 0), min(r_hi + 1 + m, h), max(c_lo - m, 0), min(c_hi + 1 + m, w)
+
+    def _project(self, pts_cam: np.ndarray) -> tuple[int, int, int, int] | None:
+        """Bounds of the coarse pixels of camera-frame points in front of it and in the image.
+
+        Returns the inclusive (row_min, row_max, col_min, col_max), or None where no point
+        projects into the image.
+        """
+        x, y, z = pts_cam.T
+        front = z < self._neg_near
+        depth = -z[front]
+        u = self._focal * x[front] / depth + self._half_w  # column, before the floor
+        v = -self._focal * y[front] / depth + self._half_h  # row
+        # floor(t) is in [0, n) exactly where t is (n an integer): bound first, floor last
+        inside = (v >= 0.0) & (v < self.config.height) & (u >= 0.0) & (u < self.config.width)
+        v = v[inside]
+        if v.size == 0:
+            return None
+        u = u[inside]
+        return math.floor(v.min()), math.floor(v.max()), math.floor(u.min()), math.floor(u.max())
 
     def _window(
         self,
@@ -262,19 +309,21 @@ class FoveatedCamera:
         """Cast the box at ``zoom`` x resolution; object points (n, 3) in the camera frame."""
         z, cfg = zoom, self.config
         r0, r1, c0, c1 = box
-        rays = self._fine_rays[z][r0 * z : r1 * z, c0 * z : c1 * z].reshape(-1, 3)
-        norm = np.linalg.norm(rays, axis=1)
-        vec = (rays / norm[:, None]) @ pose.mat.T
-        nray = len(rays)
+        rows, cols = slice(r0 * z, r1 * z), slice(c0 * z, c1 * z)
+        norms, dirs = self._fine_unit[z]  # precomputed norms and unit rays of the full image
+        norm = norms[rows, cols].reshape(-1)
+        vec = dirs[rows, cols].reshape(-1, 3) @ pose.mat.T
+        nray = len(norm)
         cutoff = cfg.far * float(norm.max())
         geom, dist = self._cast(data, pose.pos, vec, cutoff, geom_ids)
         self.rays += nray
-        depth = dist / norm
-        keep = self._object_mask(geom_ids)[geom + 1] & (depth >= cfg.near) & (depth <= cfg.far)
+        obj = self._object_mask(geom_ids)[geom + 1].nonzero()[0]  # only these rays are used
+        depth = dist[obj] / norm[obj]
+        keep = (depth >= cfg.near) & (depth <= cfg.far)
         if cfg.dropout > 0.0:
-            keep &= self._rng.random(nray) >= cfg.dropout
-        depth = depth[keep]
+            keep &= self._rng.random(nray)[obj] >= cfg.dropout
+        obj, depth = obj[keep], depth[keep]
         if cfg.noise_std > 0.0:
             depth = np.clip(depth + cfg.noise_std * self._rng.standard_normal(len(depth)),
                             cfg.near, cfg.far)  # fmt: skip
-        return rays[keep] * depth[:, None]
+        return self._fine_rays[z][rows, cols].reshape(-1, 3)[obj] * depth[:, None]
