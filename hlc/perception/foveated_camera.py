@@ -27,7 +27,7 @@ import mujoco
 import numpy as np
 
 from robots.conventions import GROUP_WORLD, RAYCAST_GROUPS
-from robots.sensors import DepthCamera, DepthCameraConfig, DepthImage, Pose, camera_rays
+from robots.sensors import DepthCamera, DepthCameraConfig, Pose, camera_rays
 
 #: The geom groups of the second pass (the static geoms are all in the world group).
 _WORLD_GROUPS = np.zeros_like(RAYCAST_GROUPS)
@@ -82,6 +82,7 @@ class FoveatedCamera:
         self.zoom, self.margin, self.window_rays = zoom, margin, window_rays
         optics = replace(config, seed=0)  # rays do not depend on the noise seed: shared cache
         self._coarse_rays = camera_rays(optics)
+        self._coarse_flat = self._coarse_rays.reshape(-1, 3)  # row-major pixel order
         fine = {z: replace(optics, width=config.width * z, height=config.height * z)
                 for z in range(1, zoom + 1)}  # fmt: skip
         self._fine_rays = {z: camera_rays(c) for z, c in fine.items()}
@@ -106,15 +107,17 @@ class FoveatedCamera:
         self._mask = np.zeros(model.ngeom + 1, bool)
 
     def _object_mask(self, geom_ids: np.ndarray) -> np.ndarray:
-        """Lookup (ngeom + 1,): entry ``g + 1`` is whether geom ``g`` (-1: no hit) is the object.
+        """Lookup (ngeom + 1,): entry ``g`` is whether geom ``g`` is the object.
 
-        ``mask[geom + 1]`` is ``np.isin(geom, geom_ids)`` at about a seventh of its cost.
+        The last entry is always False, so ``mask[geom]`` also maps a miss (-1, which
+        indexes the last entry) to False: it is ``np.isin(geom, geom_ids)`` at a fraction
+        of its cost.
         """
         ids = geom_ids if isinstance(geom_ids, np.ndarray) else np.asarray(geom_ids, np.int64)
         key = (ids.dtype, ids.tobytes())  # no int64 copy per call (called ~5x a frame)
         if key != self._mask_key:
             self._mask[:] = False
-            self._mask[np.asarray(ids, np.int64) + 1] = True
+            self._mask[np.asarray(ids, np.int64)] = True
             self._mask_key = key
         return self._mask
 
@@ -150,17 +153,16 @@ class FoveatedCamera:
             if box is None:
                 return np.zeros((0, 3))
             return self._window(data, pose, geom_ids, box, self._zoom(box)) @ rot.T + trans
-        image = self._render(data, geom_ids, pose)
-        self.rays += image.depth.size
-        seen = self._object_mask(geom_ids)[image.geom_id + 1]
-        box = self._box(seen, prior, rot, trans)
+        pixels, depth = self._coarse(data, geom_ids, pose)
+        self.rays += len(self._coarse_flat)
+        box = self._box(pixels, prior, rot, trans)
         if box is None:
             return np.zeros((0, 3))
         zoom = self._zoom(box)
         if zoom > 1:
-            pts_cam = self._window(data, image.pose, geom_ids, box, zoom)
+            pts_cam = self._window(data, pose, geom_ids, box, zoom)
         else:
-            pts_cam = self._coarse_rays[seen] * image.depth[seen][:, None].astype(np.float64)
+            pts_cam = self._coarse_flat[pixels] * depth[:, None].astype(np.float64)
         return pts_cam @ rot.T + trans
 
     def _top(self, data: mujoco.MjData) -> float:
@@ -202,7 +204,7 @@ class FoveatedCamera:
             )  # fmt: skip
             return geom, dist
         mujoco.mj_multiRay(m, data, pos, flat, RAYCAST_GROUPS, 0, -1, geom, dist, None, n, cutoff)
-        obj = np.flatnonzero(self._object_mask(geom_ids)[geom + 1])
+        obj = self._object_mask(geom_ids)[geom].nonzero()[0]
         if obj.size == 0:
             return geom, dist
         # a static geom can only come first where the ray passes below its top: the
@@ -217,24 +219,27 @@ class FoveatedCamera:
             mujoco.mj_multiRay(m, data, pos, sub, _WORLD_GROUPS, 1, -1, g2, d2, None, k, cutoff)
             # a full cast keeps the lowest geom id on a tie: the static geoms come first
             nearer = (g2 >= 0) & (d2 <= dist[obj])
-            geom[obj[nearer]] = g2[nearer]
-            dist[obj[nearer]] = d2[nearer]
+            obj = obj[nearer]
+            geom[obj] = g2[nearer]
+            dist[obj] = d2[nearer]
         return geom, dist
 
-    def _render(self, data: mujoco.MjData, geom_ids: np.ndarray, pose: Pose) -> DepthImage:
-        """Return the coarse image of :meth:`DepthCamera.render`, cast by :meth:`_cast`.
+    def _coarse(
+        self, data: mujoco.MjData, geom_ids: np.ndarray, pose: Pose
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Cast the coarse image; return the object's valid pixels and their depth.
 
+        The pixels are sorted flat (row-major) indices and the depths float32 in [m]: those
+        of :meth:`DepthCamera.render`'s image at its pixels of the object, with the same
+        noise draws (the camera's own clipping, noise and rng), cast by :meth:`_cast`.
         ``pose`` is the site's world pose in ``data`` (a copy of ``site_xpos``/``site_xmat``).
-        The same noise draws and the same depth and segmentation at the object's pixels;
-        elsewhere a pixel may show another geom than a full cast would (unused here).
         """
         cam = self.camera
         if not pose.mat.any():
             raise RuntimeError("site_xmat is zero: run mujoco.mj_forward(model, data) first")
         vec = cam.directions @ pose.mat.T
         geom, dist = self._cast(data, pose.pos, vec, self._coarse_cutoff, geom_ids)
-        depth, geom = cam._finish(dist, geom)  # the camera's own clipping, noise and rng
-        return DepthImage(depth.reshape(cam.shape), geom.reshape(cam.shape), pose, self.config)
+        return cam._finish_at(dist, geom, self._object_mask(geom_ids)[geom].nonzero()[0])
 
     def _zoom(self, box: tuple[int, int, int, int]) -> int:
         """Return the window zoom: the largest within ``zoom`` and the ray budget (>= 1)."""
@@ -244,25 +249,24 @@ class FoveatedCamera:
 
     def _box(
         self,
-        seen: np.ndarray | None,
+        pixels: np.ndarray | None,
         prior: np.ndarray | None,
         rot: np.ndarray,
         trans: np.ndarray,
     ) -> tuple[int, int, int, int] | None:
         """Coarse-pixel box (row0, row1, col0, col1) of the object, margin included.
 
-        It bounds the object's pixels ``seen`` (H, W) of the coarse image (None: no image)
-        and the pixels where ``prior`` (base frame) projects; None where there are neither.
+        It bounds the object's ``pixels`` of the coarse image (sorted flat indices; None:
+        no image) and the pixels where ``prior`` (base frame) projects; None where there
+        are neither.
         """
         h, w, m = self.config.height, self.config.width, self.margin
         boxes = []  # inclusive (row_min, row_max, col_min, col_max) of each source
-        if seen is not None:
-            idx = seen.ravel().nonzero()[0]  # sorted flat indices: cheaper than np.nonzero
-            if idx.size:
-                cols = idx % w
-                boxes.append(
-                    (int(idx[0]) // w, int(idx[-1]) // w, int(cols.min()), int(cols.max()))
-                )
+        if pixels is not None and pixels.size:
+            cols = pixels % w  # rows: the first and last index are the lowest and highest
+            boxes.append(
+                (int(pixels[0]) // w, int(pixels[-1]) // w, int(cols.min()), int(cols.max()))
+            )
         if prior is not None and len(prior):
             box = self._project((prior - trans) @ rot)
             if box is not None:
@@ -317,13 +321,14 @@ class FoveatedCamera:
         cutoff = cfg.far * float(norm.max())
         geom, dist = self._cast(data, pose.pos, vec, cutoff, geom_ids)
         self.rays += nray
-        obj = self._object_mask(geom_ids)[geom + 1].nonzero()[0]  # only these rays are used
+        obj = self._object_mask(geom_ids)[geom].nonzero()[0]  # only these rays are used
         depth = dist[obj] / norm[obj]
         keep = (depth >= cfg.near) & (depth <= cfg.far)
         if cfg.dropout > 0.0:
             keep &= self._rng.random(nray)[obj] >= cfg.dropout
         obj, depth = obj[keep], depth[keep]
         if cfg.noise_std > 0.0:
-            depth = np.clip(depth + cfg.noise_std * self._rng.standard_normal(len(depth)),
-                            cfg.near, cfg.far)  # fmt: skip
+            depth += cfg.noise_std * self._rng.standard_normal(len(depth))
+            # np.clip's value, without its Python-level overhead
+            np.minimum(np.maximum(depth, cfg.near, out=depth), cfg.far, out=depth)
         return self._fine_rays[z][rows, cols].reshape(-1, 3)[obj] * depth[:, None]

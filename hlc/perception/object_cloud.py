@@ -25,6 +25,7 @@ above it.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
@@ -126,10 +127,14 @@ def quat_to_mat(quat_wxyz: np.ndarray) -> np.ndarray:
         ValueError: if the quaternion is not a finite non-zero (4,) vector.
     """
     q = np.asarray(quat_wxyz, dtype=float)
-    if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
+    # plain-float checks and norm: cheaper than numpy's on 4 numbers, the same values
+    # (np.linalg.norm of a vector is sqrt(q.dot(q)))
+    finite = q.shape == (4,) and all(map(math.isfinite, q.tolist()))
+    norm = math.sqrt(q.dot(q)) if finite else 0.0
+    if not finite or norm < 1e-9:
         raise ValueError(f"base_quat_wxyz must be a finite non-zero (4,) quaternion; got {q}")
     mat = np.empty(9)
-    mujoco.mju_quat2Mat(mat, q / np.linalg.norm(q))
+    mujoco.mju_quat2Mat(mat, q / norm)
     return mat.reshape(3, 3)
 
 
@@ -228,7 +233,7 @@ class ObjectCloudSensor:
         if not acquire and not any(len(o) for o in out):
             out = [cam.points(data, ids, base_pos, base_mat, prior) for cam in self.cameras]
         self._last_rays = sum(cam.rays for cam in self.cameras)
-        return np.vstack(out)
+        return np.concatenate(out)
 
     def observe(
         self, data: mujoco.MjData, base_pos: np.ndarray, base_quat_wxyz: np.ndarray
@@ -245,12 +250,12 @@ class ObjectCloudSensor:
             1 for observed points, 0 (with zero points) for padding.
         """
         pos = np.asarray(base_pos, dtype=float)
-        if pos.shape != (3,) or not np.all(np.isfinite(pos)):
+        if pos.shape != (3,) or not all(map(math.isfinite, pos.tolist())):
             raise ValueError(f"base_pos must be a finite (3,) vector; got {pos}")
         mat = quat_to_mat(base_quat_wxyz)
         prior = None
         if self.config.track and self._frames:
-            prior = (np.vstack(self._frames) - pos) @ mat
+            prior = (np.concatenate(self._frames) - pos) @ mat
         acquire = self._frame % self.config.acquire_every == 0
         self._frame += 1
         pts = self.frame_points(data, prior, acquire)
@@ -265,7 +270,7 @@ class ObjectCloudSensor:
         k = self.config.num_points
         points = np.zeros((k, 3), np.float32)
         mask = np.zeros(k, np.float32)
-        world = np.vstack(self._frames)
+        world = np.concatenate(self._frames)
         n = len(world)
         if n == 0:
             return points, mask

@@ -256,3 +256,27 @@ class DepthCamera:
         depth[invalid] = 0.0
         geom_id[invalid] = -1
         return depth.astype(np.float32), geom_id
+
+    def _finish_at(
+        self, dist: np.ndarray, geom_id: np.ndarray, pixels: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_finish` of one image (ray lengths and geom ids, (H * W,)) at ``pixels`` only.
+
+        Returns those of ``pixels`` (flat indices) that are valid and their float32
+        z-depths, equal to :meth:`_finish`'s there. It draws the whole image's noise (and
+        dropout), so the generator advances exactly as in :meth:`_finish`; the rest is
+        computed at ``pixels`` only (cheaper where they are few).
+        """
+        cfg = self.config
+        depth = dist[pixels] * self._zscale[pixels]
+        valid = geom_id[pixels] >= 0
+        valid &= depth >= cfg.near
+        valid &= depth <= cfg.far
+        if cfg.noise_std > 0.0:
+            noise = self._rng.standard_normal(dist.shape, dtype=np.float32)
+            depth += cfg.noise_std * noise[pixels]
+            # np.clip's value, without its Python-level overhead
+            np.minimum(np.maximum(depth, cfg.near, out=depth), cfg.far, out=depth)
+        if cfg.dropout > 0.0:
+            valid &= self._rng.random(dist.shape, dtype=np.float32)[pixels] >= cfg.dropout
+        return pixels[valid], depth[valid].astype(np.float32)

@@ -211,6 +211,25 @@ def test_noise_is_seeded(model: mujoco.MjModel) -> None:
     assert 0.25 < np.mean(d1[:, clean] == 0) < 0.35
 
 
+@pytest.mark.parametrize("dropout", [0.0, 0.3])
+def test_finish_at_equals_finish_at_its_pixels(model: mujoco.MjModel, dropout: float) -> None:
+    cfg = config(noise_std=SIGMA, seed=3, dropout=dropout, near=0.5)
+    full, part = DepthCamera(model, "cam", cfg), DepthCamera(model, "cam", cfg)
+    rng = np.random.default_rng(0)
+    n = W * H
+    for _ in range(3):  # the generators stay in step
+        dist = rng.uniform(-1.0, 2.0 * FAR, n)  # misses, too near, too far, valid
+        geom = rng.integers(-1, 3, n).astype(np.int32)
+        pixels = np.flatnonzero(rng.random(n) < 0.3)
+        depth, ids = full._finish(dist, geom.copy())
+        kept, kept_depth = part._finish_at(dist, geom, pixels)
+        valid = ids[pixels] >= 0
+        assert valid.any() and not valid.all()
+        np.testing.assert_array_equal(kept, pixels[valid])
+        assert kept_depth.dtype == np.float32
+        np.testing.assert_array_equal(kept_depth, depth[kept])
+
+
 def test_render_batch_matches_render(model: mujoco.MjModel) -> None:
     nsim = 5
     batch = mujoco.batch.Batch(model, nsim, nthread=2)
