@@ -186,43 +186,47 @@ class FoveatedCamera:
         vec: np.ndarray,
         cutoff: float,
         geom_ids: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cast unit rays ``vec`` (n, 3) from ``pos``; return hit geom ids and distances.
 
         Exactly a full ``mj_multiRay`` of :data:`RAYCAST_GROUPS` for every ray whose first
         hit is a geom of ``geom_ids``; other rays may report another geom (a robot part
-        or a miss where the terrain is): callers use the object rays only.
+        or a miss where the terrain is): callers use the object rays only. The third
+        array holds the indices of those object rays, ascending.
         """
         n = len(vec)
         geom = np.empty(n, np.int32)
         dist = np.empty(n)
         flat = np.ascontiguousarray(vec).reshape(-1)
         m = self.model
+        mask = self._object_mask(geom_ids)
         if not self.two_pass:
             mujoco.mj_multiRay(
                 m, data, pos, flat, RAYCAST_GROUPS, 1, -1, geom, dist, None, n, cutoff
             )  # fmt: skip
-            return geom, dist
+            return geom, dist, mask[geom].nonzero()[0]
         mujoco.mj_multiRay(m, data, pos, flat, RAYCAST_GROUPS, 0, -1, geom, dist, None, n, cutoff)
-        obj = self._object_mask(geom_ids)[geom].nonzero()[0]
+        obj = mask[geom].nonzero()[0]
         if obj.size == 0:
-            return geom, dist
+            return geom, dist, obj
         # a static geom can only come first where the ray passes below its top: the
         # segment's lowest point is one of its ends (the camera or the object hit)
-        low = np.minimum(pos[2] + dist[obj] * vec[obj, 2], pos[2])
-        obj = obj[low <= self._top(data) + _TOP_SLACK]
-        k = obj.size
+        top = self._top(data) + _TOP_SLACK
+        low = obj if pos[2] <= top else obj[pos[2] + dist[obj] * vec[obj, 2] <= top]
+        k = low.size
         if k:
             g2 = np.empty(k, np.int32)
             d2 = np.empty(k)
-            sub = np.ascontiguousarray(vec[obj]).reshape(-1)
+            sub = np.ascontiguousarray(vec[low]).reshape(-1)
             mujoco.mj_multiRay(m, data, pos, sub, _WORLD_GROUPS, 1, -1, g2, d2, None, k, cutoff)
             # a full cast keeps the lowest geom id on a tie: the static geoms come first
-            nearer = (g2 >= 0) & (d2 <= dist[obj])
-            obj = obj[nearer]
-            geom[obj] = g2[nearer]
-            dist[obj] = d2[nearer]
-        return geom, dist
+            nearer = (g2 >= 0) & (d2 <= dist[low])
+            if nearer.any():
+                low = low[nearer]
+                geom[low] = g2[nearer]
+                dist[low] = d2[nearer]
+                obj = mask[geom].nonzero()[0]
+        return geom, dist, obj
 
     def _coarse(
         self, data: mujoco.MjData, geom_ids: np.ndarray, pose: Pose
@@ -238,8 +242,8 @@ class FoveatedCamera:
         if not pose.mat.any():
             raise RuntimeError("site_xmat is zero: run mujoco.mj_forward(model, data) first")
         vec = cam.directions @ pose.mat.T
-        geom, dist = self._cast(data, pose.pos, vec, self._coarse_cutoff, geom_ids)
-        return cam._finish_at(dist, geom, self._object_mask(geom_ids)[geom].nonzero()[0])
+        geom, dist, obj = self._cast(data, pose.pos, vec, self._coarse_cutoff, geom_ids)
+        return cam._finish_at(dist, geom, obj)
 
     def _zoom(self, box: tuple[int, int, int, int]) -> int:
         """Return the window zoom: the largest within ``zoom`` and the ray budget (>= 1)."""
@@ -261,26 +265,24 @@ class FoveatedCamera:
         are neither.
         """
         h, w, m = self.config.height, self.config.width, self.margin
-        boxes = []  # inclusive (row_min, row_max, col_min, col_max) of each source
+        box = None  # inclusive (row_min, row_max, col_min, col_max)
         if pixels is not None and pixels.size:
-            cols = pixels % w  # rows: the first and last index are the lowest and highest
-            boxes.append(
-                (int(pixels[0]) // w, int(pixels[-1]) // w, int(cols.min()), int(cols.max()))
-            )
+            cols = pixels % w  # sorted: the first and last pixel have the lowest, highest row
+            box = (int(pixels[0]) // w, int(pixels[-1]) // w, int(cols.min()), int(cols.max()))
         if prior is not None and len(prior):
-            box = self._project((prior - trans) @ rot)
-            if box is not None:
-                boxes.append(box)
-        if not boxes:
+            seen = self._project((prior - trans) @ rot)
+            if box is None:
+                box = seen
+            elif seen is not None:
+                box = (
+                    min(box[0], seen[0]),
+                    max(box[1], seen[1]),
+                    min(box[2], seen[2]),
+                    max(box[3], seen[3]),
+                )
+        if box is None:
             return None
-        r_lo, r_hi, c_lo, c_hi = boxes[0]
-        for b in boxes[1:]:
-            r_lo, r_hi, c_lo, c_hi = (
-                min(r_lo, b[0]),
-                max(r_hi, b[1]),
-                min(c_lo, b[2]),
-                max(c_hi, b[3]),
-            )
+        r_lo, r_hi, c_lo, c_hi = box
         return max(r_lo - m, 0), min(r_hi + 1 + m, h), max(c_lo - m, 0), min(c_hi + 1 + m, w)
 
     def _project(self, pts_cam: np.ndarray) -> tuple[int, int, int, int] | None:
@@ -319,9 +321,8 @@ class FoveatedCamera:
         vec = dirs[rows, cols].reshape(-1, 3) @ pose.mat.T
         nray = len(norm)
         cutoff = cfg.far * float(norm.max())
-        geom, dist = self._cast(data, pose.pos, vec, cutoff, geom_ids)
+        _, dist, obj = self._cast(data, pose.pos, vec, cutoff, geom_ids)  # obj: rays used
         self.rays += nray
-        obj = self._object_mask(geom_ids)[geom].nonzero()[0]  # only these rays are used
         depth = dist[obj] / norm[obj]
         keep = (depth >= cfg.near) & (depth <= cfg.far)
         if cfg.dropout > 0.0:

@@ -320,10 +320,11 @@ def test_two_pass_cast_equals_one_full_cast_on_the_object_rays(terrain, height):
     for origin, hidden in ((data.site_xpos[cam.camera.site_id].copy(), False),
                            (np.r_[obj[:2], -0.05], True)):  # fmt: skip
         vec = (targets - origin) / np.linalg.norm(targets - origin, axis=1)[:, None]
-        geom, dist = cam._cast(data, origin, vec, 10.0, ids)
+        geom, dist, obj = cam._cast(data, origin, vec, 10.0, ids)
         full_g, full_d = _full_cast(sc.model, data, origin, vec, 1)
         on_obj = np.isin(full_g, ids)
         assert np.array_equal(np.isin(geom, ids), on_obj)
+        assert np.array_equal(obj, np.flatnonzero(on_obj))
         assert np.array_equal(dist[on_obj], full_d[on_obj])
         moving_only = np.isin(_full_cast(sc.model, data, origin, vec, 0)[0], ids)
         if hidden:  # the second pass mattered: the first alone sees the object there
