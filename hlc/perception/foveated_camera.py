@@ -162,7 +162,8 @@ class FoveatedCamera:
         if zoom > 1:
             pts_cam = self._window(data, pose, geom_ids, box, zoom)
         else:
-            pts_cam = self._coarse_flat[pixels] * depth[:, None].astype(np.float64)
+            pts_cam = self._coarse_flat.take(pixels, axis=0)  # take: faster than [pixels]
+            pts_cam *= depth[:, None].astype(np.float64)
         return pts_cam @ rot.T + trans
 
     def _top(self, data: mujoco.MjData) -> float:
@@ -212,12 +213,12 @@ class FoveatedCamera:
         # a static geom can only come first where the ray passes below its top: the
         # segment's lowest point is one of its ends (the camera or the object hit)
         top = self._top(data) + _TOP_SLACK
-        low = obj if pos[2] <= top else obj[pos[2] + dist[obj] * vec[obj, 2] <= top]
+        low = obj if pos[2] <= top else obj[pos[2] + dist[obj] * vec[:, 2][obj] <= top]
         k = low.size
         if k:
             g2 = np.empty(k, np.int32)
             d2 = np.empty(k)
-            sub = np.ascontiguousarray(vec[low]).reshape(-1)
+            sub = vec.take(low, axis=0).reshape(-1)
             mujoco.mj_multiRay(m, data, pos, sub, _WORLD_GROUPS, 1, -1, g2, d2, None, k, cutoff)
             # a full cast keeps the lowest geom id on a tie: the static geoms come first
             nearer = (g2 >= 0) & (d2 <= dist[low])
@@ -332,4 +333,6 @@ class FoveatedCamera:
             depth += cfg.noise_std * self._rng.standard_normal(len(depth))
             # np.clip's value, without its Python-level overhead
             np.minimum(np.maximum(depth, cfg.near, out=depth), cfg.far, out=depth)
-        return self._fine_rays[z][rows, cols].reshape(-1, 3)[obj] * depth[:, None]
+        pts = self._fine_rays[z][rows, cols].reshape(-1, 3).take(obj, axis=0)  # faster than [obj]
+        pts *= depth[:, None]
+        return pts

@@ -261,7 +261,7 @@ class ObjectCloudSensor:
         pts = self.frame_points(data, prior, acquire)
         cap = self.config.max_points_per_frame
         if len(pts) > cap:
-            pts = pts[self._rng.choice(len(pts), cap, replace=False)]
+            pts = pts.take(self._rng.choice(len(pts), cap, replace=False), axis=0)  # fast gather
         self._frames.append(pts @ mat.T + pos)  # odometry world frame
         return self._current(pos, mat)
 
@@ -275,7 +275,7 @@ class ObjectCloudSensor:
         if n == 0:
             return points, mask
         if n > k:
-            world = world[self._rng.choice(n, k, replace=False)]
+            world = world.take(self._rng.choice(n, k, replace=False), axis=0)
             n = k
         points[:n] = (world - pos) @ mat
         mask[:n] = 1.0
