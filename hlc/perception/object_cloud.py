@@ -16,11 +16,12 @@ categories): a frame of 48x36 coarse images plus windows (zoom up to 4) gives on
 220 / 116 / 65 / 40 object points at 0.6 / 0.8 / 1.0 / 1.2 m from the base (10th
 percentile 89 / 53 / 29 / 17), as many as 192x144 images at a twelfth of the rays,
 against 16 / 8 / 4 / 3 for the coarse images alone. Walking in from 0.8-1.2 m, the
-K = 64 output holds >= 30 points in 92-99 % of frames. One frame costs ~2.4 ms with
-coarse images every frame and ~1.5 ms with the default ``acquire_every = 3`` (this
-loaded 2-core machine, both cameras). Closer than ~0.5 m from the base the object is
-below the body camera's view, and the wrist camera sees it only when the gripper hovers
-above it.
+K = 64 output holds >= 30 points in 92-99 % of frames. One frame costs ~0.85 ms with
+coarse images every frame and ~0.6 ms with the default ``acquire_every = 3``
+(``cloud_benchmark`` medians on this loaded 2-core machine, both cameras; about 40 % of
+it is MuJoCo's ray casting, the rest numpy and Python). Closer than ~0.5 m from the
+base the object is below the body camera's view, and the wrist camera sees it only when
+the gripper hovers above it.
 """
 
 from __future__ import annotations
