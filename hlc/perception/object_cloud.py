@@ -16,15 +16,17 @@ categories): a frame of 48x36 coarse images plus windows (zoom up to 4) gives on
 220 / 116 / 65 / 40 object points at 0.6 / 0.8 / 1.0 / 1.2 m from the base (10th
 percentile 89 / 53 / 29 / 17), as many as 192x144 images at a twelfth of the rays,
 against 16 / 8 / 4 / 3 for the coarse images alone. Walking in from 0.8-1.2 m, the
-K = 64 output holds >= 30 points in 92-99 % of frames. One frame costs ~2.4 ms with
-coarse images every frame and ~1.5 ms with the default ``acquire_every = 3`` (this
-loaded 2-core machine, both cameras). Closer than ~0.5 m from the base the object is
-below the body camera's view, and the wrist camera sees it only when the gripper hovers
-above it.
+K = 64 output holds >= 30 points in 92-99 % of frames. One frame costs ~0.85 ms with
+coarse images every frame and ~0.6 ms with the default ``acquire_every = 3``
+(``cloud_benchmark`` medians on this loaded 2-core machine, both cameras; about 40 % of
+it is MuJoCo's ray casting, the rest numpy and Python). Closer than ~0.5 m from the
+base the object is below the body camera's view, and the wrist camera sees it only when
+the gripper hovers above it.
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field, replace
@@ -126,10 +128,14 @@ def quat_to_mat(quat_wxyz: np.ndarray) -> np.ndarray:
         ValueError: if the quaternion is not a finite non-zero (4,) vector.
     """
     q = np.asarray(quat_wxyz, dtype=float)
-    if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
+    # plain-float checks and norm: cheaper than numpy's on 4 numbers, the same values
+    # (np.linalg.norm of a vector is sqrt(q.dot(q)))
+    finite = q.shape == (4,) and all(map(math.isfinite, q.tolist()))
+    norm = math.sqrt(q.dot(q)) if finite else 0.0
+    if not finite or norm < 1e-9:
         raise ValueError(f"base_quat_wxyz must be a finite non-zero (4,) quaternion; got {q}")
     mat = np.empty(9)
-    mujoco.mju_quat2Mat(mat, q / np.linalg.norm(q))
+    mujoco.mju_quat2Mat(mat, q / norm)
     return mat.reshape(3, 3)
 
 
@@ -228,7 +234,7 @@ class ObjectCloudSensor:
         if not acquire and not any(len(o) for o in out):
             out = [cam.points(data, ids, base_pos, base_mat, prior) for cam in self.cameras]
         self._last_rays = sum(cam.rays for cam in self.cameras)
-        return np.vstack(out)
+        return np.concatenate(out)
 
     def observe(
         self, data: mujoco.MjData, base_pos: np.ndarray, base_quat_wxyz: np.ndarray
@@ -245,18 +251,18 @@ class ObjectCloudSensor:
             1 for observed points, 0 (with zero points) for padding.
         """
         pos = np.asarray(base_pos, dtype=float)
-        if pos.shape != (3,) or not np.all(np.isfinite(pos)):
+        if pos.shape != (3,) or not all(map(math.isfinite, pos.tolist())):
             raise ValueError(f"base_pos must be a finite (3,) vector; got {pos}")
         mat = quat_to_mat(base_quat_wxyz)
         prior = None
         if self.config.track and self._frames:
-            prior = (np.vstack(self._frames) - pos) @ mat
+            prior = (np.concatenate(self._frames) - pos) @ mat
         acquire = self._frame % self.config.acquire_every == 0
         self._frame += 1
         pts = self.frame_points(data, prior, acquire)
         cap = self.config.max_points_per_frame
         if len(pts) > cap:
-            pts = pts[self._rng.choice(len(pts), cap, replace=False)]
+            pts = pts.take(self._rng.choice(len(pts), cap, replace=False), axis=0)  # fast gather
         self._frames.append(pts @ mat.T + pos)  # odometry world frame
         return self._current(pos, mat)
 
@@ -265,12 +271,12 @@ class ObjectCloudSensor:
         k = self.config.num_points
         points = np.zeros((k, 3), np.float32)
         mask = np.zeros(k, np.float32)
-        world = np.vstack(self._frames)
+        world = np.concatenate(self._frames)
         n = len(world)
         if n == 0:
             return points, mask
         if n > k:
-            world = world[self._rng.choice(n, k, replace=False)]
+            world = world.take(self._rng.choice(n, k, replace=False), axis=0)
             n = k
         points[:n] = (world - pos) @ mat
         mask[:n] = 1.0
