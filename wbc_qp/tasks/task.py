@@ -21,6 +21,8 @@ import numpy as np
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.model import RobotModel
 
+_FLOAT = np.dtype(float)
+
 
 def _as_rows(name: str, value: float | np.ndarray, dim: int, minimum: float = 0.0) -> np.ndarray:
     if isinstance(value, float) and np.isfinite(value) and value >= minimum:  # fast path
@@ -73,10 +75,23 @@ class Task(ABC):
         """Change the weight (scalar or per row)."""
         self.weight = _as_rows("weight", weight, self.dim)
 
+    #: ``enabled``'s last answer and the weight bytes it was computed from
+    _enabled_key: bytes | None = None
+    _enabled_value: bool = False
+
     @property
     def enabled(self) -> bool:
         """Whether any row has a positive weight."""
-        return bool((self.weight > 0).any())
+        w = self.weight
+        # cached per weight value (~0.3 us against ~4 us for the reduction); keyed by the
+        # weight's bytes, so it holds when the array is reassigned or changed in place
+        if type(w) is not np.ndarray or w.dtype is not _FLOAT:
+            return bool((w > 0).any())
+        key = w.tobytes()
+        if key != self._enabled_key:
+            self._enabled_value = bool((w > 0).any())
+            self._enabled_key = key
+        return self._enabled_value
 
     @abstractmethod
     def compute_error(self, robot: RobotModel) -> np.ndarray:
