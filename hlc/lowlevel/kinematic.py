@@ -166,6 +166,9 @@ class KinematicLowLevel(LowLevel):
         self._limit_q = q_of_v[self._limit_v]
         self._limit_lo = robot.q_lower[self._limit_v]
         self._limit_hi = robot.q_upper[self._limit_v]
+        self._limit_vlo = -self._vmax[self._limit_v]
+        self._limit_vhi = self._vmax[self._limit_v]
+        self._row_bufs: dict[tuple[bool, ...], tuple[np.ndarray, ...]] = {}
         self._no_ineq = (np.zeros((0, robot.nv)), np.zeros(0))
         self._kkt: dict[int, np.ndarray] = {}
         self.solver = ProxQPSolver()
@@ -357,67 +360,93 @@ class KinematicLowLevel(LowLevel):
         robot, ik = self.robot, self.ik
         m, d, q = robot.model, robot.data, robot.q
         walking = ik.tasks is self._tasks_walk
-        Js, refs, ws = [], [], []
         ee, base, posture = self.ee, self.base, self.posture
-        if ee.enabled:
+        feet = self.feet if walking else ()
+        on = (ee.enabled, base.enabled, posture.enabled, *(f.enabled for f in feet))
+        J, ref, w, WJ = self._rows(on)  # the stacked rows, written in place
+        r = 0
+        if on[0]:
             cur = d.oMf[ee.frame_id]
-            e = np.empty(6)
+            e = ref[r : r + 6]
             e[:3] = ee.target.translation - cur.translation
             e[3:] = pin.log3(ee.target.rotation @ cur.rotation.T)
-            Js.append(pin.getFrameJacobian(m, d, ee.frame_id, _LWA))
-            refs.append(ee.target_velocity + ee.ik_gain * e)
-            ws.append(ee.weight)
-        if base.enabled:
+            J[r : r + 6] = pin.getFrameJacobian(m, d, ee.frame_id, _LWA)
+            e *= ee.ik_gain  # target_velocity + ik_gain * e, in place
+            e += ee.target_velocity
+            w[r : r + 6] = ee.weight
+            r += 6
+        if on[1]:
             h = heading_t
             cur = d.oMf[base.frame_id]
             e = np.empty(6)
             e[:3] = base.target.translation - cur.translation
             e[3:] = pin.log3(base.target.rotation @ cur.rotation.T)
             Jb = pin.getFrameJacobian(m, d, base.frame_id, _LWA)
-            J = np.empty_like(Jb)
-            J[:3], J[3:] = h @ Jb[:3], h @ Jb[3:]
-            er = np.empty(6)
-            er[:3], er[3:] = h @ e[:3], h @ e[3:]
-            Js.append(J)
-            refs.append(base.target_velocity + base.ik_gain * er)
-            ws.append(base.weight)
-        if posture.enabled:
-            Js.append(posture._J)
+            np.matmul(h, Jb[:3], out=J[r : r + 3])
+            np.matmul(h, Jb[3:], out=J[r + 3 : r + 6])
+            er = ref[r : r + 6]
+            np.matmul(h, e[:3], out=er[:3])
+            np.matmul(h, e[3:], out=er[3:])
+            er *= base.ik_gain
+            er += base.target_velocity
+            w[r : r + 6] = base.weight
+            r += 6
+        if on[2]:  # its rows of J are the constant posture._J, written by _rows
+            nj = posture.dim
             diff = pin.difference(m, q, posture.target)[robot.n_base :]
-            refs.append(posture.target_velocity + posture.ik_gain * diff)
-            ws.append(posture.weight)
+            e = ref[r : r + nj]
+            np.multiply(diff, posture.ik_gain, out=e)
+            e += posture.target_velocity
+            w[r : r + nj] = posture.weight
+            r += nj
         foot_jac = [pin.getFrameJacobian(m, d, f.frame_id, _LWA)[:3] for f in self.feet]
-        if walking:
-            for task, J in zip(self.feet, foot_jac, strict=True):
-                if task.enabled:
-                    e = task.target.translation - d.oMf[task.frame_id].translation
-                    Js.append(J)
-                    refs.append(task.target_velocity + task.ik_gain * e)
-                    ws.append(task.weight)
+        for i, (task, enabled) in enumerate(zip(feet, on[3:], strict=True)):
+            if enabled:
+                e = ref[r : r + 3]
+                np.subtract(task.target.translation, d.oMf[task.frame_id].translation, out=e)
+                J[r : r + 3] = foot_jac[i]
+                e *= task.ik_gain
+                e += task.target_velocity
+                w[r : r + 3] = task.weight
+                r += 3
         nv = robot.nv
-        H = np.zeros((nv, nv))
-        g = np.zeros(nv)
-        if Js:
-            J = np.vstack(Js)
-            WJ = np.concatenate(ws)[:, None] * J
-            H[:] = J.T @ WJ
-            g[:] = -WJ.T @ np.concatenate(refs)
-        H.flat[:: nv + 1] += ik.damping
+        if r:
+            np.multiply(w[:, None], J, out=WJ)
+            H = J.T @ WJ
+            g = -WJ.T @ ref
+        else:
+            H, g = np.zeros((nv, nv)), np.zeros(nv)
+        H.ravel()[:: nv + 1] += ik.damping  # the diagonal (a view: H is contiguous)
         names = self._no_contacts if walking else self._contact_names
-        A = np.zeros((3 * len(names), nv))
-        if not walking:
-            for i, J in enumerate(foot_jac):
-                A[3 * i : 3 * i + 3] = J
+        A = np.zeros((0, nv)) if walking else np.concatenate(foot_jac)
         # joint position bounds over one step (DifferentialIKQP's), velocity limits
         qj = q[self._limit_q]
         lo = np.minimum(ik.limit_gain * (self._limit_lo - qj) / ik.dt, 0.0)
         hi = np.maximum(ik.limit_gain * (self._limit_hi - qj) / ik.dt, 0.0)
         lb, ub = -self._vmax, self._vmax.copy()
-        lb[self._limit_v] = np.maximum(lo, lb[self._limit_v])
-        ub[self._limit_v] = np.minimum(hi, ub[self._limit_v])
+        lb[self._limit_v] = np.maximum(lo, self._limit_vlo)
+        ub[self._limit_v] = np.minimum(hi, self._limit_vhi)
         no_c, no_b = self._no_ineq
         b = np.zeros(3 * len(names))
         return QPProblem(H, g, A, b, no_c, no_b, no_b, lb, ub, key=("ik",) + names)
+
+    def _rows(self, on: tuple[bool, ...]) -> tuple[np.ndarray, ...]:
+        """Return buffers ``(J, ref, w, WJ)`` of :meth:`_ik_problem`'s stacked task rows.
+
+        ``on`` says which of the tasks (EE, base, posture, walking feet) are enabled; one
+        set of buffers per combination, the posture's constant Jacobian rows filled in.
+        """
+        bufs = self._row_bufs.get(on)
+        if bufs is None:
+            dims = (6, 6, self.posture.dim, *(3 for _ in on[3:]))
+            n = sum(dim for dim, enabled in zip(dims, on, strict=True) if enabled)
+            nv = self.robot.nv
+            J = np.zeros((n, nv))
+            if on[2]:
+                r = 6 * on[0] + 6 * on[1]
+                J[r : r + self.posture.dim] = self.posture._J
+            bufs = self._row_bufs[on] = (J, np.zeros(n), np.zeros(n), np.zeros((n, nv)))
+        return bufs
 
     def _solve(self, problem: QPProblem) -> np.ndarray | None:
         """Solve the IK QP: the equality-constrained optimum if it is inside the bounds.
