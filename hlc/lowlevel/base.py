@@ -196,7 +196,8 @@ class LowLevel(ABC):
         Phased backends: ``LowLevelCommand`` with the EE delta, v_x and yaw rate scaled by
         :attr:`ACTION_SCALE`; the gripper closes when the last component is > 0.
         """
-        x = np.clip(np.asarray(action, dtype=float), -1.0, 1.0) * self.ACTION_SCALE
+        # np.minimum/np.maximum: np.clip's values, ~5 us cheaper
+        x = np.minimum(np.maximum(np.asarray(action, dtype=float), -1.0), 1.0) * self.ACTION_SCALE
         return LowLevelCommand(
             ee_delta=x[:6], v_x=float(x[6]), yaw_rate=float(x[7]), gripper=float(x[8] > 0.0)
         )
@@ -276,6 +277,12 @@ class LowLevel(ABC):
         )
         terrain = set(scene.info.terrain.geom_names) if scene.info is not None else set()
         self._terrain_geom = np.array([n in terrain for n in names] + [False])
+        # body_contact's rule as a table over geom kinds (body + 2 * terrain): a pair hits
+        # when one geom is a body geom and the other neither a body nor a terrain geom
+        self._geom_kind = self._body_geom + 2 * self._terrain_geom.astype(int)
+        body, terrain = np.array([0, 1, 0, 1], bool), np.array([0, 0, 1, 1], bool)
+        b0, b1, t0, t1 = body[:, None], body[None, :], terrain[:, None], terrain[None, :]
+        self._body_hit = (b0 & ~t1 & ~b1) | (b1 & ~t0 & ~b0)
 
     # ------------------------------------------------------------------ read-outs
     def joint_state(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
@@ -321,12 +328,9 @@ class LowLevel(ABC):
         """
         if data.ncon == 0:
             return False
-        g = data.contact.geom  # (ncon, 2); -1 for flex contacts, hence the False pad
-        body, terrain = self._body_geom[g], self._terrain_geom[g]
-        hit = (body[:, 0] & ~terrain[:, 1] & ~body[:, 1]) | (
-            body[:, 1] & ~terrain[:, 0] & ~body[:, 0]
-        )
-        return bool(hit.any())
+        g = data.contact.geom  # (ncon, 2); -1 for flex contacts, hence the padded last row
+        kind = self._geom_kind[g]
+        return bool(self._body_hit[kind[:, 0], kind[:, 1]].any())
 
     def fallen(self, data: mujoco.MjData) -> bool:
         """Return whether the robot has fallen.

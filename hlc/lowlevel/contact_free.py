@@ -86,9 +86,12 @@ class ContactFreeCheck:
             return False
         g = data.contact.geom
         a, b = g[:, 0], g[:, 1]
-        fa, fb = self._free_index[a], self._free_index[b]
-        touching = np.concatenate((fa[self._is_static[b]], fb[self._is_static[a]]))
-        return np.unique(touching[touching >= 0]).size == self._n_free
+        # supported[k]: free body k touches a static geom; non-free geoms (index -1) mark
+        # the spare last entry (a mask: np.unique costs ~10 us)
+        supported = np.zeros(self._n_free + 1, bool)
+        supported[self._free_index[a[self._is_static[b]]]] = True
+        supported[self._free_index[b[self._is_static[a]]]] = True
+        return bool(supported[:-1].all())
 
     def touching(self, data: mujoco.MjData, margins: np.ndarray) -> bool:
         """Return whether ``mj_collision`` at ``data``'s kinematics finds a robot contact.
