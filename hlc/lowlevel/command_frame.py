@@ -12,6 +12,7 @@ pushing cannot wind the target up far out of reach).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,7 +40,8 @@ def rx(a: float) -> np.ndarray:
 def ypr(rot: np.ndarray) -> tuple[float, float, float]:
     """Return ZYX Euler angles (yaw, pitch, roll) in [rad] of ``rot = Rz Ry Rx``."""
     yaw = float(np.arctan2(rot[1, 0], rot[0, 0]))
-    pitch = float(np.arcsin(np.clip(-rot[2, 0], -1.0, 1.0)))
+    # min/max: np.clip's value at ~5 us less on a scalar
+    pitch = float(np.arcsin(min(max(-rot[2, 0], -1.0), 1.0)))
     roll = float(np.arctan2(rot[2, 1], rot[2, 2]))
     return yaw, pitch, roll
 
@@ -67,7 +69,7 @@ def clip_to_reach(p: np.ndarray, shoulder: np.ndarray, reach: ReachSet) -> np.nd
     r_lo, r_hi = reach.radius
     p[2] = min(max(p[2], z_lo), z_hi)
     d = p - shoulder
-    dist = float(np.linalg.norm(d))
+    dist = math.sqrt(d.dot(d))  # np.linalg.norm's own formula, without its overhead
     if dist > r_hi or dist < r_lo:
         p = shoulder + d / max(dist, 1e-9) * min(max(dist, r_lo), r_hi)
         p[2] = min(max(p[2], z_lo), z_hi)
@@ -87,6 +89,8 @@ class CommandFrame:
         self.yaw = 0.0
         self.ground = 0.0
         self.ee_rel = pin.SE3.Identity()
+        self._heading_key: tuple[float, float] | None = None
+        self._heading = np.eye(3)
 
     def reset(self, x: float, y: float, yaw: float, ground: float, ee_world: pin.SE3) -> None:
         """Put the frame at ``(x, y, yaw)`` on ground ``ground`` [m]; EE target ``ee_world``."""
@@ -95,9 +99,22 @@ class CommandFrame:
         self.ground = float(ground)
         self.ee_rel = self.placement().inverse() * ee_world
 
+    def heading(self) -> np.ndarray:
+        """Return ``rz(self.yaw)`` (3, 3), read-only: cached for the last yaw it was asked at.
+
+        The IK update and the EE target ask for it several times at the same yaw.
+        """
+        yaw = self.yaw
+        key = (yaw, math.copysign(1.0, yaw))  # the sign tells -0.0 from 0.0 (rz differs)
+        if key != self._heading_key:
+            rot = rz(yaw)
+            rot.flags.writeable = False
+            self._heading, self._heading_key = rot, key
+        return self._heading
+
     def placement(self) -> pin.SE3:
         """Return the frame as a world placement (origin on the ground)."""
-        return pin.SE3(rz(self.yaw), np.array([self.xy[0], self.xy[1], self.ground]))
+        return pin.SE3(self.heading(), np.array([self.xy[0], self.xy[1], self.ground]))
 
     def integrate(self, v_x: float, yaw_rate: float, dt: float) -> None:
         """Move along the arc of speed ``v_x`` [m/s] and ``yaw_rate`` [rad/s] for ``dt`` [s]."""
