@@ -85,8 +85,7 @@ class _KinematicsModel(RobotModel):
         """Compute frame placements and Jacobians at ``q`` (``v`` is stored)."""
         self.q, self.v = q, v
         m, d = self.model, self.data
-        pin.forwardKinematics(m, d, q)
-        pin.computeJointJacobians(m, d, q)
+        pin.computeJointJacobians(m, d, q)  # also the forward kinematics (oMi)
         pin.updateFramePlacements(m, d)
         self.tick += 1
         self._jac.clear()
@@ -103,7 +102,8 @@ class _LastPointHeight:
 
     def __call__(self, x, y):
         """Return ``height_at(x, y)``; a repeated scalar point is not queried again."""
-        if np.ndim(x) or np.ndim(y):
+        # isinstance first: floats (numpy's too) are scalars, np.ndim costs ~1 us each
+        if not (isinstance(x, float) and isinstance(y, float)) and (np.ndim(x) or np.ndim(y)):
             return self.height_at(x, y)
         key = (float(x), float(y))
         if key != self._key:
@@ -190,6 +190,8 @@ class KinematicLowLevel(LowLevel):
         self.q = self.q_stand.copy()
         self.non_full_body = False
         self._servo_q = np.zeros(len(SERVO_JOINTS))
+        tol_m, tol_rad = cfg.resync_tolerance
+        self._resync_tol = np.r_[np.full(3, tol_m), np.full(len(SERVO_JOINTS) - 3, tol_rad)]
         self._height_at = None
         self._ground_key = None
         self._feet_z = np.zeros(len(c.FOOT_FRAMES))
@@ -324,8 +326,8 @@ class KinematicLowLevel(LowLevel):
         """
         measured = data.qpos[self._qadr_s]
         dev = measured - expected
-        tol_m, tol_rad = self.cfg.resync_tolerance
-        if np.abs(dev[:3]).max() <= tol_m and np.abs(dev[3:]).max() <= tol_rad:
+        # |dev| <= (tol_m for the base position, tol_rad for the joints), NaN failing it
+        if (np.abs(dev, out=dev) <= self._resync_tol).all():
             return False
         # the command frame (the base target) stays within frame_lead of the base
         frame = self.frame
@@ -579,7 +581,7 @@ class KinematicLowLevel(LowLevel):
         done = 0
         while done < n:
             k = min(self._k, n - done)
-            rel = self._footprint @ rz(frame.yaw)[:2, :2].T
+            rel = self._footprint @ frame.heading()[:2, :2].T
             keys.append((frame.xy[0], frame.xy[1], frame.yaw))
             points.append(frame.xy + rel)
             frame.integrate(command.v_x, command.yaw_rate, k * self.physics_dt)
@@ -597,10 +599,10 @@ class KinematicLowLevel(LowLevel):
         walking = command.moving
         robot.update(self.q, self._v0)
         v_x, w = command.v_x, command.yaw_rate
-        cy, sy = np.cos(frame.yaw), np.sin(frame.yaw)
+        heading = frame.heading()  # rz(frame.yaw)
+        cy, sy = heading[0, 0], heading[1, 0]  # its cos and sin of the yaw
         v_world = self._v_world
         v_world[0], v_world[1], v_world[5] = v_x * cy, v_x * sy, w
-        heading = rz(frame.yaw)
         # base: planar pose of the command frame, height over the terrain under the feet
         rel = self._footprint @ heading[:2, :2].T
         feet_xy = frame.xy + rel
