@@ -552,7 +552,7 @@ class KinematicLowLevel(LowLevel):
         z = self.q[2] - ground
         # pitch of Rz Ry Rx: asin(-R[2, 0]), R[2, 0] of the (x, y, z, w) quaternion as
         # Eigen's toRotationMatrix forms it (in floats: ~25 us cheaper per update)
-        qx, qy, qz, qw = (float(v) for v in self.q[3:7])
+        qx, qy, qz, qw = self.q[3:7].tolist()
         r20 = qx * (2.0 * qz) - qw * (2.0 * qy)
         pitch = float(np.arcsin(min(max(-r20, -1.0), 1.0)))  # numpy's asin, as ypr
         p = self.cfg.pitch_limit
