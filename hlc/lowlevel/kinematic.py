@@ -41,6 +41,7 @@ other settings (``physics_dt=0.01`` halves the physics, see :class:`KinematicCon
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import replace
 
 import mujoco
@@ -332,7 +333,7 @@ class KinematicLowLevel(LowLevel):
         # the command frame (the base target) stays within frame_lead of the base
         frame = self.frame
         lead = frame.xy - measured[:2]
-        dist = float(np.linalg.norm(lead))
+        dist = math.sqrt(lead.dot(lead))  # np.linalg.norm's own formula, without its overhead
         max_m, max_rad = self.cfg.frame_lead
         if dist > max_m:
             frame.xy = measured[:2] + lead * (max_m / dist)
