@@ -41,6 +41,7 @@ other settings (``physics_dt=0.01`` halves the physics, see :class:`KinematicCon
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import replace
 
 import mujoco
@@ -85,8 +86,7 @@ class _KinematicsModel(RobotModel):
         """Compute frame placements and Jacobians at ``q`` (``v`` is stored)."""
         self.q, self.v = q, v
         m, d = self.model, self.data
-        pin.forwardKinematics(m, d, q)
-        pin.computeJointJacobians(m, d, q)
+        pin.computeJointJacobians(m, d, q)  # also the forward kinematics (oMi)
         pin.updateFramePlacements(m, d)
         self.tick += 1
         self._jac.clear()
@@ -103,7 +103,8 @@ class _LastPointHeight:
 
     def __call__(self, x, y):
         """Return ``height_at(x, y)``; a repeated scalar point is not queried again."""
-        if np.ndim(x) or np.ndim(y):
+        # isinstance first: floats (numpy's too) are scalars, np.ndim costs ~1 us each
+        if not (isinstance(x, float) and isinstance(y, float)) and (np.ndim(x) or np.ndim(y)):
             return self.height_at(x, y)
         key = (float(x), float(y))
         if key != self._key:
@@ -166,6 +167,9 @@ class KinematicLowLevel(LowLevel):
         self._limit_q = q_of_v[self._limit_v]
         self._limit_lo = robot.q_lower[self._limit_v]
         self._limit_hi = robot.q_upper[self._limit_v]
+        self._limit_vlo = -self._vmax[self._limit_v]
+        self._limit_vhi = self._vmax[self._limit_v]
+        self._row_bufs: dict[tuple[bool, ...], tuple[np.ndarray, ...]] = {}
         self._no_ineq = (np.zeros((0, robot.nv)), np.zeros(0))
         self._kkt: dict[int, np.ndarray] = {}
         self.solver = ProxQPSolver()
@@ -187,6 +191,8 @@ class KinematicLowLevel(LowLevel):
         self.q = self.q_stand.copy()
         self.non_full_body = False
         self._servo_q = np.zeros(len(SERVO_JOINTS))
+        tol_m, tol_rad = cfg.resync_tolerance
+        self._resync_tol = np.r_[np.full(3, tol_m), np.full(len(SERVO_JOINTS) - 3, tol_rad)]
         self._height_at = None
         self._ground_key = None
         self._feet_z = np.zeros(len(c.FOOT_FRAMES))
@@ -321,13 +327,13 @@ class KinematicLowLevel(LowLevel):
         """
         measured = data.qpos[self._qadr_s]
         dev = measured - expected
-        tol_m, tol_rad = self.cfg.resync_tolerance
-        if np.abs(dev[:3]).max() <= tol_m and np.abs(dev[3:]).max() <= tol_rad:
+        # |dev| <= (tol_m for the base position, tol_rad for the joints), NaN failing it
+        if (np.abs(dev, out=dev) <= self._resync_tol).all():
             return False
         # the command frame (the base target) stays within frame_lead of the base
         frame = self.frame
         lead = frame.xy - measured[:2]
-        dist = float(np.linalg.norm(lead))
+        dist = math.sqrt(lead.dot(lead))  # np.linalg.norm's own formula, without its overhead
         max_m, max_rad = self.cfg.frame_lead
         if dist > max_m:
             frame.xy = measured[:2] + lead * (max_m / dist)
@@ -357,67 +363,93 @@ class KinematicLowLevel(LowLevel):
         robot, ik = self.robot, self.ik
         m, d, q = robot.model, robot.data, robot.q
         walking = ik.tasks is self._tasks_walk
-        Js, refs, ws = [], [], []
         ee, base, posture = self.ee, self.base, self.posture
-        if ee.enabled:
+        feet = self.feet if walking else ()
+        on = (ee.enabled, base.enabled, posture.enabled, *(f.enabled for f in feet))
+        J, ref, w, WJ = self._rows(on)  # the stacked rows, written in place
+        r = 0
+        if on[0]:
             cur = d.oMf[ee.frame_id]
-            e = np.empty(6)
+            e = ref[r : r + 6]
             e[:3] = ee.target.translation - cur.translation
             e[3:] = pin.log3(ee.target.rotation @ cur.rotation.T)
-            Js.append(pin.getFrameJacobian(m, d, ee.frame_id, _LWA))
-            refs.append(ee.target_velocity + ee.ik_gain * e)
-            ws.append(ee.weight)
-        if base.enabled:
+            J[r : r + 6] = pin.getFrameJacobian(m, d, ee.frame_id, _LWA)
+            e *= ee.ik_gain  # target_velocity + ik_gain * e, in place
+            e += ee.target_velocity
+            w[r : r + 6] = ee.weight
+            r += 6
+        if on[1]:
             h = heading_t
             cur = d.oMf[base.frame_id]
             e = np.empty(6)
             e[:3] = base.target.translation - cur.translation
             e[3:] = pin.log3(base.target.rotation @ cur.rotation.T)
             Jb = pin.getFrameJacobian(m, d, base.frame_id, _LWA)
-            J = np.empty_like(Jb)
-            J[:3], J[3:] = h @ Jb[:3], h @ Jb[3:]
-            er = np.empty(6)
-            er[:3], er[3:] = h @ e[:3], h @ e[3:]
-            Js.append(J)
-            refs.append(base.target_velocity + base.ik_gain * er)
-            ws.append(base.weight)
-        if posture.enabled:
-            Js.append(posture._J)
+            np.matmul(h, Jb[:3], out=J[r : r + 3])
+            np.matmul(h, Jb[3:], out=J[r + 3 : r + 6])
+            er = ref[r : r + 6]
+            np.matmul(h, e[:3], out=er[:3])
+            np.matmul(h, e[3:], out=er[3:])
+            er *= base.ik_gain
+            er += base.target_velocity
+            w[r : r + 6] = base.weight
+            r += 6
+        if on[2]:  # its rows of J are the constant posture._J, written by _rows
+            nj = posture.dim
             diff = pin.difference(m, q, posture.target)[robot.n_base :]
-            refs.append(posture.target_velocity + posture.ik_gain * diff)
-            ws.append(posture.weight)
+            e = ref[r : r + nj]
+            np.multiply(diff, posture.ik_gain, out=e)
+            e += posture.target_velocity
+            w[r : r + nj] = posture.weight
+            r += nj
         foot_jac = [pin.getFrameJacobian(m, d, f.frame_id, _LWA)[:3] for f in self.feet]
-        if walking:
-            for task, J in zip(self.feet, foot_jac, strict=True):
-                if task.enabled:
-                    e = task.target.translation - d.oMf[task.frame_id].translation
-                    Js.append(J)
-                    refs.append(task.target_velocity + task.ik_gain * e)
-                    ws.append(task.weight)
+        for i, (task, enabled) in enumerate(zip(feet, on[3:], strict=True)):
+            if enabled:
+                e = ref[r : r + 3]
+                np.subtract(task.target.translation, d.oMf[task.frame_id].translation, out=e)
+                J[r : r + 3] = foot_jac[i]
+                e *= task.ik_gain
+                e += task.target_velocity
+                w[r : r + 3] = task.weight
+                r += 3
         nv = robot.nv
-        H = np.zeros((nv, nv))
-        g = np.zeros(nv)
-        if Js:
-            J = np.vstack(Js)
-            WJ = np.concatenate(ws)[:, None] * J
-            H[:] = J.T @ WJ
-            g[:] = -WJ.T @ np.concatenate(refs)
-        H.flat[:: nv + 1] += ik.damping
+        if r:
+            np.multiply(w[:, None], J, out=WJ)
+            H = J.T @ WJ
+            g = -WJ.T @ ref
+        else:
+            H, g = np.zeros((nv, nv)), np.zeros(nv)
+        H.ravel()[:: nv + 1] += ik.damping  # the diagonal (a view: H is contiguous)
         names = self._no_contacts if walking else self._contact_names
-        A = np.zeros((3 * len(names), nv))
-        if not walking:
-            for i, J in enumerate(foot_jac):
-                A[3 * i : 3 * i + 3] = J
+        A = np.zeros((0, nv)) if walking else np.concatenate(foot_jac)
         # joint position bounds over one step (DifferentialIKQP's), velocity limits
         qj = q[self._limit_q]
         lo = np.minimum(ik.limit_gain * (self._limit_lo - qj) / ik.dt, 0.0)
         hi = np.maximum(ik.limit_gain * (self._limit_hi - qj) / ik.dt, 0.0)
         lb, ub = -self._vmax, self._vmax.copy()
-        lb[self._limit_v] = np.maximum(lo, lb[self._limit_v])
-        ub[self._limit_v] = np.minimum(hi, ub[self._limit_v])
+        lb[self._limit_v] = np.maximum(lo, self._limit_vlo)
+        ub[self._limit_v] = np.minimum(hi, self._limit_vhi)
         no_c, no_b = self._no_ineq
         b = np.zeros(3 * len(names))
         return QPProblem(H, g, A, b, no_c, no_b, no_b, lb, ub, key=("ik",) + names)
+
+    def _rows(self, on: tuple[bool, ...]) -> tuple[np.ndarray, ...]:
+        """Return buffers ``(J, ref, w, WJ)`` of :meth:`_ik_problem`'s stacked task rows.
+
+        ``on`` says which of the tasks (EE, base, posture, walking feet) are enabled; one
+        set of buffers per combination, the posture's constant Jacobian rows filled in.
+        """
+        bufs = self._row_bufs.get(on)
+        if bufs is None:
+            dims = (6, 6, self.posture.dim, *(3 for _ in on[3:]))
+            n = sum(dim for dim, enabled in zip(dims, on, strict=True) if enabled)
+            nv = self.robot.nv
+            J = np.zeros((n, nv))
+            if on[2]:
+                r = 6 * on[0] + 6 * on[1]
+                J[r : r + self.posture.dim] = self.posture._J
+            bufs = self._row_bufs[on] = (J, np.zeros(n), np.zeros(n), np.zeros((n, nv)))
+        return bufs
 
     def _solve(self, problem: QPProblem) -> np.ndarray | None:
         """Solve the IK QP: the equality-constrained optimum if it is inside the bounds.
@@ -521,7 +553,7 @@ class KinematicLowLevel(LowLevel):
         z = self.q[2] - ground
         # pitch of Rz Ry Rx: asin(-R[2, 0]), R[2, 0] of the (x, y, z, w) quaternion as
         # Eigen's toRotationMatrix forms it (in floats: ~25 us cheaper per update)
-        qx, qy, qz, qw = (float(v) for v in self.q[3:7])
+        qx, qy, qz, qw = self.q[3:7].tolist()
         r20 = qx * (2.0 * qz) - qw * (2.0 * qy)
         pitch = float(np.arcsin(min(max(-r20, -1.0), 1.0)))  # numpy's asin, as ypr
         p = self.cfg.pitch_limit
@@ -550,7 +582,7 @@ class KinematicLowLevel(LowLevel):
         done = 0
         while done < n:
             k = min(self._k, n - done)
-            rel = self._footprint @ rz(frame.yaw)[:2, :2].T
+            rel = self._footprint @ frame.heading()[:2, :2].T
             keys.append((frame.xy[0], frame.xy[1], frame.yaw))
             points.append(frame.xy + rel)
             frame.integrate(command.v_x, command.yaw_rate, k * self.physics_dt)
@@ -568,10 +600,10 @@ class KinematicLowLevel(LowLevel):
         walking = command.moving
         robot.update(self.q, self._v0)
         v_x, w = command.v_x, command.yaw_rate
-        cy, sy = np.cos(frame.yaw), np.sin(frame.yaw)
+        heading = frame.heading()  # rz(frame.yaw)
+        cy, sy = heading[0, 0], heading[1, 0]  # its cos and sin of the yaw
         v_world = self._v_world
         v_world[0], v_world[1], v_world[5] = v_x * cy, v_x * sy, w
-        heading = rz(frame.yaw)
         # base: planar pose of the command frame, height over the terrain under the feet
         rel = self._footprint @ heading[:2, :2].T
         feet_xy = frame.xy + rel
