@@ -142,3 +142,18 @@ def test_public_names_and_no_simulator_imports():
         "assert not bad, bad"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_enabled_follows_the_weight_however_it_changes(robot):
+    task = FramePositionTask(robot, "FL_foot", 1.0)
+    assert task.enabled
+    task.weight[:] = 0.0  # in place
+    assert not task.enabled
+    task.weight[1] = 2.0
+    assert task.enabled
+    task.set_weight(0.0)  # reassigned
+    assert not task.enabled
+    task.weight = np.array([0.0, 0.0, 1.0])  # replaced by hand
+    assert task.enabled
+    task.weight = np.array([0, 0, 0])  # another dtype
+    assert not task.enabled
