@@ -11,7 +11,8 @@ Rows (each measured in this one run, side by side):
   (``--env.qp-decimation 4``);
 - end to end (rollout + PPO update + L_rec, ``hlc train``'s loop) with the default
   training config: the default mix and the teacher group alone from a fresh policy, and
-  the default mix from the shipped policy (late in training).
+  the default mix from the shipped policy (late in training); with the share of the wall
+  time spent in the update.
 
 Usage: ``python benchmarks/bench_train.py [--quick]``; writes
 ``benchmarks/results/train_throughput.json`` and ``.md``. Targets (issue 4): kinematic
@@ -82,17 +83,28 @@ def _rollout(env_cfg: EnvConfig, steps: int, checkpoint: Path | None = None) -> 
 
 def _train(
     env_cfg: EnvConfig, iterations: int, checkpoint: Path | None = None
-) -> tuple[float, float, float]:
+) -> tuple[float, float, float, float]:
+    """Return env-steps/s (wall, CPU), the wall time and the share of it in the PPO update."""
     env = make_env(env_cfg)
     algo = TeacherStudentConfig()
     runner = _runner(env, checkpoint)
+    update, in_update = runner.alg.update, [0.0]
+
+    def timed_update(*args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return update(*args, **kwargs)
+        finally:
+            in_update[0] += time.perf_counter() - t
+
+    runner.alg.update = timed_update
     c0, t0 = _cpu_time(env), time.perf_counter()
     runner.learn(iterations)
     dt, cpu = time.perf_counter() - t0, _cpu_time(env) - c0
     if hasattr(env, "close"):
         env.close()
     steps = iterations * algo.num_steps_per_env * env_cfg.num_envs
-    return steps / dt, steps / cpu, dt
+    return steps / dt, steps / cpu, dt, in_update[0] / dt
 
 
 def _load(avg: tuple[float, ...]) -> str:
@@ -159,7 +171,7 @@ def main() -> None:
         ("teacher group only", teachers, None),
         ("default mix, from the shipped policy", base, SHIPPED),
     ):
-        sps, cps, dt = _train(cfg, its, checkpoint)
+        sps, cps, dt, share = _train(cfg, its, checkpoint)
         rows.append(
             {
                 "row": f"end to end: kinematic, {name}, PPO + L_rec",
@@ -167,9 +179,13 @@ def main() -> None:
                 "env_steps_per_cpu_s": cps,
                 "num_envs": cfg.num_envs,
                 "seconds": dt,
+                "update_share": share,
             }
         )
-        print(f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s {cps:8.0f} per CPU-s")
+        print(
+            f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s {cps:8.0f} per CPU-s,"
+            f" {100 * share:.0f} % of the time in the update"
+        )
     machine = {
         "platform": platform.platform(),
         "cpus": os.cpu_count(),
@@ -194,14 +210,16 @@ def main() -> None:
         f" {_load(machine['load_avg_start'])} at the start and {_load(machine['load_avg'])} at"
         f" the end, {w} env worker processes. Per CPU-s: env-steps per second of CPU time"
         " of all the processes (the parent and the workers), less sensitive than wall time"
-        " to other load on the machine.",
+        " to other load on the machine. Time in the PPO update: the share of an end-to-end"
+        " run's wall time in ``alg.update`` (PPO epochs and L_rec; the env workers idle).",
         "",
-        "| measurement | envs | env-steps/s | env-steps per CPU-s |",
-        "|---|---|---|---|",
+        "| measurement | envs | env-steps/s | env-steps per CPU-s | time in the PPO update |",
+        "|---|---|---|---|---|",
     ]
     md += [
         f"| {r['row']} | {r['num_envs']} | {r['env_steps_per_s']:.0f} |"
         f" {r['env_steps_per_cpu_s']:.0f} |"
+        + (f" {100 * r['update_share']:.0f} % |" if "update_share" in r else " - |")
         for r in rows
     ]
     md += ["", "Targets: kinematic >= 2,500 (teacher group), >= 1,000 with perception; qp >= 300."]
