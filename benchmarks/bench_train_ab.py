@@ -21,30 +21,17 @@ import os
 import platform
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from worktrees import checkouts, resolve  # noqa: E402
 
 from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "benchmarks" / "results"
-
-
-def _git(*args: str) -> str:
-    out = subprocess.run(["git", "-C", str(REPO), *args], check=True, capture_output=True)
-    return out.stdout.decode().strip()
-
-
-def resolve(rev: str) -> str:
-    """Return the full commit hash of ``rev``, or raise ValueError naming it."""
-    try:
-        return _git("rev-parse", "--verify", "--quiet", f"{rev}^{{commit}}")
-    except subprocess.CalledProcessError:
-        raise ValueError(
-            f"--base/--new must name a commit of this repository; got {rev!r}"
-        ) from None
 
 
 def combine(runs: dict[str, list[list[dict]]]) -> list[dict]:
@@ -105,24 +92,16 @@ def main() -> None:
     if args.rounds < 1:
         parser.error(f"--rounds must be >= 1; got {args.rounds}")
     try:
-        revs = {"base": resolve(args.base), "new": resolve(args.new)}
+        revs = {name: resolve(getattr(args, name), "--base/--new") for name in ("base", "new")}
     except ValueError as exc:
         parser.error(str(exc))
     load_start = os.getloadavg()
     runs: dict[str, list[list[dict]]] = {"base": [], "new": []}
-    with tempfile.TemporaryDirectory(prefix="bench_ab_") as tmp:
-        trees = {side: Path(tmp) / side for side in revs}
-        try:
-            for side, rev in revs.items():
-                _git("worktree", "add", "--detach", "--quiet", str(trees[side]), rev)
-            for k in range(args.rounds):
-                for side in ("base", "new"):
-                    print(f"== round {k + 1}/{args.rounds}: {side} {revs[side][:8]}", flush=True)
-                    runs[side].append(_run(trees[side], args.full))
-        finally:
-            for tree in trees.values():
-                if tree.exists():
-                    _git("worktree", "remove", "--force", str(tree))
+    with checkouts(revs, "bench_ab_") as trees:
+        for k in range(args.rounds):
+            for side in ("base", "new"):
+                print(f"== round {k + 1}/{args.rounds}: {side} {revs[side][:8]}", flush=True)
+                runs[side].append(_run(trees[side], args.full))
     rows = combine(runs)
     bench = "python benchmarks/bench_train.py" + ("" if args.full else " --quick")
     command = f"python benchmarks/bench_train_ab.py --base {args.base} --new {args.new}"

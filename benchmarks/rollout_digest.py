@@ -21,11 +21,13 @@ import os
 import platform
 import subprocess
 import sys
-import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from worktrees import REPO, checkouts, git, resolve  # noqa: E402
+
 CASES = (("fresh policy, default mix", False, 0.75), ("shipped policy, default mix", True, 0.75))
 CASES += (("shipped policy, teacher group", True, 1.0),)
 
@@ -71,11 +73,6 @@ def digests(tree: Path, steps: int, num_envs: int, pool_size: int) -> dict[str, 
     return out
 
 
-def _git(*args: str) -> str:
-    done = subprocess.run(["git", "-C", str(REPO), *args], check=True, capture_output=True)
-    return done.stdout.decode().strip()
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base", help="a commit to compare with (a temporary worktree)")
@@ -92,29 +89,25 @@ def main() -> None:
     base_rev = None
     if args.base is not None:
         try:
-            base_rev = _git("rev-parse", "--verify", "--quiet", f"{args.base}^{{commit}}")
-        except subprocess.CalledProcessError:
-            parser.error(f"--base must name a commit of this repository; got {args.base!r}")
+            base_rev = resolve(args.base, "--base")
+        except ValueError as exc:
+            parser.error(str(exc))
     if args.json is not None:  # the child run of --base
         result = digests(args.tree, args.steps, args.num_envs, args.pool_size)
         args.json.write_text(json.dumps(result))
         return
     base = None
     if base_rev is not None:
-        with tempfile.TemporaryDirectory(prefix="digest_") as tmp:
-            tree, out = Path(tmp) / "base", Path(tmp) / "base.json"
-            _git("worktree", "add", "--detach", "--quiet", str(tree), base_rev)
-            try:
-                cmd = [sys.executable, __file__, "--tree", str(tree), "--json", str(out)]
-                cmd += ["--steps", str(args.steps), "--num-envs", str(args.num_envs)]
-                cmd += ["--pool-size", str(args.pool_size)]
-                subprocess.run(cmd, check=True, cwd=tree)
-                base = json.loads(out.read_text())
-            finally:
-                _git("worktree", "remove", "--force", str(tree))
+        with checkouts({"base": base_rev}, "digest_") as trees:
+            out = trees["base"].parent / "base.json"
+            cmd = [sys.executable, __file__, "--tree", str(trees["base"]), "--json", str(out)]
+            cmd += ["--steps", str(args.steps), "--num-envs", str(args.num_envs)]
+            cmd += ["--pool-size", str(args.pool_size)]
+            subprocess.run(cmd, check=True, cwd=trees["base"])
+            base = json.loads(out.read_text())
     new = digests(REPO, args.steps, args.num_envs, args.pool_size)
-    head = _git("rev-parse", "HEAD")
-    dirty = bool(_git("status", "--porcelain", "--untracked-files=no"))
+    head = git("rev-parse", "HEAD")
+    dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
     command = "python benchmarks/rollout_digest.py" + (f" --base {args.base}" if args.base else "")
     command += f" --steps {args.steps} --num-envs {args.num_envs} --pool-size {args.pool_size}"
     doc = {

@@ -36,13 +36,13 @@ def test_means_over_rounds_and_ratio():
 
 def test_bad_revision_and_rounds_are_refused_before_any_run():
     assert (
-        ab.resolve("HEAD")
+        ab.resolve("HEAD", "--base/--new")
         == subprocess.run(
             ["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True
         ).stdout.strip()
     )
     with pytest.raises(ValueError, match="--base/--new must name a commit"):
-        ab.resolve("no-such-revision-xyz")
+        ab.resolve("no-such-revision-xyz", "--base/--new")
     script = ROOT / "benchmarks" / "bench_train_ab.py"
     for args, msg in (
         (["--base", "no-such-revision-xyz"], "must name a commit"),
