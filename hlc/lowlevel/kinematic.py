@@ -29,8 +29,9 @@ gripper-object contact is simulated.
 
 Where no robot geom can touch anything and the object rests on its support
 (:mod:`hlc.lowlevel.contact_free`, checked per servo interval with MuJoCo's collision
-detection at inflated margins), and the gripper is still, the physics is skipped: the
-joints are set to the ramp's end, which is what the ideal servos reach.
+detection at inflated margins), the physics is skipped: the joints are set to the
+ramp's end, which is what the ideal servos reach; a moving gripper's joint (its servo is
+not ideal) is simulated on its own (:class:`~hlc.lowlevel.lone_joint.LoneJoint`).
 
 Cost per 0.1 s step (CPU, this machine): ~0.4 ms at the default 10 Hz IK with the
 physics skipped, ~1 ms with it (5 ms physics step; more with contacts: the solver then
@@ -52,6 +53,7 @@ from hlc.lowlevel.base import LowLevel, LowLevelCommand, LowLevelStatus
 from hlc.lowlevel.command_frame import CommandFrame, rx, ry, rz, ypr
 from hlc.lowlevel.contact_free import ContactFreeCheck
 from hlc.lowlevel.kinematic_config import KinematicConfig
+from hlc.lowlevel.lone_joint import LoneJoint
 from hlc.lowlevel.registry import register
 from robots.b1z1 import constants as c
 from robots.b1z1.kinematic import (
@@ -244,6 +246,8 @@ class KinematicLowLevel(LowLevel):
             if self.cfg.skip_free_physics
             else None
         )
+        if self._free_check is not None:  # the gripper's motion where physics is skipped
+            self._lone_gripper = LoneJoint(m, c.GRIPPER_JOINT, c.GRIPPER_JOINT)
         # fallen() runs at the end of step() and again in the caller, at the same base
         # position: remember the last point query (one terrain query instead of two)
         self._height_at = _LastPointHeight(scene.info.terrain.height_at)
@@ -661,46 +665,53 @@ class KinematicLowLevel(LowLevel):
         self.q = pin.integrate(robot.model, self.q, v * dt)
         return True
 
-    def _skip_physics(
-        self, data: mujoco.MjData, nxt: np.ndarray, vel: np.ndarray, dt: float
-    ) -> bool:
-        """Run one servo interval without physics if nothing can touch (see ContactFreeCheck).
+    def _skip_physics(self, data: mujoco.MjData, nxt: np.ndarray, vel: np.ndarray, k: int) -> bool:
+        """Run one servo interval of ``k`` steps without physics if nothing can touch.
 
-        Then the servo joints are set to the ramp's end ``nxt`` at velocity ``vel`` (what
-        the stiff servos reach with no contact), the activations as the physics would
-        leave them, and the time advances by ``dt``. The gripper must be settled (its
-        target at the end the command drives it to, the joint still): its torque-capped,
-        damped servo is not ideal, so while it moves the physics runs. Returns False
-        (``data`` unchanged) when the physics must run: the caller steps.
+        (See ContactFreeCheck.) Then the servo joints are set to the ramp's end ``nxt`` at
+        velocity ``vel`` (what the stiff servos reach with no contact), the activations as
+        the physics would leave them, and the time advances. The gripper's servo is not
+        ideal (torque-capped, damped, with joint friction): settled (its target at the
+        end the command drives it to, the joint still) it is held; moving, its joint is
+        simulated on its own (:class:`~hlc.lowlevel.lone_joint.LoneJoint`) and the
+        contact check covers where that takes the jaw. Returns False (``data``
+        unchanged) when the physics must run: the caller steps.
         """
         check = self._free_check
-        if check is None or abs(data.qvel[self._grip_vadr]) > GRIPPER_REST_SPEED:
+        if check is None or not check.at_rest(data):
             return False
-        grip_act, (lo, hi) = float(data.act[self._grip_actadr]), self._grip_range
-        if not (grip_act == (hi if data.ctrl[self._grip_act] > 0 else lo)):
-            return False
-        if not check.at_rest(data):
-            return False
-        m, qpos = self._model, data.qpos
+        qpos, qvel, act = data.qpos, data.qvel, data.act
+        g, gv, ga = self._gripper_qadr, self._grip_vadr, self._grip_actadr
+        ctrl = float(data.ctrl[self._grip_act])
+        lo, hi = self._grip_range
+        grip = None  # the gripper's (q, v, act) at the interval's end; None: held
+        if abs(qvel[gv]) > GRIPPER_REST_SPEED or float(act[ga]) != (hi if ctrl > 0 else lo):
+            grip = self._lone_gripper.step(float(qpos[g]), float(qvel[gv]), float(act[ga]), ctrl, k)
+        m = self._model
         p0 = data.geom_xpos[check.robot]  # a copy (fancy indexing)
-        start = qpos[self._qadr_s].copy()
+        start, g0 = qpos[self._qadr_s].copy(), float(qpos[g])
         qpos[self._qadr_s] = nxt
+        if grip is not None:
+            qpos[g] = grip[0]
         mujoco.mj_kinematics(m, data)
         margins = check.margins(p0, data.geom_xpos[check.robot])
-        if check.touching(data, margins):
-            qpos[self._qadr_s] = start
+        touching = check.touching(data, margins)
+        qpos[self._qadr_s], qpos[g] = start, g0
+        if touching:
             return False
-        qpos[self._qadr_s] = start
         mujoco.mj_kinematics(m, data)
         if check.touching(data, margins):
             return False
         qpos[self._qadr_s] = nxt
+        if grip is not None:
+            qpos[g], qvel[gv], act[ga] = grip
+        else:
+            qvel[gv] = 0.0
         mujoco.mj_kinematics(m, data)  # the next interval's check starts from here
-        data.qvel[self._vadr_s] = vel
-        data.qvel[self._grip_vadr] = 0.0
+        qvel[self._vadr_s] = vel
         data.ctrl[self._act_ids] = vel
-        data.act[self._actadr] = nxt + self._lag * vel
-        data.time += dt
+        act[self._actadr] = nxt + self._lag * vel
+        data.time += k * self.physics_dt
         return True
 
     def step(
@@ -728,7 +739,7 @@ class KinematicLowLevel(LowLevel):
                 failures += 1
             self._servo_targets(self.q, nxt)
             vel = (nxt - start) / dt
-            if self._skip_physics(data, nxt, vel, dt):
+            if self._skip_physics(data, nxt, vel, k):
                 skipped += k
             else:
                 data.ctrl[self._act_ids] = vel

@@ -70,12 +70,13 @@ class KinematicConfig:
     skip_free_physics: bool = True
     """Skip MuJoCo's physics over servo intervals where no robot geom can touch anything
     and the object rests on its support (:mod:`hlc.lowlevel.contact_free`): the ideal
-    servos then only follow their ramps, which is set directly (~20x cheaper). The
-    gripper must be still too. Tried and reverted (commit daab229): the gripper moving as
-    an ideal servo there as well. Early in training, where random gripper commands keep
-    it moving, rollouts got 30-45 % faster, but a whole default ``hlc train`` ran at 572
-    env-steps/s against the shipped run's 569 (late in training the physics runs at the
-    table anyway) and evaluated 83.0 % teacher success against 95.3 % (one seed each)."""
+    servos then only follow their ramps, which is set directly (~20x cheaper). A moving
+    gripper's joint is then simulated on its own (:mod:`hlc.lowlevel.lone_joint`, ~70 us
+    per 0.1 s; within 1e-3 rad of the whole physics while it closes in free space).
+    Tried and reverted before (commit daab229): the moving gripper as an ideal servo,
+    which it is not (torque-capped, soft, with joint friction). Early in training that
+    gave 30-45 % faster rollouts, but it evaluated 83.0 % teacher success against
+    95.3 % (one seed each)."""
     free_margin: float = 0.02
     """Clearance in [m] beyond the motion bound below which the physics runs."""
 

@@ -9,6 +9,7 @@ import pytest
 from hlc.lowlevel import LowLevelCommand, make_lowlevel
 from hlc.lowlevel.contact_free import ContactFreeCheck
 from hlc.lowlevel.kinematic_config import KinematicConfig
+from hlc.lowlevel.lone_joint import LoneJoint
 from robots.b1z1 import constants as c
 
 STEPS = 20  # physics steps per 0.1 s step
@@ -36,30 +37,52 @@ def _commands(n: int, seed: int = 0) -> list[LowLevelCommand]:
 
 
 def test_free_space_skips_the_physics_and_matches_it():
-    # measured: skipped until the gripper is told to close, physics while it closes
-    # (~1.1 s), skipped again once it is still; then joints within 4e-4 rad, the gripper
-    # 0.010 rad (held where it settled; the physics creeps on), base 5e-6 m, EE 0.15 mm
+    # measured: every step skipped, the closing gripper's joint simulated alone
+    # (LoneJoint): its path within 1e-3 rad of the physics' while it closes; then joints
+    # within 4e-4 rad, the gripper 0.010 rad (held where it settled; the physics creeps
+    # on), base 5e-6 m, EE 0.15 mm
     runs = []
+    grip = c.ACTUATED_JOINTS.index(c.GRIPPER_JOINT)
     for skip in (True, False):
         ll, scene, data = _robot(skip, -1.2)  # table front edge ~0.7 m ahead
         ll.step(data, LowLevelCommand(), 0.5)  # the object settles
-        skipped = []
+        skipped, path = [], []
         for cmd in _commands(20):
             status = ll.step(data, cmd, 0.1)
             assert status.ok
             skipped.append(status.info["physics_skipped"])
+            path.append(ll.joint_state(data)[0][grip])
         q, _ = ll.joint_state(data)
-        runs.append((skipped, q, ll.base_pose(data)[0], ll.ee_pose(data)[0]))
-    (skipped, q, base, ee), (phys_skipped, q_ref, base_ref, ee_ref) = runs
-    assert skipped[:5] == [STEPS] * 5 and skipped[5:8] == [0] * 3
-    assert skipped[-3:] == [STEPS] * 3
+        runs.append((skipped, np.array(path), q, ll.base_pose(data)[0], ll.ee_pose(data)[0]))
+    (skipped, path, q, base, ee), (phys_skipped, path_ref, q_ref, base_ref, ee_ref) = runs
+    assert skipped == [STEPS] * 20
     assert phys_skipped == [0] * 20
-    grip = c.ACTUATED_JOINTS.index(c.GRIPPER_JOINT)
+    assert path_ref[4] < -1.19 and path_ref[9] > -0.2  # closing over steps 5-9
+    assert np.abs(path - path_ref)[:14].max() < 2e-3
     others = np.arange(len(q)) != grip
     assert np.abs(q - q_ref)[others].max() < 2e-3
     assert abs(q[grip] - q_ref[grip]) < 0.03
     assert np.linalg.norm(base - base_ref) < 1e-3
     assert np.linalg.norm(ee - ee_ref) < 2e-3
+
+
+def test_lone_joint_checks_its_joint_and_answers_from_its_arguments():
+    ll, scene, _ = _robot(True, 0.0)
+    m = scene.model
+    lone = LoneJoint(m, c.GRIPPER_JOINT, c.GRIPPER_JOINT)
+    assert LoneJoint(m, c.GRIPPER_JOINT, c.GRIPPER_JOINT).model is lone.model  # shared
+    closing = lone.step(c.GRIPPER_OPEN, 0.0, c.GRIPPER_OPEN, 3.0, 20)
+    lone.step(-0.3, 1.0, -0.2, -3.0, 7)  # another state in between
+    assert lone.step(c.GRIPPER_OPEN, 0.0, c.GRIPPER_OPEN, 3.0, 20) == closing
+    q, v, act = closing
+    assert act == pytest.approx(c.GRIPPER_OPEN + 3.0 * 0.1)  # the ramp at 3 rad/s
+    assert c.GRIPPER_OPEN < q < act and v > 0  # the jaw follows behind it
+    with pytest.raises(ValueError, match="hinge"):
+        LoneJoint(m, "base_x", c.GRIPPER_JOINT)
+    with pytest.raises(ValueError, match="children"):
+        LoneJoint(m, c.ARM_JOINTS[0], c.ARM_JOINTS[0])
+    with pytest.raises(ValueError, match="must drive"):
+        LoneJoint(m, c.GRIPPER_JOINT, c.ARM_JOINTS[0])
 
 
 def test_near_the_table_the_physics_runs():
