@@ -30,8 +30,9 @@ gripper-object contact is simulated.
 Where no robot geom can touch anything and the object rests on its support
 (:mod:`hlc.lowlevel.contact_free`, checked per servo interval with MuJoCo's collision
 detection at inflated margins), the physics is skipped: the joints are set to the
-ramp's end, which is what the ideal servos reach; a moving gripper's joint (its servo is
-not ideal) is simulated on its own (:class:`~hlc.lowlevel.lone_joint.LoneJoint`).
+ramp's end, which is what the ideal servos reach. The gripper's servo is not ideal: while
+it moves the physics runs, or, with ``lone_gripper`` (off by default), its joint is
+simulated on its own (:class:`~hlc.lowlevel.lone_joint.LoneJoint`).
 
 Cost per 0.1 s step (CPU, this machine): ~0.4 ms at the default 10 Hz IK with the
 physics skipped, ~1 ms with it (5 ms physics step; more with contacts: the solver then
@@ -246,8 +247,11 @@ class KinematicLowLevel(LowLevel):
             if self.cfg.skip_free_physics
             else None
         )
-        if self._free_check is not None:  # the gripper's motion where physics is skipped
-            self._lone_gripper = LoneJoint(m, c.GRIPPER_JOINT, c.GRIPPER_JOINT)
+        self._lone_gripper = (  # a moving gripper's path where the physics is skipped
+            LoneJoint(m, c.GRIPPER_JOINT, c.GRIPPER_JOINT)
+            if self._free_check is not None and self.cfg.lone_gripper
+            else None
+        )
         # fallen() runs at the end of step() and again in the caller, at the same base
         # position: remember the last point query (one terrain query instead of two)
         self._height_at = _LastPointHeight(scene.info.terrain.height_at)
@@ -672,20 +676,24 @@ class KinematicLowLevel(LowLevel):
         velocity ``vel`` (what the stiff servos reach with no contact), the activations as
         the physics would leave them, and the time advances. The gripper's servo is not
         ideal (torque-capped, damped, with joint friction): settled (its target at the
-        end the command drives it to, the joint still) it is held; moving, its joint is
-        simulated on its own (:class:`~hlc.lowlevel.lone_joint.LoneJoint`) and the
-        contact check covers where that takes the jaw. Returns False (``data``
-        unchanged) when the physics must run: the caller steps.
+        end the command drives it to, the joint still) it is held; moving, the physics
+        runs, or with ``lone_gripper`` its joint is simulated on its own
+        (:class:`~hlc.lowlevel.lone_joint.LoneJoint`) and the contact check covers where
+        that takes the jaw. Returns False (``data`` unchanged) when the physics must
+        run: the caller steps.
         """
         check = self._free_check
-        if check is None or not check.at_rest(data):
+        if check is None:
             return False
         qpos, qvel, act = data.qpos, data.qvel, data.act
         g, gv, ga = self._gripper_qadr, self._grip_vadr, self._grip_actadr
         ctrl = float(data.ctrl[self._grip_act])
         lo, hi = self._grip_range
+        moving = abs(qvel[gv]) > GRIPPER_REST_SPEED or float(act[ga]) != (hi if ctrl > 0 else lo)
+        if (moving and self._lone_gripper is None) or not check.at_rest(data):
+            return False
         grip = None  # the gripper's (q, v, act) at the interval's end; None: held
-        if abs(qvel[gv]) > GRIPPER_REST_SPEED or float(act[ga]) != (hi if ctrl > 0 else lo):
+        if moving:
             grip = self._lone_gripper.step(float(qpos[g]), float(qvel[gv]), float(act[ga]), ctrl, k)
         m = self._model
         p0 = data.geom_xpos[check.robot]  # a copy (fancy indexing)

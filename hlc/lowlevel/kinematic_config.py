@@ -70,13 +70,23 @@ class KinematicConfig:
     skip_free_physics: bool = True
     """Skip MuJoCo's physics over servo intervals where no robot geom can touch anything
     and the object rests on its support (:mod:`hlc.lowlevel.contact_free`): the ideal
-    servos then only follow their ramps, which is set directly (~20x cheaper). A moving
-    gripper's joint is then simulated on its own (:mod:`hlc.lowlevel.lone_joint`, ~70 us
-    per 0.1 s; within 1e-3 rad of the whole physics while it closes in free space).
-    Tried and reverted before (commit daab229): the moving gripper as an ideal servo,
-    which it is not (torque-capped, soft, with joint friction). Early in training that
-    gave 30-45 % faster rollouts, but it evaluated 83.0 % teacher success against
-    95.3 % (one seed each)."""
+    servos then only follow their ramps, which is set directly (~20x cheaper). The
+    gripper must be still too, unless ``lone_gripper``."""
+    lone_gripper: bool = False
+    """Also skip the physics while the gripper moves, its joint then simulated on its own
+    (:mod:`hlc.lowlevel.lone_joint`, ~70 us per 0.1 s; within 1e-3 rad of the whole
+    physics while it closes in free space, ``tests/hlc/test_contact_free.py``). Off by
+    default. On 2026-12-19, ``benchmarks/bench_train_ab.py --base 5370a1f --new 96df372``
+    (2 rounds, ``--quick``) measured rollouts 1.38-1.60x and end to end 1.25-1.46x from
+    a fresh policy, but 1.12-1.14x rollouts and 0.93x end to end from the shipped
+    policy: late in training the physics runs at the table anyway. The shipped policy
+    evaluated the same with it (teacher 94.3 %, student 93.3 %, 300 episodes, against
+    95.3 / 91.3 %). A whole default ``hlc train`` with it on (96df372, seed 0) learned
+    slower than the two default runs before it: after 58.5 min (2,175 iterations, 476
+    env-steps/s on a slow day for this machine) it evaluated teacher 76.7 % and student
+    69.0 %, against 95.0 / 94.0 % and 95.3 / 91.3 %. One run each, so chance may explain
+    it; an earlier variant, the moving gripper as an ideal servo (commit daab229,
+    reverted), also evaluated lower (83.0 % teacher against 95.3 %)."""
     free_margin: float = 0.02
     """Clearance in [m] beyond the motion bound below which the physics runs."""
 

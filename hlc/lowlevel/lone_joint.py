@@ -9,8 +9,10 @@ from the scene's numbers: the moving body's inertia about the joint, the joint's
 damping, armature, friction loss, limit and their solver parameters, and the actuator
 (dynamics, gain, bias, ranges), at the scene's timestep and integrator. What it leaves
 out is the inertial coupling to the rest of the robot (the arm's accelerations on the
-jaw): with the arm on stiff servos and the jaw at 0.28 kg this moved the jaw by less
-than 0.01 rad over a whole open-close cycle in ``tests/hlc/test_contact_free.py``.
+jaw): with the arm on stiff servos and the jaw at 0.28 kg, the jaw's path stayed within
+1e-3 rad of the whole physics' while it closed in free space
+(``tests/hlc/test_contact_free.py``). The kinematic low level uses it with
+``KinematicConfig.lone_gripper`` (off by default; its docstring says why).
 """
 
 from __future__ import annotations

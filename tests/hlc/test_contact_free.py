@@ -15,8 +15,8 @@ from robots.b1z1 import constants as c
 STEPS = 20  # physics steps per 0.1 s step
 
 
-def _robot(skip: bool, x0: float):
-    ll = make_lowlevel("kinematic", skip_free_physics=skip)
+def _robot(skip: bool, x0: float, lone_gripper: bool = False):
+    ll = make_lowlevel("kinematic", skip_free_physics=skip, lone_gripper=lone_gripper)
     scene = ll.build_scene("plane", 0.3, "cuboidal", 5)
     ll.bind(scene)
     data = mujoco.MjData(scene.model)
@@ -36,15 +36,17 @@ def _commands(n: int, seed: int = 0) -> list[LowLevelCommand]:
     ]
 
 
-def test_free_space_skips_the_physics_and_matches_it():
-    # measured: every step skipped, the closing gripper's joint simulated alone
-    # (LoneJoint): its path within 1e-3 rad of the physics' while it closes; then joints
-    # within 4e-4 rad, the gripper 0.010 rad (held where it settled; the physics creeps
-    # on), base 5e-6 m, EE 0.15 mm
+@pytest.mark.parametrize("lone_gripper", [False, True])
+def test_free_space_skips_the_physics_and_matches_it(lone_gripper):
+    # measured: skipped until the gripper is told to close, then physics while it closes
+    # (~1.1 s), skipped again once it is still; with lone_gripper every step is skipped,
+    # the closing gripper's joint simulated alone (LoneJoint): its path within 1e-3 rad of
+    # the physics' while it closes. Either way then joints within 4e-4 rad, the gripper
+    # 0.010 rad (held where it settled; the physics creeps on), base 5e-6 m, EE 0.15 mm
     runs = []
     grip = c.ACTUATED_JOINTS.index(c.GRIPPER_JOINT)
     for skip in (True, False):
-        ll, scene, data = _robot(skip, -1.2)  # table front edge ~0.7 m ahead
+        ll, scene, data = _robot(skip, -1.2, lone_gripper)  # table front edge ~0.7 m ahead
         ll.step(data, LowLevelCommand(), 0.5)  # the object settles
         skipped, path = [], []
         for cmd in _commands(20):
@@ -55,7 +57,11 @@ def test_free_space_skips_the_physics_and_matches_it():
         q, _ = ll.joint_state(data)
         runs.append((skipped, np.array(path), q, ll.base_pose(data)[0], ll.ee_pose(data)[0]))
     (skipped, path, q, base, ee), (phys_skipped, path_ref, q_ref, base_ref, ee_ref) = runs
-    assert skipped == [STEPS] * 20
+    if lone_gripper:
+        assert skipped == [STEPS] * 20
+    else:
+        assert skipped[:5] == [STEPS] * 5 and skipped[5:8] == [0] * 3
+        assert skipped[-3:] == [STEPS] * 3
     assert phys_skipped == [0] * 20
     assert path_ref[4] < -1.19 and path_ref[9] > -0.2  # closing over steps 5-9
     assert np.abs(path - path_ref)[:14].max() < 2e-3
