@@ -20,15 +20,18 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-#: model fields (per joint, dof or actuator) a LoneJoint is built from; the cache key
-_JOINT_FIELDS = ("jnt_pos", "jnt_axis", "jnt_range", "jnt_solref", "jnt_solimp", "jnt_margin",
-                 "jnt_stiffness", "qpos_spring")  # fmt: skip
-_DOF_FIELDS = ("dof_damping", "dof_armature", "dof_frictionloss", "dof_solref", "dof_solimp")
-_BODY_FIELDS = ("body_mass", "body_inertia", "body_ipos", "body_iquat")
-_ACT_FIELDS = ("actuator_dyntype", "actuator_dynprm", "actuator_gaintype", "actuator_gainprm",
-               "actuator_biastype", "actuator_biasprm", "actuator_actrange", "actuator_forcerange",
-               "actuator_ctrlrange", "actuator_gear", "actuator_actearly")  # fmt: skip
-_FLAGS = ("jnt_limited", "actuator_actlimited", "actuator_forcelimited", "actuator_ctrllimited")
+#: the model fields a LoneJoint is built from (and its cache keyed by), by what they index
+_FIELDS = {
+    "joint": ("jnt_pos", "jnt_axis", "jnt_range", "jnt_solref", "jnt_solimp", "jnt_margin",
+              "jnt_stiffness", "jnt_limited"),
+    "qpos": ("qpos_spring",),
+    "dof": ("dof_damping", "dof_armature", "dof_frictionloss", "dof_solref", "dof_solimp"),
+    "body": ("body_mass", "body_inertia", "body_ipos", "body_iquat"),
+    "actuator": ("actuator_dyntype", "actuator_dynprm", "actuator_gaintype", "actuator_gainprm",
+                 "actuator_biastype", "actuator_biasprm", "actuator_actrange",
+                 "actuator_forcerange", "actuator_ctrlrange", "actuator_gear", "actuator_actearly",
+                 "actuator_actlimited", "actuator_forcelimited", "actuator_ctrllimited"),
+}  # fmt: skip
 
 _CACHE: dict[bytes, mujoco.MjModel] = {}
 
@@ -57,16 +60,13 @@ class LoneJoint:
         a = model.actuator(actuator).id
         if model.actuator_trnid[a, 0] != j or model.actuator_actnum[a] != 1:
             raise ValueError(f"actuator {actuator!r} must drive {joint!r} with one activation")
-        dof, qadr = int(model.jnt_dofadr[j]), int(model.jnt_qposadr[j])
-        values = {}
-        for name in _JOINT_FIELDS + _FLAGS[:1]:
-            values[name] = getattr(model, name)[qadr if name == "qpos_spring" else j]
-        for name in _DOF_FIELDS:
-            values[name] = getattr(model, name)[dof]
-        for name in _BODY_FIELDS:
-            values[name] = getattr(model, name)[b]
-        for name in _ACT_FIELDS + _FLAGS[1:]:
-            values[name] = getattr(model, name)[a]
+        index = {"joint": j, "qpos": int(model.jnt_qposadr[j]), "dof": int(model.jnt_dofadr[j]),
+                 "body": b, "actuator": a}  # fmt: skip
+        values = {
+            name: getattr(model, name)[index[kind]]
+            for kind, names in _FIELDS.items()
+            for name in names
+        }
         opt = model.opt
         options = np.array([opt.timestep, opt.integrator, opt.solver, opt.iterations,
                             opt.tolerance, opt.ls_iterations, opt.ls_tolerance])  # fmt: skip
