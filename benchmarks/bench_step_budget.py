@@ -1,0 +1,275 @@
+"""Where a high-level env step's time goes: one core's cost per env-step, by component.
+
+``bench_train.py`` gives the throughput; this script splits it. It runs one worker's
+share of the default training envs (16, one process, one torch thread, the training
+policy's sampled actions, as ``hlc train`` collects them) and times, in CPU time of the
+process and with wrappers that call the real functions, each part of the step:
+
+- the policy (``alg.act`` over the batch, per env);
+- the kinematic low level: MuJoCo's physics (``mujoco.mj_step``), the differential IK
+  (``KinematicLowLevel._ik_update``: Pinocchio, the task rows, the QP), the contact-free
+  check that decides whether the physics may be skipped (``_skip_physics``), and the rest
+  of ``KinematicLowLevel.step``;
+- the student's perception (``ObjectCloudSensor.observe``: depth rays and the object
+  cloud), the rest of the observations, episode resets, and the rest of the env step
+  (rewards, success and failure checks).
+
+Cases: the teacher group from a fresh policy (the start of training) and from the shipped
+policy (late in training, when the robot works at the table and the physics runs); the
+student group and the default mix (25 % students) from the shipped policy.
+
+The last rows compare the total with the per-core budget the issue-4 targets leave on
+this 2-core machine: 2,500 env-steps/s over 2 cores is 0.8 ms per env-step of one core
+for the rollout *and* the PPO update together (1,000 with perception: 2 ms).
+
+Every case runs ``--rounds`` times (default 2), the cases in turn; the table gives the
+means and each round's total. Usage:
+``python benchmarks/bench_step_budget.py [--quick] [--rounds 2]``; writes
+``benchmarks/results/step_budget.json`` and ``.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import platform
+import sys
+import time
+from collections import defaultdict
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import mujoco
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from hlc.algorithms import TeacherStudentConfig, make_train_cfg  # noqa: E402
+from hlc.env import EnvConfig  # noqa: E402
+from hlc.env.loco_manip_env import LocoManipEnv  # noqa: E402
+from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
+from hlc.lowlevel.kinematic import KinematicLowLevel  # noqa: E402
+from hlc.perception.object_cloud import ObjectCloudSensor  # noqa: E402
+from hlc.training.runner import HlcRunner  # noqa: E402
+from hlc.training.train import init_from  # noqa: E402
+
+RESULTS = Path(__file__).resolve().parent / "results"
+SHIPPED = Path(__file__).resolve().parents[1] / "hlc" / "assets" / "policy" / "latest.pt"
+#: (owner, attribute, timer name) of every timed function.
+TIMED = (
+    (LocoManipEnv, "step_arrays", "env step"),
+    (LocoManipEnv, "_compute_observations", "observations"),
+    (LocoManipEnv, "_reset_env", "resets"),
+    (KinematicLowLevel, "step", "low level"),
+    (KinematicLowLevel, "_ik_update", "IK"),
+    (KinematicLowLevel, "_skip_physics", "contact-free check"),
+    (ObjectCloudSensor, "observe", "perception"),
+    (mujoco, "mj_step", "physics"),
+)
+#: The table's rows: (label, how to form it from the timers' totals).
+ROWS: tuple[tuple[str, Callable[[dict[str, float]], float]], ...] = (
+    ("policy (alg.act)", lambda t: t["policy"]),
+    ("low level: physics (mj_step)", lambda t: t["physics"]),
+    ("low level: differential IK", lambda t: t["IK"]),
+    ("low level: contact-free check", lambda t: t["contact-free check"]),
+    (
+        "low level: the rest",
+        lambda t: t["low level"] - t["physics"] - t["IK"] - t["contact-free check"],
+    ),
+    ("perception (student clouds)", lambda t: t["perception"]),
+    ("observations: the rest", lambda t: t["observations"] - t["perception"]),
+    ("episode resets", lambda t: t["resets"]),
+    (
+        "env: rewards, checks, the rest",
+        lambda t: t["env step"] - t["low level"] - t["observations"] - t["resets"],
+    ),
+)
+
+
+class Timers:
+    """CPU-time totals [s] (this process's) and call counts of wrapped functions."""
+
+    def __init__(self) -> None:
+        self.total: dict[str, float] = defaultdict(float)
+        self.calls: dict[str, int] = defaultdict(int)
+
+    def wrap(self, name: str, fn: Callable) -> Callable:
+        """Return ``fn`` timed under ``name`` (its answer and exceptions unchanged)."""
+
+        def timed(*args, **kwargs):
+            t = time.process_time()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.total[name] += time.process_time() - t
+                self.calls[name] += 1
+
+        return timed
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[None]:
+        """Time every function of :data:`TIMED` inside the block; restore them after."""
+        saved = [(owner, attr, getattr(owner, attr)) for owner, attr, _ in TIMED]
+        try:
+            for (owner, attr, name), (_, _, fn) in zip(TIMED, saved, strict=True):
+                setattr(owner, attr, self.wrap(name, fn))
+            yield
+        finally:
+            for owner, attr, fn in saved:
+                setattr(owner, attr, fn)
+
+
+def measure(teacher_fraction: float, checkpoint: Path | None, steps: int, envs: int = 16) -> dict:
+    """Return per-env-step milliseconds by component over ``steps`` steps of ``envs`` envs."""
+    torch.manual_seed(0)
+    env = LocoManipEnv(
+        EnvConfig(num_envs=envs, workers=1, pool_size=9, teacher_fraction=teacher_fraction)
+    )
+    runner = HlcRunner(env, make_train_cfg(TeacherStudentConfig()), None, progress=False)
+    if checkpoint is not None:
+        init_from(runner, checkpoint)
+    timers = Timers()
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for _ in range(3):  # warm-up
+            obs, *_ = env.step(runner.alg.act(obs))
+        with timers.installed():
+            t0 = time.process_time()
+            for _ in range(steps):
+                t = time.process_time()
+                actions = runner.alg.act(obs)
+                timers.total["policy"] += time.process_time() - t
+                obs, *_ = env.step(actions)
+            cpu = time.process_time() - t0
+    n = envs * steps
+    parts = {label: 1e3 * f(timers.total) / n for label, f in ROWS}
+    return {
+        "ms_per_env_step": parts,
+        "total_ms": 1e3 * cpu / n,
+        "env_steps_per_s_one_core": n / cpu,
+        "physics_share_of_intervals": timers.calls["physics"] / max(timers.calls["IK"], 1),
+        "envs": envs,
+        "steps": steps,
+    }
+
+
+def combine(case: str, rounds: list[dict]) -> dict:
+    """Return the mean over ``rounds`` (results of :func:`measure`) and the totals' range."""
+    k = len(rounds)
+    parts = {
+        label: sum(r["ms_per_env_step"][label] for r in rounds) / k
+        for label in rounds[0]["ms_per_env_step"]
+    }
+    total = sum(r["total_ms"] for r in rounds) / k
+    return {
+        "case": case,
+        "ms_per_env_step": parts,
+        "total_ms": total,
+        "total_ms_rounds": [r["total_ms"] for r in rounds],
+        "env_steps_per_s_one_core": 1e3 / total,
+        "physics_share_of_intervals": sum(r["physics_share_of_intervals"] for r in rounds) / k,
+        "envs": rounds[0]["envs"],
+        "steps": rounds[0]["steps"],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer steps (noisier)")
+    parser.add_argument("--rounds", type=int, default=2, help="runs of every case, in turn")
+    args = parser.parse_args()
+    if args.rounds < 1:
+        parser.error(f"--rounds must be >= 1; got {args.rounds}")
+    torch.set_num_threads(1)  # as each env worker of hlc train
+    steps = 20 if args.quick else 60
+    load_start = os.getloadavg()
+    cases = (
+        ("teacher group, fresh policy", 1.0, None),
+        ("teacher group, shipped policy", 1.0, SHIPPED),
+        ("student group, shipped policy", 0.0, SHIPPED),
+        ("default mix, shipped policy", EnvConfig().teacher_fraction, SHIPPED),
+    )
+    runs: dict[str, list[dict]] = {name: [] for name, _, _ in cases}
+    for k in range(args.rounds):
+        for name, fraction, checkpoint in cases:
+            r = measure(fraction, checkpoint, steps)
+            runs[name].append(r)
+            print(f"round {k + 1}: {name:<32} {r['total_ms']:.2f} ms per env-step")
+    results = [combine(name, runs[name]) for name, _, _ in cases]
+    for r in results:
+        print(
+            f"{r['case']:<32} {r['total_ms']:.2f} ms per env-step"
+            f" ({r['env_steps_per_s_one_core']:.0f} env-steps/s on one core),"
+            f" physics in {100 * r['physics_share_of_intervals']:.0f} % of the intervals"
+        )
+        for label, ms in r["ms_per_env_step"].items():
+            print(f"    {label:<34} {ms:6.3f} ms")
+    machine = {
+        "platform": platform.platform(),
+        "cpus": os.cpu_count(),
+        "load_avg_start": load_start,
+        "load_avg": os.getloadavg(),
+        "torch": torch.__version__,
+        "mujoco": mujoco.__version__,
+    }
+    command = "python benchmarks/bench_step_budget.py" + (" --quick" if args.quick else "")
+    if args.rounds != 2:
+        command += f" --rounds {args.rounds}"
+    budget = {"kinematic teacher (2,500/s)": 2 * 1e3 / 2500, "with perception (1,000/s)": 2.0}
+    doc = {
+        "command": command,
+        "machine": machine,
+        "rounds": args.rounds,
+        "cases": results,
+        "budget_ms": budget,
+    }
+    RESULTS.mkdir(exist_ok=True)
+    atomic_write_json(RESULTS / "step_budget.json", doc)
+    atomic_write_bytes(RESULTS / "step_budget.md", markdown(doc).encode())
+
+
+def markdown(doc: dict) -> str:
+    """Return the results document ``doc`` as a markdown table (components x cases)."""
+    cases, machine = doc["cases"], doc["machine"]
+    load = ", ".join(f"{x:.1f}" for x in machine["load_avg_start"])
+    md = [
+        "# Where an env step's time goes (one core)",
+        "",
+        f"`{doc['command']}` on {machine['platform']}, {machine['cpus']} CPUs, load"
+        f" (1, 5, 15 min) ({load}) at the start, MuJoCo {machine['mujoco']}. One process,"
+        f" one torch thread, {cases[0]['envs']} envs (one worker's share of the default"
+        f" 32), {cases[0]['steps']} steps of the training policy's sampled actions per case,"
+        f" {doc['rounds']} rounds of the cases in turn (the mean; each round's total in the"
+        " last row). Milliseconds of this process's CPU time per env-step (less sensitive"
+        " to other load than wall time).",
+        "",
+        "| component | " + " | ".join(c["case"] for c in cases) + " |",
+        "|---|" + "---|" * len(cases),
+    ]
+    for label in cases[0]["ms_per_env_step"]:
+        md.append(
+            f"| {label} | " + " | ".join(f"{c['ms_per_env_step'][label]:.3f}" for c in cases) + " |"
+        )
+    md += [
+        "| **total** | " + " | ".join(f"**{c['total_ms']:.3f}**" for c in cases) + " |",
+        "| env-steps/s on one core | "
+        + " | ".join(f"{c['env_steps_per_s_one_core']:.0f}" for c in cases)
+        + " |",
+        "| physics ran in (share of the IK intervals) | "
+        + " | ".join(f"{100 * c['physics_share_of_intervals']:.0f} %" for c in cases)
+        + " |",
+        "| total in each round | "
+        + " | ".join(" / ".join(f"{x:.3f}" for x in c["total_ms_rounds"]) for c in cases)
+        + " |",
+        "",
+        "Per-core budget the issue-4 targets leave on 2 cores, for the rollout and the PPO"
+        " update together: "
+        + "; ".join(f"{k}: {v:.1f} ms per env-step" for k, v in doc["budget_ms"].items())
+        + ".",
+    ]
+    return "\n".join(md) + "\n"
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,56 @@
+"""benchmarks/bench_step_budget.py: the per-component split of an env step adds up."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import mujoco
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+_PATH = ROOT / "benchmarks" / "bench_step_budget.py"
+_spec = importlib.util.spec_from_file_location("budget", _PATH)
+budget = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(budget)
+
+
+def test_timers_restore_what_they_wrap_and_keep_answers_and_errors():
+    originals = [getattr(owner, attr) for owner, attr, _ in budget.TIMED]
+    timers = budget.Timers()
+    with pytest.raises(RuntimeError, match="inside"):
+        with timers.installed():
+            assert mujoco.mj_step is not originals[-1]
+            model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+            data = mujoco.MjData(model)
+            mujoco.mj_step(model, data, 3)  # the real step: time advances
+            assert data.time == pytest.approx(3 * model.opt.timestep)
+            raise RuntimeError("inside")
+    assert [getattr(owner, attr) for owner, attr, _ in budget.TIMED] == originals
+    assert timers.calls["physics"] == 1 and timers.total["physics"] > 0.0
+    boom = timers.wrap("boom", lambda: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        boom()
+    assert timers.calls["boom"] == 1
+
+
+def test_components_add_up_to_the_step_and_the_table_lists_them():
+    r = budget.measure(teacher_fraction=0.5, checkpoint=budget.SHIPPED, steps=3, envs=2)
+    parts = r["ms_per_env_step"]
+    assert set(parts) == {label for label, _ in budget.ROWS}
+    assert all(ms >= 0.0 for ms in parts.values()), parts
+    assert parts["low level: differential IK"] > 0.0 and parts["perception (student clouds)"] > 0
+    # the components are disjoint parts of the loop: they cover it, less the loop's own cost
+    assert 0.8 * r["total_ms"] < sum(parts.values()) <= r["total_ms"]
+    assert 0.0 <= r["physics_share_of_intervals"] <= 1.0
+    doc = {
+        "command": "c",
+        "machine": {"platform": "p", "cpus": 2, "load_avg_start": (0, 0, 0), "mujoco": "m"},
+        "rounds": 2,
+        "cases": [budget.combine("a", [r, {**r, "total_ms": 3 * r["total_ms"]}])],
+        "budget_ms": {"x": 0.8},
+    }
+    md = budget.markdown(doc)
+    assert md.count("\n| ") == len(parts) + 5  # header, components, total, rate, physics, rounds
+    assert f"**{2 * r['total_ms']:.3f}**" in md and "x: 0.8 ms" in md
+    assert f"{r['total_ms']:.3f} / {3 * r['total_ms']:.3f}" in md
