@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields
 from typing import Literal
 
+from hlc.algorithms.ppo_params import check_ppo_params, ppo_algorithm_cfg
+
 ALGORITHM_CLASS = "hlc.algorithms.teacher_student_ppo:TeacherStudentPPO"
 """Qualified name of the algorithm, as rsl-rl's ``resolve_callable`` reads it."""
 
@@ -127,8 +129,6 @@ class TeacherStudentConfig:
             "num_steps_per_env",
             "save_interval",
             "latent_dim",
-            "num_learning_epochs",
-            "num_mini_batches",
             "rec_num_epochs",
             "rec_num_mini_batches",
             "distill_num_learning_epochs",
@@ -152,10 +152,6 @@ class TeacherStudentConfig:
                 )
         positive_floats = (
             "init_std",
-            "learning_rate",
-            "desired_kl",
-            "clip_param",
-            "max_grad_norm",
             "rec_learning_rate",
             "distill_learning_rate",
             "distill_max_grad_norm",
@@ -163,14 +159,7 @@ class TeacherStudentConfig:
         for name in positive_floats:
             if not getattr(self, name) > 0.0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        for name in ("gamma", "lam"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1], got {getattr(self, name)!r}")
-        for name in ("value_loss_coef", "entropy_coef"):
-            if not getattr(self, name) >= 0.0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
-        if self.schedule not in ("adaptive", "fixed"):
-            raise ValueError(f"schedule must be 'adaptive' or 'fixed', got {self.schedule!r}")
+        check_ppo_params(self)
         if self.rec_rows not in ("student", "all"):
             raise ValueError(f"rec_rows must be 'student' or 'all', got {self.rec_rows!r}")
         if self.distill_loss_type not in ("mse", "huber"):
@@ -252,27 +241,17 @@ def make_train_cfg(cfg: TeacherStudentConfig) -> dict:
         "save_interval": cfg.save_interval,
         "logger": cfg.logger,
         "obs_groups": obs_groups(cfg),
-        "algorithm": {
-            "class_name": ALGORITHM_CLASS,
-            "learning_rate": cfg.learning_rate,
-            "schedule": cfg.schedule,
-            "desired_kl": cfg.desired_kl,
-            "num_learning_epochs": cfg.num_learning_epochs,
-            "num_mini_batches": cfg.num_mini_batches,
-            "clip_param": cfg.clip_param,
-            "gamma": cfg.gamma,
-            "lam": cfg.lam,
-            "value_loss_coef": cfg.value_loss_coef,
-            "entropy_coef": cfg.entropy_coef,
-            "max_grad_norm": cfg.max_grad_norm,
-            "use_clipped_value_loss": cfg.use_clipped_value_loss,
-            "normalize_advantage_per_group": cfg.normalize_advantage_per_group,
-            "use_rec_loss": cfg.use_rec_loss,
-            "rec_learning_rate": cfg.rec_learning_rate,
-            "rec_num_epochs": cfg.rec_num_epochs,
-            "rec_num_mini_batches": cfg.rec_num_mini_batches,
-            "rec_rows": cfg.rec_rows,
-        },
+        "algorithm": ppo_algorithm_cfg(
+            cfg,
+            ALGORITHM_CLASS,
+            use_clipped_value_loss=cfg.use_clipped_value_loss,
+            normalize_advantage_per_group=cfg.normalize_advantage_per_group,
+            use_rec_loss=cfg.use_rec_loss,
+            rec_learning_rate=cfg.rec_learning_rate,
+            rec_num_epochs=cfg.rec_num_epochs,
+            rec_num_mini_batches=cfg.rec_num_mini_batches,
+            rec_rows=cfg.rec_rows,
+        ),
         "actor": actor_cfg(cfg, "mixed"),
         "critic": {
             "class_name": CRITIC_CLASS,

@@ -42,6 +42,7 @@ from typing import Literal
 import torch
 from rsl_rl.utils.log_writer import LogWriter
 
+from hlc.algorithms.ppo_params import check_ppo_params, ppo_algorithm_cfg
 from hlc.io import atomic_write_json, jsonable
 from hlc.locomotion.policy import LocomotionPolicy
 from hlc.locomotion.ppo_env import PPOEnvConfig, PPOLocomotionEnv
@@ -112,8 +113,6 @@ class PPOFinetuneConfig:
             "iterations": 1,
             "critic_warmup_iterations": 0,
             "num_steps_per_env": 1,
-            "num_learning_epochs": 1,
-            "num_mini_batches": 1,
             "seed": 0,
             "save_interval": 1,
         }
@@ -121,27 +120,11 @@ class PPOFinetuneConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < low:
                 raise ValueError(f"{name} must be an integer >= {low}; got {v!r}")
-        positive = (
-            "critic_warmup_learning_rate",
-            "init_std",
-            "learning_rate",
-            "desired_kl",
-            "clip_param",
-            "max_grad_norm",
-        )
-        for name in positive:
+        for name in ("critic_warmup_learning_rate", "init_std"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be finite and > 0; got {v!r}")
-        for name in ("gamma", "lam"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1]; got {getattr(self, name)!r}")
-        for name in ("value_loss_coef", "entropy_coef"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be finite and >= 0; got {v!r}")
-        if self.schedule not in ("adaptive", "fixed"):
-            raise ValueError(f"schedule must be 'adaptive' or 'fixed'; got {self.schedule!r}")
+        check_ppo_params(self)
         dims = self.critic_hidden_dims
         if not dims or any(not isinstance(d, int) or d < 1 for d in dims):
             raise ValueError(f"critic_hidden_dims must be positive integers; got {dims!r}")
@@ -170,21 +153,7 @@ def make_train_cfg(cfg: PPOFinetuneConfig, policy: LocomotionPolicy) -> dict:
         "save_interval": cfg.save_interval,
         "logger": {"class_name": f"{__name__}:JsonlLogWriter"},
         "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
-        "algorithm": {
-            "class_name": ALGORITHM_CLASS,
-            "learning_rate": cfg.learning_rate,
-            "schedule": cfg.schedule,
-            "desired_kl": cfg.desired_kl,
-            "num_learning_epochs": cfg.num_learning_epochs,
-            "num_mini_batches": cfg.num_mini_batches,
-            "clip_param": cfg.clip_param,
-            "gamma": cfg.gamma,
-            "lam": cfg.lam,
-            "value_loss_coef": cfg.value_loss_coef,
-            "entropy_coef": cfg.entropy_coef,
-            "max_grad_norm": cfg.max_grad_norm,
-            "use_clipped_value_loss": True,
-        },
+        "algorithm": ppo_algorithm_cfg(cfg, ALGORITHM_CLASS, use_clipped_value_loss=True),
         "actor": {
             "class_name": ACTOR_CLASS,
             "hidden_dims": list(policy.hidden_dims),

@@ -21,6 +21,7 @@ from hlc.algorithms import (
     make_train_cfg,
 )
 from hlc.algorithms.export import make_export_policy
+from hlc.algorithms.ppo_params import PPO_FIELDS
 from hlc.algorithms.two_stage import run_two_stage, two_stage_train_cfgs
 
 NUM_ACTIONS = 3  # 2 used (velocity), 1 ignored: the algorithm must not assume 9
@@ -188,6 +189,56 @@ def test_config_rejects_bad_field(field: str, value: object) -> None:
     expected = "observation group names" if field == "teacher_groups" else field
     with pytest.raises(ValueError, match=expected):
         TeacherStudentConfig(**{field: value})  # type: ignore[arg-type]
+
+
+def _ppo_configs():
+    from hlc.locomotion.finetune import PPOFinetuneConfig
+    from hlc.locomotion.finetune import make_train_cfg as finetune_train_cfg
+
+    def finetune_cfg(cfg):
+        return finetune_train_cfg(
+            cfg, dataclasses.make_dataclass("P", [("hidden_dims", tuple)])((8,))
+        )
+
+    return [(TeacherStudentConfig, make_train_cfg), (PPOFinetuneConfig, finetune_cfg)]
+
+
+@pytest.mark.parametrize("which", [0, 1], ids=["teacher_student", "ppo_finetune"])
+def test_both_ppo_configs_check_and_pass_on_every_ppo_field(which: int) -> None:
+    cls, train_cfg = _ppo_configs()[which]
+    changed = {
+        "learning_rate": 3e-3,
+        "schedule": "fixed",
+        "desired_kl": 0.02,
+        "num_learning_epochs": 3,
+        "num_mini_batches": 2,
+        "clip_param": 0.3,
+        "gamma": 0.9,
+        "lam": 0.8,
+        "value_loss_coef": 0.5,
+        "entropy_coef": 0.01,
+        "max_grad_norm": 0.7,
+    }
+    assert set(changed) == set(PPO_FIELDS)
+    algorithm = train_cfg(cls(**changed))["algorithm"]
+    assert {k: algorithm[k] for k in PPO_FIELDS} == changed
+    assert algorithm["use_clipped_value_loss"] is True
+    bad = {
+        "learning_rate": float("inf"),
+        "schedule": "cosine",
+        "desired_kl": 0.0,
+        "num_learning_epochs": 0,
+        "num_mini_batches": True,
+        "clip_param": -0.1,
+        "gamma": 1.01,
+        "lam": -0.5,
+        "value_loss_coef": float("nan"),
+        "entropy_coef": -1e-3,
+        "max_grad_norm": "1",
+    }
+    for name, value in bad.items():
+        with pytest.raises(ValueError, match=f"^{name} must"):
+            cls(**{name: value})
 
 
 def test_config_is_frozen_and_train_cfg_resolves() -> None:
