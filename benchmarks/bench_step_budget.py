@@ -6,21 +6,25 @@ policy's sampled actions, as ``hlc train`` collects them) and times, in CPU time
 process and with wrappers that call the real functions, each part of the step:
 
 - the policy (``alg.act`` over the batch, per env);
-- the kinematic low level: MuJoCo's physics (``mujoco.mj_step``), the differential IK
-  (``KinematicLowLevel._ik_update``: Pinocchio, the task rows, the QP), the contact-free
-  check that decides whether the physics may be skipped (``_skip_physics``), and the rest
-  of ``KinematicLowLevel.step``;
+- the low level: MuJoCo's physics (``mujoco.mj_step``); its controller (the kinematic
+  backend's differential IK, ``KinematicLowLevel._ik_update``: Pinocchio, the task rows,
+  the QP; the qp backend's wbc_qp tick, ``B1Z1WholeBodyController.step``); the kinematic
+  backend's contact-free check that decides whether the physics may be skipped
+  (``_skip_physics``); the rest of the backend's ``step``;
 - the student's perception (``ObjectCloudSensor.observe``: depth rays and the object
   cloud), the rest of the observations, episode resets, and the rest of the env step
   (rewards, success and failure checks).
 
-Cases: the teacher group from a fresh policy (the start of training) and from the shipped
-policy (late in training, when the robot works at the table and the physics runs); the
-student group and the default mix (25 % students) from the shipped policy.
+Cases: ``kinematic``, the teacher group from a fresh policy (the start of training) and
+from the shipped policy (late in training, when the robot works at the table and the
+physics runs); the student group and the default mix (25 % students) from the shipped
+policy; ``qp`` with the QP every 4th physics step (4 envs, half the steps), the teacher
+group from the shipped policy.
 
-The last rows compare the total with the per-core budget the issue-4 targets leave on
+The last rows compare the totals with the per-core budget the issue-4 targets leave on
 this 2-core machine: 2,500 env-steps/s over 2 cores is 0.8 ms per env-step of one core
-for the rollout *and* the PPO update together (1,000 with perception: 2 ms).
+for the rollout *and* the PPO update together (1,000 with perception: 2 ms; ``qp`` at
+300: 6.7 ms).
 
 Every case runs ``--rounds`` times (default 2), the cases in turn; the table gives the
 means and each round's total. Usage:
@@ -50,9 +54,11 @@ from hlc.env import EnvConfig  # noqa: E402
 from hlc.env.loco_manip_env import LocoManipEnv  # noqa: E402
 from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
 from hlc.lowlevel.kinematic import KinematicLowLevel  # noqa: E402
+from hlc.lowlevel.qp import QPLowLevel  # noqa: E402
 from hlc.perception.object_cloud import ObjectCloudSensor  # noqa: E402
 from hlc.training.runner import HlcRunner  # noqa: E402
 from hlc.training.train import init_from  # noqa: E402
+from robots.b1z1.wbc import B1Z1WholeBodyController  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 SHIPPED = Path(__file__).resolve().parents[1] / "hlc" / "assets" / "policy" / "latest.pt"
@@ -62,7 +68,9 @@ TIMED = (
     (LocoManipEnv, "_compute_observations", "observations"),
     (LocoManipEnv, "_reset_env", "resets"),
     (KinematicLowLevel, "step", "low level"),
-    (KinematicLowLevel, "_ik_update", "IK"),
+    (QPLowLevel, "step", "low level"),
+    (KinematicLowLevel, "_ik_update", "controller"),
+    (B1Z1WholeBodyController, "step", "controller"),
     (KinematicLowLevel, "_skip_physics", "contact-free check"),
     (ObjectCloudSensor, "observe", "perception"),
     (mujoco, "mj_step", "physics"),
@@ -71,11 +79,11 @@ TIMED = (
 ROWS: tuple[tuple[str, Callable[[dict[str, float]], float]], ...] = (
     ("policy (alg.act)", lambda t: t["policy"]),
     ("low level: physics (mj_step)", lambda t: t["physics"]),
-    ("low level: differential IK", lambda t: t["IK"]),
+    ("low level: controller (differential IK; wbc_qp tick)", lambda t: t["controller"]),
     ("low level: contact-free check", lambda t: t["contact-free check"]),
     (
         "low level: the rest",
-        lambda t: t["low level"] - t["physics"] - t["IK"] - t["contact-free check"],
+        lambda t: t["low level"] - t["physics"] - t["controller"] - t["contact-free check"],
     ),
     ("perception (student clouds)", lambda t: t["perception"]),
     ("observations: the rest", lambda t: t["observations"] - t["perception"]),
@@ -120,12 +128,26 @@ class Timers:
                 setattr(owner, attr, fn)
 
 
-def measure(teacher_fraction: float, checkpoint: Path | None, steps: int, envs: int = 16) -> dict:
-    """Return per-env-step milliseconds by component over ``steps`` steps of ``envs`` envs."""
+def measure(
+    teacher_fraction: float,
+    checkpoint: Path | None,
+    steps: int,
+    envs: int = 16,
+    **env_overrides,
+) -> dict:
+    """Return per-env-step milliseconds by component over ``steps`` steps of ``envs`` envs.
+
+    ``env_overrides`` are further :class:`EnvConfig` fields (e.g. ``backend="qp"``).
+    """
     torch.manual_seed(0)
-    env = LocoManipEnv(
-        EnvConfig(num_envs=envs, workers=1, pool_size=9, teacher_fraction=teacher_fraction)
+    cfg = EnvConfig(
+        num_envs=envs,
+        workers=1,
+        pool_size=min(9, envs),
+        teacher_fraction=teacher_fraction,
+        **env_overrides,
     )
+    env = LocoManipEnv(cfg)
     runner = HlcRunner(env, make_train_cfg(TeacherStudentConfig()), None, progress=False)
     if checkpoint is not None:
         init_from(runner, checkpoint)
@@ -148,7 +170,8 @@ def measure(teacher_fraction: float, checkpoint: Path | None, steps: int, envs: 
         "ms_per_env_step": parts,
         "total_ms": 1e3 * cpu / n,
         "env_steps_per_s_one_core": n / cpu,
-        "physics_share_of_intervals": timers.calls["physics"] / max(timers.calls["IK"], 1),
+        # kinematic: the share of the IK intervals that ran MuJoCo (1 for qp: it always runs)
+        "physics_share_of_intervals": timers.calls["physics"] / max(timers.calls["controller"], 1),
         "envs": envs,
         "steps": steps,
     }
@@ -184,19 +207,21 @@ def main() -> None:
     torch.set_num_threads(1)  # as each env worker of hlc train
     steps = 20 if args.quick else 60
     load_start = os.getloadavg()
+    qp = {"backend": "qp", "qp_decimation": 4}
     cases = (
-        ("teacher group, fresh policy", 1.0, None),
-        ("teacher group, shipped policy", 1.0, SHIPPED),
-        ("student group, shipped policy", 0.0, SHIPPED),
-        ("default mix, shipped policy", EnvConfig().teacher_fraction, SHIPPED),
+        ("teacher group, fresh policy", 1.0, None, 16, steps, {}),
+        ("teacher group, shipped policy", 1.0, SHIPPED, 16, steps, {}),
+        ("student group, shipped policy", 0.0, SHIPPED, 16, steps, {}),
+        ("default mix, shipped policy", EnvConfig().teacher_fraction, SHIPPED, 16, steps, {}),
+        ("qp (QP every 4th step), teacher group, shipped policy", 1.0, SHIPPED, 4, steps // 2, qp),
     )
-    runs: dict[str, list[dict]] = {name: [] for name, _, _ in cases}
+    runs: dict[str, list[dict]] = {case[0]: [] for case in cases}
     for k in range(args.rounds):
-        for name, fraction, checkpoint in cases:
-            r = measure(fraction, checkpoint, steps)
+        for name, fraction, checkpoint, envs, n, overrides in cases:
+            r = measure(fraction, checkpoint, n, envs, **overrides)
             runs[name].append(r)
             print(f"round {k + 1}: {name:<32} {r['total_ms']:.2f} ms per env-step")
-    results = [combine(name, runs[name]) for name, _, _ in cases]
+    results = [combine(case[0], runs[case[0]]) for case in cases]
     for r in results:
         print(
             f"{r['case']:<32} {r['total_ms']:.2f} ms per env-step"
@@ -216,7 +241,11 @@ def main() -> None:
     command = "python benchmarks/bench_step_budget.py" + (" --quick" if args.quick else "")
     if args.rounds != 2:
         command += f" --rounds {args.rounds}"
-    budget = {"kinematic teacher (2,500/s)": 2 * 1e3 / 2500, "with perception (1,000/s)": 2.0}
+    budget = {
+        "kinematic teacher (2,500/s)": 2 * 1e3 / 2500,
+        "with perception (1,000/s)": 2 * 1e3 / 1000,
+        "qp (300/s)": 2 * 1e3 / 300,
+    }
     doc = {
         "command": command,
         "machine": machine,
@@ -238,14 +267,14 @@ def markdown(doc: dict) -> str:
         "",
         f"`{doc['command']}` on {machine['platform']}, {machine['cpus']} CPUs, load"
         f" (1, 5, 15 min) ({load}) at the start, MuJoCo {machine['mujoco']}. One process,"
-        f" one torch thread, {cases[0]['envs']} envs (one worker's share of the default"
-        f" 32), {cases[0]['steps']} steps of the training policy's sampled actions per case,"
+        " one torch thread, the training policy's sampled actions;"
         f" {doc['rounds']} rounds of the cases in turn (the mean; each round's total in the"
         " last row). Milliseconds of this process's CPU time per env-step (less sensitive"
         " to other load than wall time).",
         "",
         "| component | " + " | ".join(c["case"] for c in cases) + " |",
         "|---|" + "---|" * len(cases),
+        "| envs x steps | " + " | ".join(f"{c['envs']} x {c['steps']}" for c in cases) + " |",
     ]
     for label in cases[0]["ms_per_env_step"]:
         md.append(
@@ -256,7 +285,7 @@ def markdown(doc: dict) -> str:
         "| env-steps/s on one core | "
         + " | ".join(f"{c['env_steps_per_s_one_core']:.0f}" for c in cases)
         + " |",
-        "| physics ran in (share of the IK intervals) | "
+        "| physics ran in (share of the controller's intervals) | "
         + " | ".join(f"{100 * c['physics_share_of_intervals']:.0f} %" for c in cases)
         + " |",
         "| total in each round | "

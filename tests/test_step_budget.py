@@ -39,7 +39,8 @@ def test_components_add_up_to_the_step_and_the_table_lists_them():
     parts = r["ms_per_env_step"]
     assert set(parts) == {label for label, _ in budget.ROWS}
     assert all(ms >= 0.0 for ms in parts.values()), parts
-    assert parts["low level: differential IK"] > 0.0 and parts["perception (student clouds)"] > 0
+    assert parts["low level: controller (differential IK; wbc_qp tick)"] > 0.0
+    assert parts["perception (student clouds)"] > 0.0
     # the components are disjoint parts of the loop: they cover it, less the loop's own cost
     assert 0.8 * r["total_ms"] < sum(parts.values()) <= r["total_ms"]
     assert 0.0 <= r["physics_share_of_intervals"] <= 1.0
@@ -51,6 +52,17 @@ def test_components_add_up_to_the_step_and_the_table_lists_them():
         "budget_ms": {"x": 0.8},
     }
     md = budget.markdown(doc)
-    assert md.count("\n| ") == len(parts) + 5  # header, components, total, rate, physics, rounds
+    assert (
+        md.count("\n| ") == len(parts) + 6
+    )  # header, sizes, components, total, rate, physics, rounds
     assert f"**{2 * r['total_ms']:.3f}**" in md and "x: 0.8 ms" in md
     assert f"{r['total_ms']:.3f} / {3 * r['total_ms']:.3f}" in md
+
+
+def test_the_qp_backend_splits_into_its_controller_and_physics():
+    r = budget.measure(1.0, None, steps=1, envs=1, backend="qp", qp_decimation=4)
+    parts = r["ms_per_env_step"]
+    assert parts["low level: controller (differential IK; wbc_qp tick)"] > 0.0
+    assert parts["low level: physics (mj_step)"] > 0.0
+    assert parts["low level: contact-free check"] == 0.0 and r["physics_share_of_intervals"] == 1
+    assert 0.8 * r["total_ms"] < sum(parts.values()) <= r["total_ms"]
