@@ -36,8 +36,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
-import platform
 import sys
 import time
 from collections import defaultdict
@@ -48,6 +46,9 @@ import mujoco
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from machine import load_average, machine_info  # noqa: E402
 
 from hlc.algorithms import TeacherStudentConfig, make_train_cfg  # noqa: E402
 from hlc.env import EnvConfig  # noqa: E402
@@ -206,7 +207,7 @@ def main() -> None:
         parser.error(f"--rounds must be >= 1; got {args.rounds}")
     torch.set_num_threads(1)  # as each env worker of hlc train
     steps = 20 if args.quick else 60
-    load_start = os.getloadavg()
+    load_start = load_average()
     qp = {"backend": "qp", "qp_decimation": 4}
     cases = (
         ("teacher group, fresh policy", 1.0, None, 16, steps, {}),
@@ -230,14 +231,7 @@ def main() -> None:
         )
         for label, ms in r["ms_per_env_step"].items():
             print(f"    {label:<34} {ms:6.3f} ms")
-    machine = {
-        "platform": platform.platform(),
-        "cpus": os.cpu_count(),
-        "load_avg_start": load_start,
-        "load_avg": os.getloadavg(),
-        "torch": torch.__version__,
-        "mujoco": mujoco.__version__,
-    }
+    machine = machine_info(load_start, torch=torch.__version__, mujoco=mujoco.__version__)
     command = "python benchmarks/bench_step_budget.py" + (" --quick" if args.quick else "")
     if args.rounds != 2:
         command += f" --rounds {args.rounds}"

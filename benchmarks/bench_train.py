@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import os
-import platform
 import sys
 import time
 from pathlib import Path
@@ -33,6 +31,9 @@ from pathlib import Path
 import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from machine import load_average, machine_info  # noqa: E402
 
 from hlc.algorithms import TeacherStudentConfig, make_train_cfg  # noqa: E402
 from hlc.env import EnvConfig  # noqa: E402
@@ -119,7 +120,7 @@ def main() -> None:
     steps = 24 if args.quick else 48
     w = args.workers
     base = EnvConfig(num_envs=32, workers=w, pool_size=18)
-    load_start = os.getloadavg()
+    load_start = load_average()
     rows = []
     teachers = dataclasses.replace(base, teacher_fraction=1.0)
     for name, cfg, n, checkpoint in (
@@ -186,13 +187,7 @@ def main() -> None:
             f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s {cps:8.0f} per CPU-s,"
             f" {100 * share:.0f} % of the time in the update"
         )
-    machine = {
-        "platform": platform.platform(),
-        "cpus": os.cpu_count(),
-        "load_avg_start": load_start,
-        "load_avg": os.getloadavg(),
-        "torch": torch.__version__,
-    }
+    machine = machine_info(load_start, torch=torch.__version__)
     command = "python benchmarks/bench_train.py" + (" --quick" if args.quick else "")
     doc = {
         "command": command,

@@ -17,8 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import subprocess
 import sys
 from pathlib import Path
@@ -26,6 +24,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from machine import load_average, machine_info  # noqa: E402
 from worktrees import checkouts, resolve  # noqa: E402
 
 from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
@@ -95,7 +94,7 @@ def main() -> None:
         revs = {name: resolve(getattr(args, name), "--base/--new") for name in ("base", "new")}
     except ValueError as exc:
         parser.error(str(exc))
-    load_start = os.getloadavg()
+    load_start = load_average()
     runs: dict[str, list[list[dict]]] = {"base": [], "new": []}
     with checkouts(revs, "bench_ab_") as trees:
         for k in range(args.rounds):
@@ -106,12 +105,7 @@ def main() -> None:
     bench = "python benchmarks/bench_train.py" + ("" if args.full else " --quick")
     command = f"python benchmarks/bench_train_ab.py --base {args.base} --new {args.new}"
     command += f" --rounds {args.rounds}" + (" --full" if args.full else "")
-    machine = {
-        "platform": platform.platform(),
-        "cpus": os.cpu_count(),
-        "load_avg_start": load_start,
-        "load_avg": os.getloadavg(),
-    }
+    machine = machine_info(load_start)
     doc = {"command": command, "bench": bench, "commits": revs, "machine": machine, "rows": rows}
     RESULTS.mkdir(exist_ok=True)
     atomic_write_json(RESULTS / "train_throughput_ab.json", doc)

@@ -66,3 +66,12 @@ def test_the_qp_backend_splits_into_its_controller_and_physics():
     assert parts["low level: physics (mj_step)"] > 0.0
     assert parts["low level: contact-free check"] == 0.0 and r["physics_share_of_intervals"] == 1
     assert 0.8 * r["total_ms"] < sum(parts.values()) <= r["total_ms"]
+
+
+def test_machine_info_records_the_start_load_and_the_versions_given():
+    import machine  # benchmarks/machine.py, on the path once a benchmark is loaded
+
+    info = machine.machine_info((1.0, 2.0, 3.0), mujoco=mujoco.__version__)
+    assert info["load_avg_start"] == (1.0, 2.0, 3.0)
+    assert info["mujoco"] == mujoco.__version__ and info["cpus"] >= 1
+    assert len(info["load_avg"]) == 3 and info["platform"]
