@@ -21,6 +21,9 @@ physics runs); the student group and the default mix (25 % students) from the sh
 policy; ``qp`` with the QP every 4th physics step (4 envs, half the steps), the teacher
 group from the shipped policy.
 
+Then the PPO update of one default ``hlc train`` iteration (32 envs x 24 steps, the
+default mix, from the shipped policy): its CPU time per env-step of the rollout.
+
 The last rows compare the totals with the per-core budget the issue-4 targets leave on
 this 2-core machine: 2,500 env-steps/s over 2 cores is 0.8 ms per env-step of one core
 for the rollout *and* the PPO update together (1,000 with perception: 2 ms; ``qp`` at
@@ -178,6 +181,43 @@ def measure(
     }
 
 
+def measure_update(envs: int = 32, threads: int = 2) -> dict:
+    """Return the PPO update's cost (PPO epochs and L_rec) per env-step of its rollout.
+
+    One ``hlc train`` iteration of the default training config from the shipped policy:
+    a rollout of ``num_steps_per_env`` steps of ``envs`` envs (the default mix, one
+    process), then ``alg.update()`` on ``threads`` torch threads, as the runner gives it
+    (the env workers idle meanwhile). CPU time counts every thread, so it is core-time.
+    """
+    torch.manual_seed(0)
+    env = LocoManipEnv(EnvConfig(num_envs=envs, workers=1, pool_size=9))
+    algo = TeacherStudentConfig()
+    runner = HlcRunner(env, make_train_cfg(algo), None, progress=False)
+    init_from(runner, SHIPPED)
+    alg, obs = runner.alg, env.get_observations()
+    with torch.inference_mode():
+        for _ in range(algo.num_steps_per_env):
+            obs, rewards, dones, extras = env.step(alg.act(obs))
+            alg.process_env_step(obs, rewards, dones, extras)
+        alg.compute_returns(obs)
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        c0, t0 = time.process_time(), time.perf_counter()
+        alg.update()
+        cpu, wall = time.process_time() - c0, time.perf_counter() - t0
+    finally:
+        torch.set_num_threads(before)
+    n = envs * algo.num_steps_per_env
+    return {
+        "envs": envs,
+        "steps": algo.num_steps_per_env,
+        "threads": threads,
+        "cpu_ms_per_env_step": 1e3 * cpu / n,
+        "wall_ms_per_env_step": 1e3 * wall / n,
+    }
+
+
 def combine(case: str, rounds: list[dict]) -> dict:
     """Return the mean over ``rounds`` (results of :func:`measure`) and the totals' range."""
     k = len(rounds)
@@ -223,6 +263,19 @@ def main() -> None:
             runs[name].append(r)
             print(f"round {k + 1}: {name:<32} {r['total_ms']:.2f} ms per env-step")
     results = [combine(case[0], runs[case[0]]) for case in cases]
+    updates = [measure_update() for _ in range(args.rounds)]
+    update = {
+        **{k: updates[0][k] for k in ("envs", "steps", "threads")},
+        **{
+            key: sum(u[key] for u in updates) / len(updates)
+            for key in ("cpu_ms_per_env_step", "wall_ms_per_env_step")
+        },
+        "cpu_ms_rounds": [u["cpu_ms_per_env_step"] for u in updates],
+    }
+    print(
+        f"PPO update: {update['cpu_ms_per_env_step']:.3f} ms of CPU"
+        f" ({update['wall_ms_per_env_step']:.3f} wall) per env-step of its rollout"
+    )
     for r in results:
         print(
             f"{r['case']:<32} {r['total_ms']:.2f} ms per env-step"
@@ -245,6 +298,7 @@ def main() -> None:
         "machine": machine,
         "rounds": args.rounds,
         "cases": results,
+        "update": update,
         "budget_ms": budget,
     }
     RESULTS.mkdir(exist_ok=True)
@@ -285,6 +339,15 @@ def markdown(doc: dict) -> str:
         "| total in each round | "
         + " | ".join(" / ".join(f"{x:.3f}" for x in c["total_ms_rounds"]) for c in cases)
         + " |",
+        "",
+        "The PPO update (PPO epochs and L_rec) of one default iteration from the shipped"
+        f" policy ({doc['update']['envs']} envs x {doc['update']['steps']} steps, default"
+        f" mix, {doc['update']['threads']} torch threads as `hlc train` gives it):"
+        f" **{doc['update']['cpu_ms_per_env_step']:.3f} ms** of CPU time (all threads) and"
+        f" {doc['update']['wall_ms_per_env_step']:.3f} ms of wall time per env-step of its"
+        " rollout (rounds: "
+        + " / ".join(f"{x:.3f}" for x in doc["update"]["cpu_ms_rounds"])
+        + ").",
         "",
         "Per-core budget the issue-4 targets leave on 2 cores, for the rollout and the PPO"
         " update together: "

@@ -49,6 +49,14 @@ def test_components_add_up_to_the_step_and_the_table_lists_them():
         "machine": {"platform": "p", "cpus": 2, "load_avg_start": (0, 0, 0), "mujoco": "m"},
         "rounds": 2,
         "cases": [budget.combine("a", [r, {**r, "total_ms": 3 * r["total_ms"]}])],
+        "update": {
+            "envs": 2,
+            "steps": 3,
+            "threads": 1,
+            "cpu_ms_per_env_step": 0.25,
+            "wall_ms_per_env_step": 0.5,
+            "cpu_ms_rounds": [0.2, 0.3],
+        },
         "budget_ms": {"x": 0.8},
     }
     md = budget.markdown(doc)
@@ -57,6 +65,7 @@ def test_components_add_up_to_the_step_and_the_table_lists_them():
     )  # header, sizes, components, total, rate, physics, rounds
     assert f"**{2 * r['total_ms']:.3f}**" in md and "x: 0.8 ms" in md
     assert f"{r['total_ms']:.3f} / {3 * r['total_ms']:.3f}" in md
+    assert "**0.250 ms**" in md and "(rounds: 0.200 / 0.300)" in md
 
 
 def test_the_qp_backend_splits_into_its_controller_and_physics():
@@ -75,3 +84,9 @@ def test_machine_info_records_the_start_load_and_the_versions_given():
     assert info["load_avg_start"] == (1.0, 2.0, 3.0)
     assert info["mujoco"] == mujoco.__version__ and info["cpus"] >= 1
     assert len(info["load_avg"]) == 3 and info["platform"]
+
+
+def test_the_update_is_timed_on_a_real_rollout():
+    u = budget.measure_update(envs=2, threads=1)
+    assert u["steps"] == budget.TeacherStudentConfig().num_steps_per_env and u["envs"] == 2
+    assert u["cpu_ms_per_env_step"] > 0.0 and u["wall_ms_per_env_step"] > 0.0
