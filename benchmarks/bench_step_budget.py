@@ -121,15 +121,21 @@ class Timers:
 
     @contextlib.contextmanager
     def installed(self) -> Iterator[None]:
-        """Time every function of :data:`TIMED` inside the block; restore them after."""
-        saved = [(owner, attr, getattr(owner, attr)) for owner, attr, _ in TIMED]
+        """Time every function of :data:`TIMED` inside the block; restore them after.
+
+        An inherited method is wrapped on the class named and removed from it again after.
+        """
+        saved = [(owner, attr, vars(owner).get(attr)) for owner, attr, _ in TIMED]
         try:
-            for (owner, attr, name), (_, _, fn) in zip(TIMED, saved, strict=True):
-                setattr(owner, attr, self.wrap(name, fn))
+            for owner, attr, name in TIMED:
+                setattr(owner, attr, self.wrap(name, getattr(owner, attr)))
             yield
         finally:
-            for owner, attr, fn in saved:
-                setattr(owner, attr, fn)
+            for owner, attr, own in reversed(saved):
+                if own is None:
+                    delattr(owner, attr)
+                else:
+                    setattr(owner, attr, own)
 
 
 def measure(

@@ -90,3 +90,19 @@ def test_the_update_is_timed_on_a_real_rollout():
     u = budget.measure_update(envs=2, threads=1)
     assert u["steps"] == budget.TeacherStudentConfig().num_steps_per_env and u["envs"] == 2
     assert u["cpu_ms_per_env_step"] > 0.0 and u["wall_ms_per_env_step"] > 0.0
+
+
+def test_an_inherited_method_is_wrapped_on_the_subclass_and_removed_after(monkeypatch):
+    class Base:
+        def f(self) -> int:
+            return 7
+
+    class Child(Base):
+        pass
+
+    monkeypatch.setattr(budget, "TIMED", ((Child, "f", "f"),))
+    timers = budget.Timers()
+    with timers.installed():
+        assert "f" in vars(Child) and Child().f() == 7
+    assert "f" not in vars(Child) and Child.f is Base.f
+    assert timers.calls["f"] == 1
