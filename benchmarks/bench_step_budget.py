@@ -51,21 +51,19 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from bench_train import SHIPPED, training_runner  # noqa: E402
 from machine import load_average, machine_info  # noqa: E402
 
-from hlc.algorithms import TeacherStudentConfig, make_train_cfg  # noqa: E402
+from hlc.algorithms import TeacherStudentConfig  # noqa: E402
 from hlc.env import EnvConfig  # noqa: E402
 from hlc.env.loco_manip_env import LocoManipEnv  # noqa: E402
 from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
 from hlc.lowlevel.kinematic import KinematicLowLevel  # noqa: E402
 from hlc.lowlevel.qp import QPLowLevel  # noqa: E402
 from hlc.perception.object_cloud import ObjectCloudSensor  # noqa: E402
-from hlc.training.runner import HlcRunner  # noqa: E402
-from hlc.training.train import init_from  # noqa: E402
 from robots.b1z1.wbc import B1Z1WholeBodyController  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
-SHIPPED = Path(__file__).resolve().parents[1] / "hlc" / "assets" / "policy" / "latest.pt"
 #: (owner, attribute, timer name) of every timed function.
 TIMED = (
     (LocoManipEnv, "step_arrays", "env step"),
@@ -149,7 +147,6 @@ def measure(
 
     ``env_overrides`` are further :class:`EnvConfig` fields (e.g. ``backend="qp"``).
     """
-    torch.manual_seed(0)
     cfg = EnvConfig(
         num_envs=envs,
         workers=1,
@@ -158,9 +155,7 @@ def measure(
         **env_overrides,
     )
     env = LocoManipEnv(cfg)
-    runner = HlcRunner(env, make_train_cfg(TeacherStudentConfig()), None, progress=False)
-    if checkpoint is not None:
-        init_from(runner, checkpoint)
+    runner = training_runner(env, checkpoint)
     timers = Timers()
     obs = env.get_observations()
     with torch.inference_mode():
@@ -195,12 +190,9 @@ def measure_update(envs: int = 32, threads: int = 2) -> dict:
     process), then ``alg.update()`` on ``threads`` torch threads, as the runner gives it
     (the env workers idle meanwhile). CPU time counts every thread, so it is core-time.
     """
-    torch.manual_seed(0)
     env = LocoManipEnv(EnvConfig(num_envs=envs, workers=1, pool_size=9))
     algo = TeacherStudentConfig()
-    runner = HlcRunner(env, make_train_cfg(algo), None, progress=False)
-    init_from(runner, SHIPPED)
-    alg, obs = runner.alg, env.get_observations()
+    alg, obs = training_runner(env, SHIPPED).alg, env.get_observations()
     with torch.inference_mode():
         for _ in range(algo.num_steps_per_env):
             obs, rewards, dones, extras = env.step(alg.act(obs))
@@ -224,21 +216,24 @@ def measure_update(envs: int = 32, threads: int = 2) -> dict:
     }
 
 
+def _mean(values) -> float:
+    values = list(values)
+    return sum(values) / len(values)
+
+
 def combine(case: str, rounds: list[dict]) -> dict:
     """Return the mean over ``rounds`` (results of :func:`measure`) and the totals' range."""
-    k = len(rounds)
-    parts = {
-        label: sum(r["ms_per_env_step"][label] for r in rounds) / k
-        for label in rounds[0]["ms_per_env_step"]
-    }
-    total = sum(r["total_ms"] for r in rounds) / k
+    total = _mean(r["total_ms"] for r in rounds)
     return {
         "case": case,
-        "ms_per_env_step": parts,
+        "ms_per_env_step": {
+            label: _mean(r["ms_per_env_step"][label] for r in rounds)
+            for label in rounds[0]["ms_per_env_step"]
+        },
         "total_ms": total,
         "total_ms_rounds": [r["total_ms"] for r in rounds],
         "env_steps_per_s_one_core": 1e3 / total,
-        "physics_share_of_intervals": sum(r["physics_share_of_intervals"] for r in rounds) / k,
+        "physics_share_of_intervals": _mean(r["physics_share_of_intervals"] for r in rounds),
         "envs": rounds[0]["envs"],
         "steps": rounds[0]["steps"],
     }
@@ -271,11 +266,9 @@ def main() -> None:
     results = [combine(case[0], runs[case[0]]) for case in cases]
     updates = [measure_update() for _ in range(args.rounds)]
     update = {
-        **{k: updates[0][k] for k in ("envs", "steps", "threads")},
-        **{
-            key: sum(u[key] for u in updates) / len(updates)
-            for key in ("cpu_ms_per_env_step", "wall_ms_per_env_step")
-        },
+        **updates[0],
+        "cpu_ms_per_env_step": _mean(u["cpu_ms_per_env_step"] for u in updates),
+        "wall_ms_per_env_step": _mean(u["wall_ms_per_env_step"] for u in updates),
         "cpu_ms_rounds": [u["cpu_ms_per_env_step"] for u in updates],
     }
     print(

@@ -51,7 +51,7 @@ def _cpu_time(env) -> float:
     return time.process_time() + workers
 
 
-def _runner(env, checkpoint: Path | None) -> HlcRunner:
+def training_runner(env, checkpoint: Path | None) -> HlcRunner:
     """Return a training runner on ``env``: a fresh policy, or ``checkpoint``'s."""
     torch.manual_seed(0)
     runner = HlcRunner(env, make_train_cfg(TeacherStudentConfig()), None, progress=False)
@@ -68,7 +68,7 @@ def _rollout(env_cfg: EnvConfig, steps: int, checkpoint: Path | None = None) -> 
     a trained one (late in training).
     """
     env = make_env(env_cfg)
-    runner = _runner(env, checkpoint)
+    runner = training_runner(env, checkpoint)
     obs = env.get_observations()
     with torch.inference_mode():
         for _ in range(3):  # warm-up
@@ -88,7 +88,7 @@ def _train(
     """Return env-steps/s (wall, CPU), the wall time and the share of it in the PPO update."""
     env = make_env(env_cfg)
     algo = TeacherStudentConfig()
-    runner = _runner(env, checkpoint)
+    runner = training_runner(env, checkpoint)
     update, in_update = runner.alg.update, [0.0]
 
     def timed_update(*args, **kwargs):
