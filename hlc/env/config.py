@@ -40,6 +40,11 @@ class RewardConfig:
     """Weight of the auxiliary ``cos`` of the angle between the base heading and the object."""
     exp_clip: float = 2.0
     """Clip of the exponent of ``r_varm`` and ``r_action`` (keeps them bounded)."""
+    body_contact: float = 0.0
+    """Weight of a penalty of ``-1`` per step while the robot touches the table or the
+    ground with anything but its feet and its gripper (``link06``, ``gripperMover``): the
+    trunk, the legs, the arm's links ``link00``-``link04``; read from the contacts at the
+    step's end. 0 (the default) turns it off."""
 
     def __post_init__(self) -> None:
         for name in ("approach", "execution", "progress", "completion", "arm_velocity_change"):
@@ -48,6 +53,7 @@ class RewardConfig:
         check_range("rewards.facing", self.facing, 0.0, 1e3)
         check_range("rewards.failure", self.failure, -1e3, 0.0)
         check_range("rewards.exp_clip", self.exp_clip, 1e-3, 20.0)
+        check_range("rewards.body_contact", self.body_contact, 0.0, 1e3)
 
 
 @dataclass(frozen=True)

@@ -130,6 +130,46 @@ class _EnvSlot:
     lifted: bool = False
     invalid: bool = False
     prev_arm_vel: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
+    body_geoms: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(1, bool))
+    world_geoms: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(1, bool))
+
+
+#: Robot bodies whose contacts with the table or the ground the ``body_contact`` penalty
+#: allows (the gripper; the feet are geoms of the calves, told apart by name).
+CONTACT_OK_BODIES = ("link06", c.EE_FRAME)
+
+
+def body_contact_masks(
+    model: mujoco.MjModel, robot_body: int, object_geoms: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Return the ``body_contact`` penalty's two masks over ``model``'s geoms.
+
+    The first marks the robot's colliding geoms other than the feet and the gripper
+    (:data:`CONTACT_OK_BODIES`); the second the geoms they may not touch (everything but
+    the robot and the object: the table, the terrain). Both have a padded last row, False,
+    for the ``-1`` of flex contacts.
+    """
+    n = model.ngeom
+    root = model.body_rootid[model.geom_bodyid]
+    robot = root == model.body_rootid[robot_body]
+    colliding = (model.geom_contype | model.geom_conaffinity) != 0
+    ok_bodies = [model.body(b).id for b in CONTACT_OK_BODIES]
+    feet = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{leg}_foot_0") for leg in c.LEGS]
+    allowed = np.isin(model.geom_bodyid, ok_bodies) | np.isin(np.arange(n), feet)
+    body = np.zeros(n + 1, bool)
+    body[:n] = robot & colliding & ~allowed
+    world = np.zeros(n + 1, bool)
+    world[:n] = ~robot & colliding
+    world[np.asarray(object_geoms, int)] = False
+    return body, world
+
+
+def body_touching(data: mujoco.MjData, body: np.ndarray, world: np.ndarray) -> bool:
+    """Whether ``data``'s contacts pair a geom of ``body`` with one of ``world``."""
+    if data.ncon == 0:
+        return False
+    g = data.contact.geom
+    return bool(np.any((body[g[:, 0]] & world[g[:, 1]]) | (body[g[:, 1]] & world[g[:, 0]])))
 
 
 class LocoManipEnv(VecEnv):
@@ -217,6 +257,8 @@ class LocoManipEnv(VecEnv):
         self._spares: dict[int, list[tuple[mujoco.MjModel, mujoco.MjData]]] = {}
         """Ended episodes' models and data per pool entry, reused by resets (copying a
         model and allocating its data cost ~1 ms, a quarter of a reset)."""
+        self._contact_masks: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        """:func:`body_contact_masks` per pool entry (with ``rewards.body_contact`` > 0)."""
         for i in range(n):
             self._reset_env(i)
         self._compute_observations()
@@ -317,6 +359,8 @@ class LocoManipEnv(VecEnv):
         r += w.arm_velocity_change * (1.0 - np.exp(min(dv, w.exp_clip)))
         r += w.action_change * (1.0 - np.exp(min(da, w.exp_clip)))
         r += w.facing * self._facing(slot, obj_pos)
+        if w.body_contact > 0 and body_touching(slot.data, slot.body_geoms, slot.world_geoms):
+            r -= w.body_contact
         on_support = obj_pos[2] > slot.start_obj_pos[2] - 0.5 * cfg.drop_depth
         if disp > cfg.success_displacement and on_support and not slot.moved:
             slot.moved = True
@@ -378,6 +422,13 @@ class LocoManipEnv(VecEnv):
         info = entry.scene.info
         slot.object_body = model.body(info.object_body).id
         slot.object_geoms = np.array([model.geom(g).id for g in info.object_geoms])
+        if self.cfg.rewards.body_contact > 0:
+            masks = self._contact_masks.get(spec.pool_index)
+            if masks is None:  # a pool entry's randomized models share its geoms
+                robot_body = model.body(c.EE_FRAME).id
+                masks = body_contact_masks(model, robot_body, slot.object_geoms)
+                self._contact_masks[spec.pool_index] = masks
+            slot.body_geoms, slot.world_geoms = masks
         obj_xy = self._place_object(model, data, entry, spec, support_z)
         base = self._start_pose(entry, obj_xy, spec)
         slot.backend.reset(data, base, non_full_body=self.cfg.non_full_body)

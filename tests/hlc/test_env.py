@@ -6,6 +6,8 @@ import pytest
 import torch
 
 from hlc.env import EnvConfig, LocoManipEnv, group_dim
+from hlc.env.config import RewardConfig
+from hlc.env.loco_manip_env import body_contact_masks, body_touching
 from hlc.env.scene_pool import NO_TABLE
 
 SMALL = dict(
@@ -140,6 +142,56 @@ def test_dropping_the_object_is_a_failure():
     _, rew, done, _ = env.step(torch.zeros(2, 9))
     assert bool(done[1]) and env.last_episodes[-1]["outcome"] == "dropped"
     assert rew[1] < -0.5
+
+
+def _body_contact_env(weight: float) -> LocoManipEnv:
+    cfg = dataclasses.replace(
+        EnvConfig(**SMALL, seed=5, episode_steps=50),
+        table_height_range=(0.3, 0.4),
+        rewards=RewardConfig(body_contact=weight),
+    )
+    return LocoManipEnv(cfg, perception=False)
+
+
+def test_body_contact_masks_name_the_trunk_legs_and_arm_not_the_feet_or_gripper():
+    env = _body_contact_env(0.1)
+    slot = env.slots[0]
+    m = slot.model
+    body, world = body_contact_masks(m, m.body("base").id, slot.object_geoms)
+    penalized = {m.geom(g).name for g in np.flatnonzero(body[: m.ngeom])}
+    assert {"trunk_0", "FL_calf_0", "RR_thigh_0", "link02_0", "link04_0"} <= penalized
+    assert not penalized & {"FL_foot_0", "gripper_palm", "gripper_upper_jaw", "link06_0"}
+    others = {m.geom(g).name for g in np.flatnonzero(world[: m.ngeom])}
+    assert {"table_top", "table_pedestal", "terrain_plane"} <= others
+    assert not others & {m.geom(g).name for g in slot.object_geoms}
+    assert not body[-1] and not world[-1]  # the padded row flex contacts index with -1
+    assert not _body_contact_env(0.0)._contact_masks  # off: nothing computed
+
+
+def test_body_contact_penalizes_the_trunk_on_the_table():
+    """The same state with and without the penalty: the rewards differ by its weight."""
+    rewards = []
+    for weight in (0.5, 0.0):
+        env = _body_contact_env(weight)
+        slot = env.slots[0]
+        m, d = slot.model, slot.data
+        top = m.geom("table_top").id
+        # Move the table (a mocap body) and the object on it so the top cuts the trunk.
+        shift = d.geom_xpos[m.geom("trunk_0").id] - d.geom_xpos[top]
+        shift[2] -= m.geom_size[top, 2]
+        d.mocap_pos[m.body_mocapid[m.body("table").id]] += shift
+        adr = m.jnt_qposadr[m.body_jntadr[slot.object_body]]
+        d.qpos[adr : adr + 3] += shift
+        mujoco.mj_forward(m, d)
+        if weight > 0:
+            assert body_touching(d, slot.body_geoms, slot.world_geoms)
+            other = env.slots[1]
+            assert not body_touching(other.data, other.body_geoms, other.world_geoms)
+        rewards.append(env.step(torch.zeros(2, 9))[1])
+    assert float(rewards[1][0] - rewards[0][0]) == pytest.approx(0.5, abs=1e-6)
+    assert float(rewards[1][1]) == pytest.approx(float(rewards[0][1]), abs=1e-6)
+    with pytest.raises(ValueError, match="rewards.body_contact"):
+        RewardConfig(body_contact=-0.1)
 
 
 def test_worker_envs_balance_the_roles():
