@@ -1,3 +1,4 @@
+import dataclasses
 import json
 from pathlib import Path
 
@@ -75,6 +76,28 @@ def test_train_writes_config_checkpoints_and_logs(tiny_run):
     hist = json.loads((tiny_run / "history.json").read_text())
     assert [h["iteration"] for h in hist] == [0, 1]
     assert not list(tiny_run.glob(".*.tmp*"))  # atomic writes left no temp files
+
+
+def test_a_config_saved_before_a_field_reads_back_as_it_ran(tiny_run, tmp_path):
+    import shutil
+
+    from hlc.env import RewardConfig
+    from hlc.training.run_config import load_run_config
+
+    fresh, _, _ = load_run_config(tiny_run / "latest.pt")
+    assert fresh.rewards.body_contact == RewardConfig().body_contact > 0
+    run = tmp_path / "old"
+    shutil.copytree(tiny_run, run)
+    record = json.loads((run / "config.json").read_text())
+    del record["config"]["env"]["rewards"]["body_contact"]  # as runs saved before it
+    (run / "config.json").write_text(json.dumps(record))
+    old, _, _ = load_run_config(run / "latest.pt")
+    assert old.rewards.body_contact == 0.0  # what such runs trained with
+    w = fresh.rewards.body_contact
+    assert dataclasses.replace(old.rewards, body_contact=w) == fresh.rewards
+    root = Path(__file__).resolve().parents[1]
+    shipped, _, _ = load_run_config(root / "hlc/assets/policy/latest.pt")
+    assert shipped.rewards.body_contact == 0.0
 
 
 def test_resume_continues_iterations(tiny_run, tmp_path):

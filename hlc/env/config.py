@@ -40,11 +40,14 @@ class RewardConfig:
     """Weight of the auxiliary ``cos`` of the angle between the base heading and the object."""
     exp_clip: float = 2.0
     """Clip of the exponent of ``r_varm`` and ``r_action`` (keeps them bounded)."""
-    body_contact: float = 0.0
+    body_contact: float = 0.1
     """Weight of a penalty of ``-1`` per step while the robot touches the table or the
     ground with anything but its feet and its gripper (``link06``, ``gripperMover``): the
     trunk, the legs, the arm's links ``link00``-``link04``; read from the contacts at the
-    step's end. 0 (the default) turns it off."""
+    step's end. 0 turns it off. Without it, a run with seed 1 learned to lean its trunk
+    and arm on the table and stalled (falls, then timeouts with the arm lying on the
+    table); with it, seeds 0 and 1 both reach the success targets
+    (``benchmarks/results/experiments/body_contact_aaa1740``)."""
 
     def __post_init__(self) -> None:
         for name in ("approach", "execution", "progress", "completion", "arm_velocity_change"):

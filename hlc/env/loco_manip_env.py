@@ -155,6 +155,8 @@ def body_contact_masks(
     colliding = (model.geom_contype | model.geom_conaffinity) != 0
     ok_bodies = [model.body(b).id for b in CONTACT_OK_BODIES]
     feet = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{leg}_foot_0") for leg in c.LEGS]
+    if min(feet) < 0:
+        raise ValueError("body_contact: the model has no foot geoms named <leg>_foot_0")
     allowed = np.isin(model.geom_bodyid, ok_bodies) | np.isin(np.arange(n), feet)
     body = np.zeros(n + 1, bool)
     body[:n] = robot & colliding & ~allowed

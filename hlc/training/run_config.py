@@ -12,13 +12,21 @@ from hlc.env import EnvConfig, RewardConfig
 
 CONFIG_FILE = "config.json"
 
+#: Fields added after runs had saved their configs, with the value those runs ran with: a
+#: saved config that lacks one reads back as it ran (evaluated, played, resumed), not with
+#: today's default.
+ADDED_FIELDS: dict[type, dict[str, object]] = {RewardConfig: {"body_contact": 0.0}}
+
 
 def _build(cls, data: dict):
     """Rebuild a (nested, frozen) config dataclass from its saved JSON form."""
     hints = typing.get_type_hints(cls)
     kwargs = {}
+    added = ADDED_FIELDS.get(cls, {})
     for f in dataclasses.fields(cls):
         if f.name not in data:
+            if f.name in added:
+                kwargs[f.name] = added[f.name]
             continue
         value, hint = data[f.name], hints[f.name]
         if dataclasses.is_dataclass(hint):
