@@ -63,7 +63,7 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch
 
-from robots.b1z1 import Scene
+from robots.b1z1 import Scene, foot_geom_ids
 from robots.b1z1 import constants as c
 from robots.validation import check_int, check_range, check_seed
 
@@ -182,8 +182,7 @@ class _Layout:
         colliding = (m.geom_contype | m.geom_conaffinity) != 0
         static = m.body_weldid[m.geom_bodyid] == 0
         on_obj = m.body_rootid[m.geom_bodyid] == (-1 if self.obj is None else self.obj)
-        feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{leg}_foot_0") for leg in c.LEGS]
-        is_foot = np.isin(np.arange(m.ngeom), feet)
+        is_foot = np.isin(np.arange(m.ngeom), foot_geom_ids(m))
         self.friction_geoms = np.flatnonzero(colliding & (static | on_obj | is_foot))
         # The object's keyframe height moves with the table if it starts on it.
         self.obj_z = None

@@ -44,6 +44,7 @@ from hlc.env.randomization import randomized_model
 from hlc.env.scene_pool import ScenePool, set_table_height
 from hlc.lowlevel import LowLevel, LowLevelCommand, make_lowlevel
 from robots.b1z1 import constants as c
+from robots.b1z1.model import foot_geom_ids
 
 #: Size of the phased backends' action (SPEC.md's 9-D command).
 NUM_ACTIONS = LowLevel.action_dim
@@ -154,9 +155,10 @@ def body_contact_masks(
     robot = root == model.body_rootid[robot_body]
     colliding = (model.geom_contype | model.geom_conaffinity) != 0
     ok_bodies = [model.body(b).id for b in CONTACT_OK_BODIES]
-    feet = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{leg}_foot_0") for leg in c.LEGS]
-    if min(feet) < 0:
-        raise ValueError("body_contact: the model has no foot geoms named <leg>_foot_0")
+    try:
+        feet = foot_geom_ids(model, required=True)
+    except ValueError as e:
+        raise ValueError(f"body_contact: {e}") from None
     allowed = np.isin(model.geom_bodyid, ok_bodies) | np.isin(np.arange(n), feet)
     body = np.zeros(n + 1, bool)
     body[:n] = robot & colliding & ~allowed

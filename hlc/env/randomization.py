@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 from robots.b1z1 import constants as c
-from robots.b1z1.model import Scene
+from robots.b1z1.model import Scene, foot_geom_ids
 
 
 @dataclass(frozen=True)
@@ -67,8 +67,7 @@ def randomized_model(
     if obj_body is not None:
         obj = _id(m, mujoco.mjtObj.mjOBJ_BODY, obj_body)
         on_obj = m.geom_bodyid == obj
-    feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{leg}_foot_0") for leg in c.LEGS]
-    is_foot = np.isin(np.arange(m.ngeom), [f for f in feet if f >= 0])
+    is_foot = np.isin(np.arange(m.ngeom), foot_geom_ids(m))
     geoms = np.flatnonzero(colliding & (static | on_obj | is_foot))
     m.geom_friction[geoms, 0] *= params.friction_scale
     return m

@@ -95,7 +95,7 @@ from hlc.locomotion.ppo_config import (  # noqa: F401 (re-exported: the env's pu
 )
 from hlc.lowlevel.rl import RLLowLevel, default_pose
 from robots.b1z1 import constants as c
-from robots.b1z1.model import Scene
+from robots.b1z1.model import Scene, foot_geom_ids
 from robots.batch import SceneBatch, SimConfig
 
 VARIANT = "legs"
@@ -344,7 +344,7 @@ class PPOLocomotionEnv(VecEnv):
         data = mujoco.MjData(scene.model)
         ll.reset(data, (0.0, 0.0, 0.0))
         self.ee_rel = (ll.ee_rel.translation.copy(), ll.ee_rel.rotation.copy())
-        feet = [m.geom(f"{leg}_foot_0").id for leg in c.LEGS]
+        feet = foot_geom_ids(m, required=True)
         self._feet_xy = (data.geom_xpos[feet] - data.xpos[self._base])[:, :2]
         self.nq, self.nv = m.nq, m.nv
 

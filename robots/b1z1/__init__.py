@@ -15,6 +15,7 @@ from robots.b1z1.gripper import GripperParams
 from robots.b1z1.model import (
     Scene,
     build_scene,
+    foot_geom_ids,
     load_description,
     load_mujoco,
     load_pinocchio,
@@ -35,6 +36,7 @@ __all__ = [
     "Scene",
     "build_scene",
     "constants",
+    "foot_geom_ids",
     "load_description",
     "load_mujoco",
     "load_pinocchio",

@@ -259,6 +259,21 @@ def build_scene(
     return Scene(spec, model, bridge, terrain, table_height, object_category, seed, info)
 
 
+def foot_geom_ids(model: mujoco.MjModel, required: bool = False) -> np.ndarray:
+    """Return the ids of the feet's collision geoms (``<leg>_foot_0``, in ``LEGS`` order).
+
+    A foot ``model`` lacks is -1, or, with ``required``, a ``ValueError`` naming it.
+    """
+    ids = np.array(
+        [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, f"{leg}_foot_0") for leg in c.LEGS],
+        dtype=int,
+    )
+    if required and ids.min() < 0:
+        missing = [f"{leg}_foot_0" for leg, i in zip(c.LEGS, ids, strict=True) if i < 0]
+        raise ValueError(f"the model has no foot geom {', '.join(missing)}")
+    return ids
+
+
 def load_mujoco(
     terrain: str = "plane",
     table_height: float = 0.3,

@@ -108,3 +108,17 @@ def test_mujoco_model_contents(b1z1_robot_model):
     assert m.joint("joint2").damping[0] == pytest.approx(2.0)
     assert m.joint("joint2").frictionloss[0] == pytest.approx(2.0)
     assert m.joint("FL_calf_joint").damping[0] == 0.0
+
+
+def test_foot_geom_ids_name_the_four_feet_and_report_a_missing_one(b1z1_robot_model):
+    ids = b1z1.foot_geom_ids(b1z1_robot_model)
+    assert [b1z1_robot_model.geom(i).name for i in ids] == [f"{leg}_foot_0" for leg in c.LEGS]
+    # the sphere at the calf's end
+    assert all(b1z1_robot_model.geom_type[i] == mujoco.mjtGeom.mjGEOM_SPHERE for i in ids)
+    spec = b1z1.robot_spec()
+    spec.delete(spec.geom("RL_foot_0"))
+    footless = spec.compile()
+    ids = b1z1.foot_geom_ids(footless)
+    assert ids[c.LEGS.index("RL")] == -1 and (np.delete(ids, c.LEGS.index("RL")) >= 0).all()
+    with pytest.raises(ValueError, match="RL_foot_0"):
+        b1z1.foot_geom_ids(footless, required=True)
