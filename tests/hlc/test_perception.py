@@ -347,3 +347,21 @@ def test_two_pass_sensor_gives_the_single_cast_clouds():
         assert fast.last_rays == full.last_rays
         seen += int(a[1].sum())
     assert seen > 0
+
+
+def test_cloud_benchmark_by_category_prints_each_category_and_refuses_bad_seeds(capsys):
+    from hlc.perception import cloud_benchmark
+    from robots.scene.objects import OBJECT_CATEGORIES
+
+    cloud_benchmark.main(["--by-category", "--seeds", "1"])
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == list(OBJECT_CATEGORIES)
+    walk_ins = len(cloud_benchmark.HEIGHTS) * len(cloud_benchmark.DISTANCES)
+    for line in lines:
+        words = line.split()
+        points, share = float(words[3]), float(words[-3])
+        assert points > 0 and 0.0 <= share <= 1.0
+        assert f"({walk_ins} walk-ins)" in line
+    with pytest.raises(SystemExit):
+        cloud_benchmark.main(["--by-category", "--seeds", "0"])
+    assert "--seeds must be >= 1" in capsys.readouterr().err
