@@ -46,7 +46,7 @@ class RewardConfig:
     trunk, the legs, the arm's links ``link00``-``link04``; read from the contacts at the
     step's end. 0 turns it off. Without it, a run with seed 1 learned to lean its trunk
     and arm on the table and stalled (falls, then timeouts with the arm lying on the
-    table); with it, seeds 0 and 1 both reach the success targets
+    table); with it, seeds 0, 1 and 2 all reach the success targets
     (``benchmarks/results/experiments/body_contact_aaa1740``)."""
 
     def __post_init__(self) -> None:

@@ -155,10 +155,7 @@ def body_contact_masks(
     robot = root == model.body_rootid[robot_body]
     colliding = (model.geom_contype | model.geom_conaffinity) != 0
     ok_bodies = [model.body(b).id for b in CONTACT_OK_BODIES]
-    try:
-        feet = foot_geom_ids(model, required=True)
-    except ValueError as e:
-        raise ValueError(f"body_contact: {e}") from None
+    feet = foot_geom_ids(model, required=True)
     allowed = np.isin(model.geom_bodyid, ok_bodies) | np.isin(np.arange(n), feet)
     body = np.zeros(n + 1, bool)
     body[:n] = robot & colliding & ~allowed
