@@ -23,9 +23,9 @@ class RobotModel:
         actuated_joints: names of the actuated joints (default: every joint but the free
             flyer). Limits are read from the model (i.e. from the URDF).
 
-    After :meth:`update`, ``M``, ``nle`` (``C(q, v) v + g(q)``), frame placements and
-    Jacobians are current for ``(q, v)``. ``M`` and ``nle`` are buffers overwritten by
-    the next update (copy them to keep them).
+    After :meth:`update`, ``M``, ``nle`` (``C(q, v) v + g(q)``), the CoM, frame
+    placements and Jacobians are current for ``(q, v)``. ``M`` and ``nle`` are
+    Pinocchio's buffers, overwritten by the next update (copy them to keep them).
     """
 
     def __init__(
@@ -96,9 +96,8 @@ class RobotModel:
         self.tick = 0
         self._jac: dict[int, np.ndarray] = {}
         self._frame_ids: dict[str, int] = {}
-        self._M = np.zeros((self.nv, self.nv))
-        self._lower = np.tril(np.ones((self.nv, self.nv), dtype=bool), -1)
         self._drift: dict[int, np.ndarray] = {}
+        self._com_drift: np.ndarray | None = None
 
     @classmethod
     def from_urdf(
@@ -150,28 +149,47 @@ class RobotModel:
         return q, v
 
     def update(self, q: np.ndarray, v: np.ndarray) -> None:
-        """Compute kinematics, Jacobians, ``M`` and ``nle`` at ``(q, v)``.
+        """Compute kinematics, Jacobians, ``M``, ``nle`` and the CoM at ``(q, v)``.
 
-        Frame accelerations computed afterwards with zero joint acceleration are the
-        Jacobian drift terms ``dJ/dt v`` the tasks need.
+        One ``computeAllTerms`` pass (joint Jacobians, ``M``, ``nle``, CoM position,
+        velocity and Jacobian, joint accelerations at ``a = 0``) and the frame
+        placements. Frame accelerations read afterwards are therefore at zero joint
+        acceleration: the Jacobian drift terms ``dJ/dt v`` the tasks need.
         """
         q, v = self.check_state(q, v)
         self.q, self.v = q, v
         m, d = self.model, self.data
-        pin.forwardKinematics(m, d, q, v, self._a0)
-        pin.computeJointJacobians(m, d)
+        pin.computeAllTerms(m, d, q, v)
         pin.updateFramePlacements(m, d)
-        pin.crba(m, d, q)
-        pin.nonLinearEffects(m, d, q, v)
-        # crba fills the upper triangle only: mirror it into a buffer kept across ticks
-        M = self._M
-        M[...] = d.M
-        np.copyto(M, M.T, where=self._lower)
-        self.M = M
+        self.M = d.M
         self.nle = d.nle
         self.tick += 1
         self._jac.clear()
         self._drift.clear()
+        self._com_drift = None
+
+    def com(self) -> np.ndarray:
+        """Centre-of-mass position (3,) in [m], world frame (after :meth:`update`)."""
+        return self.data.com[0]
+
+    def com_velocity(self) -> np.ndarray:
+        """Centre-of-mass velocity (3,) in [m/s], world frame."""
+        return self.data.vcom[0]
+
+    def com_jacobian(self) -> np.ndarray:
+        """Centre-of-mass Jacobian (3 x nv), world axes."""
+        return self.data.Jcom
+
+    def com_drift(self) -> np.ndarray:
+        """Centre-of-mass acceleration at zero joint acceleration (3,), world axes.
+
+        Computed from the update's joint accelerations (no second kinematics pass) and
+        cached until the next :meth:`update`.
+        """
+        if self._com_drift is None:
+            pin.centerOfMass(self.model, self.data, pin.KinematicLevel.ACCELERATION, False)
+            self._com_drift = self.data.acom[0].copy()
+        return self._com_drift
 
     def frame_id(self, name: str) -> int:
         """Return the id of frame ``name`` (body frames first), or raise."""

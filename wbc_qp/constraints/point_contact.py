@@ -68,7 +68,7 @@ class PointContact:
 
     def set_force_scale(self, scale: float) -> None:
         """Scale the normal-force limit by ``scale`` in [0, 1] (contact ramps)."""
-        self.force_scale = float(np.clip(scale, 0.0, 1.0))
+        self.force_scale = min(1.0, max(0.0, float(scale)))
 
     def normal_force_bounds(self) -> tuple[float, float]:
         """Return ``(fmin, fmax)`` in [N] of the normal force, ramped by ``force_scale``."""

@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import pinocchio as pin
 
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.model import RobotModel
@@ -56,7 +55,6 @@ class SupportPolygon:
             raise ConfigurationError(f"horizon must be finite and > 0; got {horizon}")
         self.margin, self.horizon = float(margin), float(horizon)
         self.feet: Sequence[int] = ()
-        self._a0 = np.zeros(robot.nv)
 
     def set_stance(self, robot: RobotModel, frames: Sequence[str]) -> None:
         """Set the stance feet (frame names) for the next :meth:`rows`."""
@@ -68,11 +66,11 @@ class SupportPolygon:
             return np.zeros((0, robot.nv)), np.zeros(0), np.zeros(0)
         pts = np.array([robot.frame_placement(f).translation[:2] for f in self.feet])
         hull = _hull_2d(pts)
-        pin.centerOfMass(robot.model, robot.data, robot.q, robot.v, self._a0)
-        c = robot.data.com[0][:2]
-        cd = robot.data.vcom[0][:2]
-        drift = robot.data.acom[0][:2]
-        Jc = pin.jacobianCenterOfMass(robot.model, robot.data, robot.q, False)[:2]
+        # the update's CoM, its velocity and Jacobian; the drift from its accelerations
+        c = robot.com()[:2]
+        cd = robot.com_velocity()[:2]
+        drift = robot.com_drift()[:2]
+        Jc = robot.com_jacobian()[:2]
         edges = np.concatenate((hull[1:], hull[:1])) - hull
         normals = np.empty_like(edges)  # outward for a CCW hull
         normals[:, 0] = edges[:, 1]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 
 @dataclass(frozen=True)
@@ -163,6 +164,13 @@ class LeggedManipulatorConfig:
     eps_abs: float = 1e-6
     """ProxQP tolerance (at 1e-5 warm-started solves were measured up to 43 N off the
     exact optimum on 7% of walking QPs; see benchmarks/results/wbc.md)."""
+    solver: Literal["proxqp", "daqp"] = "proxqp"
+    """QP solver: ``"proxqp"`` (persistent, warm-started ProxQP) or ``"daqp"`` (DAQP's
+    exact dual active set, cold every tick, so an answer depends on the state alone)."""
+    foothold_replan_period: float = 0.02
+    """A swing foot's foothold is re-planned from the measured base velocity at most
+    this often in [s], and at once when the command changes (at lift-off always);
+    between re-plans its swing curve is only evaluated. 0 re-plans every tick."""
     qp_max_iter: int = 50
     """ProxQP outer-iteration limit per solve (a tick's QP converges in a few)."""
     qp_max_iter_in: int = 50

@@ -56,6 +56,7 @@ from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.formulations.inverse_dynamics import InverseDynamicsQP
 from wbc_qp.locomotion import BaseReference, FootholdPlanner, Gait, GaitScheduler, SwingTrajectory
 from wbc_qp.model import RobotModel
+from wbc_qp.solvers.daqp_solver import DaqpSolver
 from wbc_qp.solvers.proxqp_solver import ProxQPSolver
 from wbc_qp.tasks.base_task import BaseTask
 from wbc_qp.tasks.contact_force_task import ContactForceTask
@@ -174,9 +175,14 @@ class LeggedManipulatorController:
             JointLimits(robot, dt=cfg.dt, margin=cfg.joint_limit_margin),
             inequalities=[self.bounds, self.support],
         )
-        self.solver = ProxQPSolver(
-            eps_abs=cfg.eps_abs, max_iter=cfg.qp_max_iter, max_iter_in=cfg.qp_max_iter_in
-        )
+        if cfg.solver == "daqp":
+            self.solver: ProxQPSolver | DaqpSolver = DaqpSolver()
+        elif cfg.solver == "proxqp":
+            self.solver = ProxQPSolver(
+                eps_abs=cfg.eps_abs, max_iter=cfg.qp_max_iter, max_iter_in=cfg.qp_max_iter_in
+            )
+        else:
+            raise ConfigurationError(f"solver must be 'proxqp' or 'daqp'; got {cfg.solver!r}")
         stand = Gait.stand(self.legs)
         gaits = [stand]
         if cfg.trot_pairs:
@@ -207,6 +213,9 @@ class LeggedManipulatorController:
         self.ref_xy, self.ref_yaw = base_pl.translation[:2].copy(), yaw0
         self.cmd_xy, self.cmd_yaw = base_pl.translation[:2].copy(), yaw0
         self.swings: dict[str, SwingTrajectory] = {}
+        #: the command and gait time of the last foothold re-plan
+        self._planned_command: tuple[float, float] = (math.nan, math.nan)
+        self._planned_at = -math.inf
         self.v_x = self.yaw_rate = 0.0
         self.gripper_closed = False
         self.ee_integral = np.zeros(3)
@@ -228,6 +237,7 @@ class LeggedManipulatorController:
         if cfg.arm_base_frame:
             sh = robot.frame_placement(robot.frame_id(cfg.arm_base_frame)).translation
             self.shoulder_rel = _rz(yaw0).T @ (sh - np.r_[base_pl.translation[:2], self.ground])
+        self._shoulder = tuple(self.shoulder_rel.tolist())
         self.set_mode(self.non_full_body)
 
     # ----------------------------------------------------------------- commands
@@ -345,18 +355,22 @@ class LeggedManipulatorController:
         cfg = self.cfg
         r_lo, r_hi = cfg.reach_radius_locked if self.non_full_body else cfg.reach_radius
         z_lo, z_hi = cfg.reach_height_locked if self.non_full_body else cfg.reach_height
-        p = rel.translation.copy()
-        p[2] = min(max(p[2], z_lo), z_hi)
-        d = p - self.shoulder_rel
-        dist = np.linalg.norm(d)
-        if dist > r_hi or dist < r_lo:
-            d = d / max(dist, 1e-9) * np.clip(dist, r_lo, r_hi)
-            p = self.shoulder_rel + d
-            p[2] = min(max(p[2], z_lo), z_hi)
-        # np.allclose(p, t, atol=1e-9) without its overhead (both finite)
         t = rel.translation
-        projected = not (np.abs(p - t) <= 1e-9 + 1e-5 * np.abs(t)).all()
-        return pin.SE3(rel.rotation, p), projected
+        p = t.tolist()
+        p[2] = min(max(p[2], z_lo), z_hi)
+        s0, s1, s2 = self._shoulder
+        d = (p[0] - s0, p[1] - s1, p[2] - s2)
+        dist = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        if dist > r_hi or dist < r_lo:
+            k = min(max(dist, r_lo), r_hi) / max(dist, 1e-9)
+            p = [s0 + d[0] * k, s1 + d[1] * k, min(max(s2 + d[2] * k, z_lo), z_hi)]
+        # np.allclose(p, t, atol=1e-9) without its overhead (both finite)
+        projected = any(
+            abs(a - b) > 1e-9 + 1e-5 * abs(b) for a, b in zip(p, t.tolist(), strict=True)
+        )
+        if not projected:
+            return rel, False
+        return pin.SE3(rel.rotation, np.array(p)), True
 
     def _track_ee(self, goal_rel: pin.SE3) -> None:
         """Move the EE reference toward ``goal_rel`` (command frame) under the rate limits.
@@ -367,12 +381,13 @@ class LeggedManipulatorController:
         """
         cfg, ref = self.cfg, self.ee_ref_rel
         dp = goal_rel.translation - ref.translation
-        dist = np.linalg.norm(dp)
-        step_p = dp if dist <= cfg.ee_max_speed * cfg.dt else dp / dist * cfg.ee_max_speed * cfg.dt
+        dist = math.sqrt(float(dp @ dp))
+        max_p = cfg.ee_max_speed * cfg.dt
+        step_p = dp if dist <= max_p else dp * (max_p / dist)
         dr = pin.log3(goal_rel.rotation @ ref.rotation.T)
-        ang = np.linalg.norm(dr)
+        ang = math.sqrt(float(dr @ dr))
         max_r = cfg.ee_max_angular_speed * cfg.dt
-        step_r = dr if ang <= max_r else dr / ang * max_r
+        step_r = dr if ang <= max_r else dr * (max_r / ang)
         self.ee_ref_rel = pin.SE3(pin.exp3(step_r) @ ref.rotation, ref.translation + step_p)
         heading = self._heading_se3()
         self.ee_ref = heading * self.ee_ref_rel
@@ -436,15 +451,14 @@ class LeggedManipulatorController:
         )
         # feet
         stance = self.gait.stance_legs()
-        v_world = robot.frame_velocity(self.base.frame_id)[:3]
-        state = dict(
-            base_position=base_pl.translation,
-            base_yaw=yaw,
-            base_velocity=v_world,
-            command_velocity=np.array([self.v_x, 0.0]),
-            command_yaw_rate=self.yaw_rate,
-        )
         swing_T = self.gait.gait.swing_duration
+        command = (self.v_x, self.yaw_rate)
+        replan = (
+            command != self._planned_command
+            or self.gait.time - self._planned_at >= cfg.foothold_replan_period - 1e-9
+        )
+        if replan:
+            self._planned_command, self._planned_at = command, self.gait.time
         for leg in self.legs:
             task = self.feet[leg]
             if leg in stance:
@@ -454,20 +468,25 @@ class LeggedManipulatorController:
                 self.qp.contacts[leg].set_force_scale(self.gait.force_scale(leg))
                 continue
             phase = self.gait.swing_phase(leg)
-            kw = dict(
-                state,
-                time_to_touchdown=self.gait.time_to_touchdown(leg),
-                stance_duration=self.gait.gait.stance_duration,
-            )
-            if leg not in self.swings:
-                self.planner.reset()
-                start = robot.frame_placement(task.frame_id).translation.copy()
-                target = self.planner.plan(leg, **kw).position
-                self.swings[leg] = SwingTrajectory(start, target, swing_T, cfg.swing_height)
-            else:
-                self.swings[leg].retarget(self.planner.target(leg, phase, **kw).position, phase)
+            if leg not in self.swings or replan:
+                kw = dict(
+                    base_position=base_pl.translation,
+                    base_yaw=yaw,
+                    base_velocity=robot.frame_velocity(self.base.frame_id)[:3],
+                    command_velocity=np.array([self.v_x, 0.0]),
+                    command_yaw_rate=self.yaw_rate,
+                    time_to_touchdown=self.gait.time_to_touchdown(leg),
+                    stance_duration=self.gait.gait.stance_duration,
+                )
+                if leg not in self.swings:
+                    self.planner.reset()
+                    start = robot.frame_placement(task.frame_id).translation.copy()
+                    target = self.planner.plan(leg, **kw).position
+                    self.swings[leg] = SwingTrajectory(start, target, swing_T, cfg.swing_height)
+                else:
+                    self.swings[leg].retarget(self.planner.target(leg, phase, **kw).position, phase)
             s = self.swings[leg].evaluate(phase)
-            task.set_target(pin.SE3(np.eye(3), s.position))
+            task.set_target_position(s.position)
             task.target_velocity = s.velocity
             task.target_acceleration = s.acceleration
             if not task.enabled:
@@ -478,7 +497,7 @@ class LeggedManipulatorController:
         self._track_ee(target_rel)
         if cfg.ee_ki > 0:
             e = self.ee.target.translation - robot.frame_placement(self.ee.frame_id).translation
-            if np.linalg.norm(e) > 0.08:
+            if float(e @ e) > 0.08**2:
                 # integrate only near the target; far from it forget it: an integral
                 # wound up and left on is a constant push of up to ki * limit
                 # (20 m/s^2) in a stale direction

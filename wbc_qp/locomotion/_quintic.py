@@ -1,4 +1,8 @@
-"""Quintic polynomials with position, velocity and acceleration given at both ends."""
+"""Quintic polynomials with position, velocity and acceleration given at both ends.
+
+Evaluated with Python floats: for the 1-3 columns of a foot trajectory that is several
+times cheaper than numpy's per-call overhead on such small arrays.
+"""
 
 from __future__ import annotations
 
@@ -30,11 +34,24 @@ def quintic(
     return np.stack([p0, v0, 0.5 * a0, c3, c4, c5])
 
 
+def columns(coefficients: np.ndarray) -> tuple[tuple[float, ...], ...]:
+    """Return the coefficients per column as tuples of floats (for :func:`evaluate_columns`)."""
+    return tuple(tuple(col) for col in np.asarray(coefficients, dtype=float).T.tolist())
+
+
+def evaluate_columns(
+    cols: tuple[tuple[float, ...], ...], tau: float
+) -> tuple[list[float], list[float], list[float]]:
+    """Return position, velocity and acceleration (lists) of quintic columns at ``tau`` [s]."""
+    p, v, a = [], [], []
+    for c0, c1, c2, c3, c4, c5 in cols:
+        p.append(c0 + tau * (c1 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5)))))
+        v.append(c1 + tau * (2.0 * c2 + tau * (3.0 * c3 + tau * (4.0 * c4 + tau * 5.0 * c5))))
+        a.append(2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5)))
+    return p, v, a
+
+
 def evaluate(coefficients: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return position, velocity and acceleration of a quintic at ``tau`` in [s]."""
-    c = coefficients
-    powers = tau ** np.arange(6)
-    position = powers @ c
-    velocity = (np.arange(1, 6) * powers[:5]) @ c[1:]
-    acceleration = (np.array([2.0, 6.0, 12.0, 20.0]) * powers[:4]) @ c[2:]
-    return position, velocity, acceleration
+    p, v, a = evaluate_columns(columns(coefficients), float(tau))
+    return np.array(p), np.array(v), np.array(a)

@@ -146,7 +146,7 @@ class BaseReference:
         position = previous.position + integrate_twist(previous.yaw, body_velocity, wz, dt)
         yaw = previous.yaw + wz * dt
         error = position - measured
-        distance = float(np.linalg.norm(error))
+        distance = math.hypot(float(error[0]), float(error[1]))
         if distance > self._max_position_error:
             position = measured + error * (self._max_position_error / distance)
         if self._max_yaw_error is not None:

@@ -167,7 +167,7 @@ class FootholdPlanner:
 
         hip_td = hip(t_td)
         step = hip(t_td + 0.5 * t_st) - hip_td + self._k_v * (v - rotation(yaw) @ v_cmd)
-        length = float(np.linalg.norm(step))
+        length = math.hypot(float(step[0]), float(step[1]))
         clamped = length > self._max_step
         if clamped:
             step *= self._max_step / length

@@ -75,6 +75,8 @@ class GaitScheduler:
         self._contact_start: dict[str, float | None] = dict.fromkeys(self._legs, -math.inf)
         self._pending: str | None = None
         self._cutoff = math.inf
+        #: in_contact's answers since the last change of time, gait or request
+        self._contact: dict[str, bool] = {}
         self._enter(self._gaits[initial])
 
     # ----------------------------------------------------------------------- state
@@ -123,6 +125,7 @@ class GaitScheduler:
         dt = _checks.positive("dt", dt)
         before = {leg: self.in_contact(leg) for leg in self._legs}
         self._time += dt
+        self._contact.clear()
         for leg in self._legs:
             if not self.in_contact(leg):
                 self._contact_start[leg] = None
@@ -143,12 +146,20 @@ class GaitScheduler:
                 return
             self._cutoff = self._time + self._ramp
         self._pending = name
+        self._contact.clear()
         self._switch_if_ready()
 
     # --------------------------------------------------------------------- queries
     def in_contact(self, leg: str) -> bool:
         """Return whether ``leg`` is scheduled in contact (stance) now."""
+        known = self._contact.get(leg)
+        if known is not None:
+            return known
         self._check_leg(leg)
+        known = self._contact[leg] = self._in_contact(leg)
+        return known
+
+    def _in_contact(self, leg: str) -> bool:
         gait = self._gait
         if gait.duty >= 1.0 or self._time < self._first_liftoff[leg]:
             return True
@@ -268,6 +279,7 @@ class GaitScheduler:
     def _enter(self, gait: Gait) -> None:
         """Start ``gait`` now (every leg in contact), by rule 3 of the class doc."""
         self._gait, self._entry_time = gait, self._time
+        self._contact.clear()
         self._entry_phase = _entry_phase(gait, self._ramp)
         self._first_liftoff = {}
         for leg in self._legs:

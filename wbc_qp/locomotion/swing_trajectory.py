@@ -29,18 +29,21 @@ class _Piecewise:
 
     def __init__(self) -> None:
         self.starts: list[float] = []
-        self.pieces: list[np.ndarray] = []
+        self.pieces: list[tuple[tuple[float, ...], ...]] = []
 
     def add(self, start: float, coefficients: np.ndarray) -> None:
         while self.starts and self.starts[-1] >= start:  # a re-plan replaces later pieces
             self.starts.pop()
             self.pieces.pop()
         self.starts.append(start)
-        self.pieces.append(coefficients)
+        self.pieces.append(_quintic.columns(coefficients))
 
-    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        k = max(0, int(np.searchsorted(self.starts, t, side="right")) - 1)
-        return _quintic.evaluate(self.pieces[k], t - self.starts[k])
+    def evaluate(self, t: float) -> tuple[list[float], list[float], list[float]]:
+        starts = self.starts
+        k = len(starts) - 1
+        while k > 0 and starts[k] > t:
+            k -= 1
+        return _quintic.evaluate_columns(self.pieces[k], t - starts[k])
 
 
 class SwingTrajectory:
@@ -124,7 +127,7 @@ class SwingTrajectory:
         t = min(1.0, max(0.0, _checks.finite("phase", phase))) * self._duration
         pxy, vxy, axy = self._horizontal.evaluate(t)
         pz, vz, az = self._vertical.evaluate(t)
-        return SwingState(np.append(pxy, pz), np.append(vxy, vz), np.append(axy, az))
+        return SwingState(np.array(pxy + pz), np.array(vxy + vz), np.array(axy + az))
 
     def retarget(self, target: np.ndarray, phase: float) -> None:
         """Move the foothold to ``target``, re-planning the swing from ``phase`` on.
@@ -148,8 +151,8 @@ class SwingTrajectory:
         if np.array_equal(target, self._target):
             return
         t = phase * self._duration
-        pxy, vxy, axy = self._horizontal.evaluate(t)
-        pz, vz, az = self._vertical.evaluate(t)
+        pxy, vxy, axy = (np.array(x) for x in self._horizontal.evaluate(t))
+        pz, vz, az = (np.array(x) for x in self._vertical.evaluate(t))
         same_height = target[2] == self._target[2]
         self._target = target
         self._plan(t, (pxy, vxy, axy), None if same_height else (pz, vz, az))

@@ -54,6 +54,10 @@ class FrameTask(Task):
             raise ConfigurationError(f"target must be a pinocchio.SE3; got {type(target).__name__}")
         self.target = target.copy()
 
+    def set_target_position(self, position: np.ndarray) -> None:
+        """Set the target position (3,) in [m], world frame; the orientation is kept."""
+        self.target.translation = position
+
     def set_target_from_robot(self, robot: RobotModel) -> None:
         """Set the target to the frame's current placement."""
         self.target = robot.frame_placement(self.frame_id).copy()
