@@ -31,6 +31,8 @@ from robots.b1z1 import constants as c
 from robots.b1z1.wbc import B1Z1WholeBodyController
 
 RESULTS = Path(__file__).resolve().parent / "results"
+#: overrides of the controller's configuration (``--solver``)
+CONTROLLER_OPTIONS: dict = {}
 
 
 def _scene():
@@ -51,7 +53,9 @@ class Run:
             mujoco.mj_setConst(self.model, self.data)  # uses data as scratch: reset again
             mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key(c.STAND_KEY).id)
             mujoco.mj_forward(self.model, self.data)
-        self.wbc = B1Z1WholeBodyController(self.model, non_full_body=non_full_body)
+        self.wbc = B1Z1WholeBodyController(
+            self.model, non_full_body=non_full_body, **CONTROLLER_OPTIONS
+        )
         self.ctl = self.wbc.controller
         self.site = self.model.site(c.GRIPPER_STATOR_FRAME).id
         self.base = self.model.body(c.BASE_BODY).id
@@ -289,7 +293,11 @@ def main() -> None:
     p.add_argument("--seconds", type=float, default=60.0, help="tracking duration [s]")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quick", action="store_true", help="shorter rows (smoke run)")
+    p.add_argument("--solver", choices=("proxqp", "daqp"), default=None, help="QP solver")
+    p.add_argument("--out-dir", type=Path, default=RESULTS, help="where the results go")
     a = p.parse_args()
+    if a.solver is not None:
+        CONTROLLER_OPTIONS["solver"] = a.solver
     walk_s = 4.0 if a.quick else 10.0
     rows: dict[str, dict] = {}
     rows["tracking (random commands)"] = tracking(a.seconds, a.seed)
@@ -365,11 +373,12 @@ def main() -> None:
     lines.append("")
     md = "\n".join(lines)
     print(md)
-    RESULTS.mkdir(parents=True, exist_ok=True)
+    a.out_dir.mkdir(parents=True, exist_ok=True)
     _write(
-        RESULTS / "wbc_tracking.json", json.dumps({**meta, "rows": rows, "reach": reach}, indent=2)
+        a.out_dir / "wbc_tracking.json",
+        json.dumps({**meta, "rows": rows, "reach": reach}, indent=2),
     )
-    _write(RESULTS / "wbc_tracking.md", md)
+    _write(a.out_dir / "wbc_tracking.md", md)
 
 
 if __name__ == "__main__":

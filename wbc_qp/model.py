@@ -98,6 +98,7 @@ class RobotModel:
         self._frame_ids: dict[str, int] = {}
         self._drift: dict[int, np.ndarray] = {}
         self._com_drift: np.ndarray | None = None
+        self._masks: dict[int, np.ndarray] = {}
 
     @classmethod
     def from_urdf(
@@ -207,6 +208,18 @@ class RobotModel:
         if not self.model.existFrame(name):
             raise ConfigurationError(f"frame {name!r} is not in the model")
         return self.model.getFrameId(name)
+
+    def support_mask(self, fid: int) -> np.ndarray:
+        """0/1 mask (nv,) of the velocity coordinates that move frame ``fid``."""
+        mask = self._masks.get(fid)
+        if mask is None:
+            mask = np.zeros(self.nv)
+            for jid in self.model.supports[self.model.frames[fid].parentJoint]:
+                if jid > 0:
+                    joint = self.model.joints[jid]
+                    mask[joint.idx_v : joint.idx_v + joint.nv] = 1.0
+            self._masks[fid] = mask
+        return mask
 
     def frame_placement(self, fid: int) -> pin.SE3:
         """World placement of frame ``fid`` (after :meth:`update`)."""

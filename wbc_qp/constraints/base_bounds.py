@@ -61,6 +61,9 @@ class BaseBounds:
         self.relaxable_rows = np.array([0, *range(2, 2 + len(self.height_ids))], dtype=int)
         self._limits_of: tuple = ()
         self._lo_b = self._hi_b = np.zeros(0)
+        fids = [fid for fid, _, _ in self.height_ids]
+        #: rows of the height frames' support masks (which joints move each frame)
+        self._masks = np.array([robot.support_mask(f) for f in fids]).reshape(len(fids), robot.nv)
 
     def _limits(self) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper bounds per row, rebuilt only when the attributes change."""
@@ -72,7 +75,13 @@ class BaseBounds:
         return self._lo_b, self._hi_b
 
     def rows(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return ``(C_a, lo, hi)``: rows base height, pitch, then each height frame."""
+        """Return ``(C_a, lo, hi)``: rows base height, pitch, then each height frame.
+
+        The height frames' rows are the z rows of their world-aligned point Jacobians,
+        built at once from Pinocchio's joint Jacobians: a point ``p`` moves at
+        ``v_j + w_j x p`` per joint column ``j`` of its support, so its z row is
+        ``J_z + p_y J_wx - p_x J_wy`` on the support's columns.
+        """
         placement = robot.frame_placement(self.frame_id)
         r00, r10, r20 = placement.rotation[:, 0].tolist()
         yaw = math.atan2(r10, r00)
@@ -84,26 +93,32 @@ class BaseBounds:
         d = np.empty(k)
         value = np.empty(k)
         # heading-frame y axis (pitch axis) in world axes
-        axis = np.array([-s, c, 0.0])
         C[0] = J[2]
-        np.dot(axis, J[3:], out=C[1])
+        np.dot((-s, c), J[3:5], out=C[1])
         d[0] = drift[2]
-        d[1] = axis @ drift[3:]
+        d[1] = -s * drift[3] + c * drift[4]
         # pitch of the base in the heading frame (first column of R_z(yaw)^T R)
         h0, h1 = c * r00 + s * r10, -s * r00 + c * r10
         value[0] = placement.translation[2]
         value[1] = math.atan2(-r20, math.hypot(h0, h1))
-        for i, (fid, _, _) in enumerate(self.height_ids, start=2):
-            C[i] = robot.frame_jacobian(fid)[2]
-            d[i] = robot.frame_drift(fid)[2]
-            value[i] = robot.frame_placement(fid).translation[2]
+        if k > 2:
+            oMf, data = robot.data.oMf, robot.data
+            p = np.array([oMf[fid].translation for fid, _, _ in self.height_ids])
+            Jw = data.J
+            rows = C[2:]
+            np.multiply(p[:, 1:2], Jw[3], out=rows)
+            rows -= p[:, 0:1] * Jw[4]
+            rows += Jw[2]
+            rows *= self._masks
+            value[2:] = p[:, 2]
+            for i, (fid, _, _) in enumerate(self.height_ids, start=2):
+                d[i] = robot.frame_drift(fid)[2]
         vel = C @ robot.v
         h = self.horizon
         lo_b, hi_b = self._limits()
         lo = 2.0 * (lo_b - value - vel * h) / h**2 - d
         hi = 2.0 * (hi_b - value - vel * h) / h**2 - d
         crossed = lo > hi
-        if crossed.any():
-            lo[crossed] = np.minimum(lo[crossed], hi[crossed])
-            hi[crossed] = np.maximum(lo[crossed], hi[crossed])
+        if crossed.any():  # bounds set crossed: keep the row feasible, the looser of the two
+            lo[crossed], hi[crossed] = hi[crossed], lo[crossed]
         return C, lo, hi

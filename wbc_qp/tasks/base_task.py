@@ -48,6 +48,8 @@ class BaseTask(Task):
         self.target_velocity_world = np.zeros(6)
         self._cache_tick: tuple[int, int] = (0, -1)
         self._heading_t = np.eye(3)
+        #: error, target velocity, velocity and drift (world axes) as columns
+        self._columns = np.zeros((6, 4))
 
     def set_target(self, target: pin.SE3, velocity_world: np.ndarray | None = None) -> None:
         """Set the target base placement and (optionally) its world-axes velocity (6,)."""
@@ -64,11 +66,9 @@ class BaseTask(Task):
         return self._heading_t
 
     def _rotate(self, robot: RobotModel, x: np.ndarray) -> np.ndarray:
+        """Rotate the linear and angular halves of ``x`` (6, ...) into the heading frame."""
         h = self._heading(robot)
-        out = np.empty_like(x)
-        out[:3] = h @ x[:3]
-        out[3:] = h @ x[3:]
-        return out
+        return (h @ x.reshape(2, 3, -1)).reshape(x.shape)
 
     def compute_error(self, robot: RobotModel) -> np.ndarray:
         """Return the pose error in the heading frame."""
@@ -86,3 +86,23 @@ class BaseTask(Task):
     def compute_drift(self, robot: RobotModel) -> np.ndarray:
         """Return the base drift acceleration in the heading frame."""
         return self._rotate(robot, robot.frame_drift(self.frame_id))
+
+    def acceleration_reference(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
+        """Return ``(J, ref)`` in the heading frame (see :class:`Task`).
+
+        The same as the base class's, with the world-axes error, target velocity, measured
+        velocity and drift rotated into the heading frame in one product.
+        """
+        current = robot.frame_placement(self.frame_id)
+        J_world = robot.frame_jacobian(self.frame_id)
+        cols = self._columns
+        cols[:3, 0] = self.target.translation - current.translation
+        cols[3:, 0] = pin.log3(self.target.rotation @ current.rotation.T)
+        cols[:, 1] = self.target_velocity_world
+        np.matmul(J_world, robot.v, out=cols[:, 2])
+        cols[:, 3] = robot.frame_drift(self.frame_id)
+        h = self._heading(robot)
+        e, v_target, v, drift = (h @ cols.reshape(2, 3, 4)).reshape(6, 4).T
+        self.target_velocity = v_target
+        ref = self.target_acceleration + self.kp * e + self.kd * (v_target - v) - drift
+        return (h @ J_world.reshape(2, 3, -1)).reshape(6, -1), ref

@@ -1,0 +1,173 @@
+"""The fast paths of the wbc_qp core agree with their plain references."""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from robots import b1z1
+from wbc_qp.constraints.base_bounds import BaseBounds
+from wbc_qp.constraints.support_polygon import SupportPolygon
+from wbc_qp.formulations.qp_problem import QPProblem
+from wbc_qp.locomotion import SwingTrajectory, _quintic
+from wbc_qp.model import RobotModel
+from wbc_qp.solvers import DaqpSolver, QpsolversSolver
+from wbc_qp.tasks import BaseTask
+from wbc_qp.tasks.task import Task
+
+KNEES = ("FL_calf", "FR_calf", "RL_calf", "RR_calf", "FL_thigh", "RR_thigh")
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return RobotModel(b1z1.load_pinocchio(), actuated_joints=b1z1.ACTUATED_JOINTS)
+
+
+def _update(robot, seed):
+    rng = np.random.default_rng(seed)
+    pin.seed(seed)
+    q = pin.randomConfiguration(robot.model, -np.ones(robot.nq), np.ones(robot.nq))
+    robot.update(q, rng.normal(size=robot.nv))
+    return q, robot.v
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_update_matches_separate_pinocchio_calls(robot, seed):
+    q, v = _update(robot, seed)
+    m = robot.model
+    d = m.createData()
+    pin.crba(m, d, q)
+    M = np.triu(d.M) + np.triu(d.M, 1).T
+    np.testing.assert_allclose(robot.M, M, atol=1e-10)
+    np.testing.assert_allclose(robot.nle, pin.nonLinearEffects(m, d, q, v), atol=1e-10)
+    pin.centerOfMass(m, d, q, v, np.zeros(m.nv))
+    np.testing.assert_allclose(robot.com(), d.com[0], atol=1e-12)
+    np.testing.assert_allclose(robot.com_velocity(), d.vcom[0], atol=1e-12)
+    np.testing.assert_allclose(robot.com_drift(), d.acom[0], atol=1e-10)
+    Jcom = pin.jacobianCenterOfMass(m, d, q, False)
+    np.testing.assert_allclose(robot.com_jacobian(), Jcom, atol=1e-12)
+    # the drift read after the update is at zero joint acceleration
+    pin.forwardKinematics(m, d, q, v, np.zeros(m.nv))
+    fid = robot.frame_id("gripperStator")
+    a = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED).vector
+    np.testing.assert_allclose(robot.frame_drift(fid), a, atol=1e-10)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_base_task_fused_reference_equals_the_generic_one(robot, seed):
+    _update(robot, seed)
+    task = BaseTask(robot, "trunk", weight=[1, 2, 3, 4, 5, 6], kp=[1, 2, 3, 4, 5, 6], kd=7.0)
+    task.set_target(
+        pin.SE3(pin.exp3(np.array([0.1, -0.2, 0.3])), np.array([0.2, -0.1, 0.5])),
+        np.array([0.3, 0.1, 0.0, 0.0, 0.0, 0.4]),
+    )
+    task.target_acceleration = np.arange(6.0)
+    J, ref = task.acceleration_reference(robot)
+    J_ref, ref_ref = Task.acceleration_reference(task, robot)
+    np.testing.assert_allclose(J, J_ref, atol=1e-12)
+    np.testing.assert_allclose(ref, ref_ref, atol=1e-10)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_base_bounds_height_rows_are_the_frames_jacobian_rows(robot, seed):
+    _update(robot, seed)
+    bounds = BaseBounds(robot, "trunk", height_frames={f: (0.05, 2.0) for f in KNEES})
+    C, lo, hi = bounds.rows(robot)
+    for i, name in enumerate(KNEES, start=2):
+        fid = robot.frame_id(name)
+        np.testing.assert_allclose(C[i], robot.frame_jacobian(fid)[2], atol=1e-12)
+        value = robot.frame_placement(fid).translation[2]
+        vel = robot.frame_jacobian(fid)[2] @ robot.v
+        h = bounds.horizon
+        expected = 2.0 * (0.05 - value - vel * h) / h**2 - robot.frame_drift(fid)[2]
+        assert lo[i] == pytest.approx(expected, abs=1e-9)
+    assert np.all(lo <= hi)
+
+
+def test_base_bounds_set_crossed_keep_an_interval_not_an_equality(robot):
+    _update(robot, 3)
+    bounds = BaseBounds(robot, "trunk")
+    bounds.height = (0.6, 0.3)  # crossed after construction
+    _, lo, hi = bounds.rows(robot)
+    assert lo[0] < hi[0]  # the mended row keeps both ends (it once became lo = hi)
+    bounds.height = (0.3, 0.6)
+    _, lo2, hi2 = bounds.rows(robot)
+    assert (lo[0], hi[0]) == pytest.approx((lo2[0], hi2[0]))
+
+
+def test_support_polygon_uses_the_updates_com(robot):
+    q = b1z1.stand_configuration(robot.model)
+    robot.update(q, np.zeros(robot.nv))
+    poly = SupportPolygon(robot, margin=0.0)
+    poly.set_stance(robot, ["FL_foot", "FR_foot", "RL_foot", "RR_foot"])
+    C, lo, hi = poly.rows(robot)
+    assert C.shape == (4, robot.nv) and np.all(np.isneginf(lo))
+    # standing still over the feet: zero acceleration satisfies every edge row
+    assert np.all(hi > 0)
+    # each row is a unit edge normal times the CoM Jacobian's horizontal rows
+    d = robot.model.createData()
+    Jcom = pin.jacobianCenterOfMass(robot.model, d, q, False)[:2]
+    normals, *_ = np.linalg.lstsq(Jcom.T, C.T, rcond=None)
+    np.testing.assert_allclose(normals.T @ Jcom, C, atol=1e-10)
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=0), 1.0, atol=1e-10)
+
+
+def _random_qp(seed: int, n: int = 12, n_eq: int = 3, n_in: int = 8) -> QPProblem:
+    rng = np.random.default_rng(seed)
+    L = rng.normal(size=(n, n))
+    H = L @ L.T + 0.1 * np.eye(n)
+    x0 = rng.normal(size=n)
+    A = rng.normal(size=(n_eq, n))
+    C = rng.normal(size=(n_in, n))
+    cx = C @ x0
+    lo = cx - rng.uniform(0.0, 1.0, n_in)
+    hi = cx + rng.uniform(0.0, 1.0, n_in)
+    lo[0] = -np.inf
+    return QPProblem(H, rng.normal(size=n) * 5, A, A @ x0, C, lo, hi, x0 - 1.0, np.full(n, np.inf))
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_daqp_solver_matches_qpsolvers_and_is_history_free(seed):
+    p = _random_qp(seed)
+    ref = QpsolversSolver("quadprog").solve(p)
+    a, b = DaqpSolver(), DaqpSolver()
+    for other in range(3):  # a history of other problems changes nothing
+        a.solve(_random_qp(100 + other))
+    sa, sb = a.solve(p), b.solve(p)
+    assert ref.ok and sa.ok and sb.ok and sa.status == "SOLVED"
+    np.testing.assert_allclose(sa.x, ref.x, atol=1e-6)
+    np.testing.assert_array_equal(sa.x, sb.x)
+    assert sa.violation <= 1e-6
+
+
+def test_daqp_solver_reports_an_infeasible_qp_without_an_answer():
+    p = _random_qp(0)
+    p.l[1], p.u[1] = 1.0, 0.0  # crossed row: no x satisfies it
+    sol = DaqpSolver().solve(p)
+    assert not sol.ok and sol.x is None and sol.status != "SOLVED"
+
+
+def test_daqp_solver_rejects_bad_settings():
+    with pytest.raises(ValueError, match="primal_tol"):
+        DaqpSolver(primal_tol=0.0)
+    with pytest.raises(ValueError, match="iter_limit"):
+        DaqpSolver(iter_limit=0)
+
+
+def test_swing_evaluation_in_floats_matches_numpy_polynomials():
+    swing = SwingTrajectory(np.array([0.0, 0.1, 0.04]), np.array([0.2, 0.0, 0.1]), 0.2, 0.08)
+    swing.retarget(np.array([0.25, 0.05, 0.1]), 0.3)
+    c = _quintic.quintic(
+        (np.array([0.0, 1.0]), np.array([0.5, -1.0]), np.array([2.0, 0.0])),
+        (np.array([1.0, 0.0]), np.zeros(2), np.zeros(2)),
+        0.3,
+    )
+    for tau in (0.0, 0.07, 0.3):
+        p, v, a = _quintic.evaluate(c, tau)
+        for k in range(2):
+            poly = np.polynomial.Polynomial(c[:, k])
+            assert p[k] == pytest.approx(poly(tau), abs=1e-12)
+            assert v[k] == pytest.approx(poly.deriv(1)(tau), abs=1e-10)
+            assert a[k] == pytest.approx(poly.deriv(2)(tau), abs=1e-9)
+    end = swing.evaluate(1.0)
+    np.testing.assert_allclose(end.position, [0.25, 0.05, 0.1], atol=1e-12)
+    np.testing.assert_allclose(end.velocity, 0.0, atol=1e-9)
