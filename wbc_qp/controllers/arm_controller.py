@@ -13,6 +13,43 @@ from wbc_qp.solvers.proxqp_solver import ProxQPSolver
 from wbc_qp.tasks.frame_task import FrameTask
 from wbc_qp.tasks.posture_task import PostureTask
 
+#: accepted deviation of a target rotation from orthonormal (max |R^T R - I| entry)
+ROTATION_TOLERANCE = 1e-6
+#: joint damping of the fallback command in [N m s/rad]
+FALLBACK_DAMPING = 2.0
+
+
+def _check_pose(pose: object) -> None:
+    """Raise unless ``pose`` is a finite ``pinocchio.SE3`` with a proper rotation."""
+    if not isinstance(pose, pin.SE3):
+        raise ConfigurationError(f"pose must be a pinocchio.SE3; got {type(pose).__name__}")
+    p, R = pose.translation, pose.rotation
+    if not (np.isfinite(p).all() and np.isfinite(R).all()):
+        raise ConfigurationError(
+            f"pose must have finite entries; got translation {p.tolist()}, rotation {R.tolist()}"
+        )
+    err = float(np.abs(R.T @ R - np.eye(3)).max())
+    if err > ROTATION_TOLERANCE or np.linalg.det(R) <= 0:
+        raise ConfigurationError(
+            "pose.rotation must be a proper rotation (R^T R = I within "
+            f"{ROTATION_TOLERANCE:g}, det R = +1); got max |R^T R - I| = {err:.3g}, "
+            f"det R = {np.linalg.det(R):.3g}"
+        )
+
+
+def _check_twist(name: str, value: object, units: str) -> np.ndarray:
+    """Return ``value`` as a new float array of shape (6,), raising unless it is finite."""
+    allowed = f"{name} must be None or a finite array of shape (6,) ({units}, world axes)"
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ConfigurationError(f"{allowed}; got {value!r}") from exc
+    if arr.shape != (6,):
+        raise ConfigurationError(f"{allowed}; got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ConfigurationError(f"{allowed}; got {arr.tolist()}")
+    return arr
+
 
 class ArmController:
     """Inverse-dynamics QP for a fixed-base manipulator: pose task plus posture.
@@ -35,6 +72,29 @@ class ArmController:
             velocity (damped pseudo-inverse). Built from the *reference*, not the
             measured velocity, it cannot chatter or destabilize the loop.
         friction_velocity: smoothing velocity of the friction feed-forward in [rad/s].
+        qp_max_iter: ProxQP outer-iteration limit per solve (a tick's QP converges in a
+            few).
+        qp_max_iter_in: ProxQP inner iterations per outer one: with ``qp_max_iter`` it
+            bounds the time a failing solve can take (random states of
+            ``benchmarks/fuzz_wbc.py``: up to 0.96 s at ProxQP's defaults of 1000 x 1500,
+            8 ms at 50 x 50, with the same fallbacks).
+
+    Bad input raises :class:`~wbc_qp.exceptions.ConfigurationError`, naming what was
+    wrong, and leaves the controller as it was: an unknown ``ee_frame`` (at
+    construction), a non-finite or improper target (:meth:`set_target`), a ``q`` or
+    ``v`` of the wrong length or with non-finite entries (:meth:`compute`). A finite
+    target out of the arm's reach is valid input: the QP tracks it as closely as the
+    joint and torque limits allow.
+
+    Attributes:
+        status: outcome of the last :meth:`compute`: ``"ok"`` (torques from the solved
+            QP) or ``"qp_failed"`` (the QP had no accepted solution, even after the
+            solver's cold retry, and the fallback torques were returned); ``"ok"``
+            before the first call.
+        fallbacks: number of :meth:`compute` calls that returned the fallback.
+        cold_retry: whether the last solve needed the solver's cold re-solve.
+        last: the decoded QP solution of the last successful :meth:`compute`, None
+            after a fallback.
     """
 
     def __init__(
@@ -51,6 +111,8 @@ class ArmController:
         integral_limit: float = 0.02,
         friction_feedforward: bool = True,
         friction_velocity: float = 0.02,
+        qp_max_iter: int = 50,
+        qp_max_iter_in: int = 50,
     ) -> None:
         if robot.floating_base:
             raise ConfigurationError("ArmController needs a fixed-base robot")
@@ -61,7 +123,7 @@ class ArmController:
         self.qp = InverseDynamicsQP(
             robot, [self.ee, self.posture], joint_limits=JointLimits(robot, dt=dt)
         )
-        self.solver = ProxQPSolver()
+        self.solver = ProxQPSolver(max_iter=qp_max_iter, max_iter_in=qp_max_iter_in)
         self.compensate_damping = compensate_damping
         if not (np.isfinite(ee_ki) and 0 <= ee_ki < ee_kp * ee_kd):
             raise ConfigurationError(f"ee_ki must be in [0, ee_kp * ee_kd); got {ee_ki}")
@@ -71,6 +133,9 @@ class ArmController:
         self.friction_velocity = float(friction_velocity)
         self._feedforward = np.zeros(6)
         self.last: InverseDynamicsResult | None = None
+        self.status = "ok"
+        self.fallbacks = 0
+        self.cold_retry = False
 
     def set_target(
         self,
@@ -78,18 +143,49 @@ class ArmController:
         velocity: np.ndarray | None = None,
         acceleration: np.ndarray | None = None,
     ) -> None:
-        """Set the end-effector target pose and its world-axes velocity/acceleration (6,)."""
+        """Set the end-effector target (world frame) and its velocity and acceleration.
+
+        Args:
+            pose: target placement, a ``pinocchio.SE3`` with finite entries and a proper
+                rotation (orthonormal within ``ROTATION_TOLERANCE``, determinant +1).
+            velocity: target twist (6,), linear [m/s] then angular [rad/s], world axes
+                (None: zero).
+            acceleration: feed-forward acceleration (6,), [m/s^2] then [rad/s^2], world
+                axes (None: zero).
+
+        Raises:
+            ConfigurationError: naming the invalid argument; nothing is changed then.
+        """
+        _check_pose(pose)
+        vel = np.zeros(6) if velocity is None else _check_twist("velocity", velocity, "m/s, rad/s")
+        acc = (
+            np.zeros(6)
+            if acceleration is None
+            else _check_twist("acceleration", acceleration, "m/s^2, rad/s^2")
+        )
         self.ee.set_target(pose)
-        self.ee.target_velocity = np.zeros(6) if velocity is None else np.asarray(velocity, float)
-        self._feedforward = np.zeros(6) if acceleration is None else np.asarray(acceleration, float)
+        self.ee.target_velocity = vel
+        self._feedforward = acc
 
     def compute(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Return the actuated torques (na,) in [N m] for state ``(q, v)``.
+        """Return the actuated torques (na,) in [N m] for state ``(q, v)``, never NaN.
 
-        On a failed solve returns gravity compensation with joint damping (and keeps
-        ``self.last`` at None), never NaN.
+        Sets :attr:`status`. When the QP has no accepted solution (the solver's
+        answer failed its status and constraint-violation check, cold retry included),
+        the result is the fallback: gravity compensation minus ``FALLBACK_DAMPING * v``
+        on the actuated joints, clipped to the torque limits; then ``status`` is
+        ``"qp_failed"``, :attr:`fallbacks` grows by one and :attr:`last` is None.
+
+        Args:
+            q: configuration (nq,), Pinocchio order.
+            v: joint velocities (nv,).
+
+        Raises:
+            ConfigurationError: ``q`` or ``v`` has the wrong shape or a non-finite entry
+                (nothing is changed then).
         """
         self.robot.update(q, v)
+        q, v = self.robot.q, self.robot.v
         if self.ee_ki > 0:
             e = self.ee.compute_error(self.robot)
             self.integral = np.clip(
@@ -98,13 +194,17 @@ class ArmController:
         self.ee.target_acceleration = self._feedforward + self.ee_ki * self.integral
         sol = self.solver.solve(self.qp.build())
         idx = self.robot.actuated_v
+        self.cold_retry = bool(sol.cold_retry)
         if not sol.ok:
             self.last = None
+            self.status = "qp_failed"
+            self.fallbacks += 1
             tau = (
                 pin.computeGeneralizedGravity(self.robot.model, self.robot.data, q)[idx]
-                - 2.0 * v[idx]
+                - FALLBACK_DAMPING * v[idx]
             )
             return np.clip(tau, -self.robot.tau_max[idx], self.robot.tau_max[idx])
+        self.status = "ok"
         self.last = self.qp.recover(sol.x)
         tau = self.last.tau
         if self.compensate_damping:

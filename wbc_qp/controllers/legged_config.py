@@ -164,9 +164,12 @@ class LeggedManipulatorConfig:
     eps_abs: float = 1e-6
     """ProxQP tolerance (at 1e-5 warm-started solves were measured up to 43 N off the
     exact optimum on 7% of walking QPs; see benchmarks/results/wbc.md)."""
-    solver: Literal["proxqp", "daqp"] = "proxqp"
-    """QP solver: ``"proxqp"`` (persistent, warm-started ProxQP) or ``"daqp"`` (DAQP's
-    exact dual active set, cold every tick, so an answer depends on the state alone)."""
+    solver: Literal["proxqp", "daqp"] = "daqp"
+    """QP solver: ``"daqp"`` (DAQP's exact dual active set, cold every tick, so an
+    answer depends on the state alone) or ``"proxqp"`` (persistent, warm-started
+    ProxQP). On the B1 + Z1 walking QPs DAQP solves in about half ProxQP's time with
+    no cold retries, and the closed-loop tracking figures are the same
+    (``benchmarks/bench_wbc.py``, ``benchmarks/bench_wbc_tracking.py --solver``)."""
     foothold_replan_period: float = 0.02
     """A swing foot's foothold is re-planned from the measured base velocity at most
     this often in [s], and at once when the command changes (at lift-off always);

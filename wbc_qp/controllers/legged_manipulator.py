@@ -302,21 +302,40 @@ class LeggedManipulatorController:
         ee_delta: np.ndarray | None = None,
         ee_target: pin.SE3 | None = None,
     ) -> None:
-        """Set the high-level command (see the module doc for each field's handling)."""
+        """Set the high-level command (see the module doc for each field's handling).
+
+        Every field is checked before any is applied: a rejected command changes nothing.
+
+        Raises:
+            ConfigurationError: naming the field, if one is not finite, ``ee_delta`` is not
+                (6,), or ``ee_target`` is not a finite pinocchio.SE3 with a rotation.
+        """
         v_x = float(_finite("v_x", v_x))
         yaw_rate = float(_finite("yaw_rate", yaw_rate))
-        self.v_x = float(np.clip(v_x, *self.cfg.v_x_range))
-        self.yaw_rate = float(np.clip(yaw_rate, *self.cfg.yaw_rate_range))
-        if gripper is not None:
-            self.gripper_closed = bool(np.clip(float(_finite("gripper", gripper)), 0, 1) >= 0.5)
+        grip = None if gripper is None else float(_finite("gripper", gripper))
+        delta = None if ee_delta is None else _finite("ee_delta", ee_delta, (6,))
         if ee_target is not None:
             if not isinstance(ee_target, pin.SE3):
                 raise ConfigurationError("ee_target must be a pinocchio.SE3 (heading frame)")
+            R = ee_target.rotation
+            if not (
+                np.isfinite(ee_target.homogeneous).all()
+                and np.allclose(R.T @ R, np.eye(3), atol=1e-6)
+                and np.linalg.det(R) > 0
+            ):
+                raise ConfigurationError(
+                    "ee_target must be finite with a proper rotation (R^T R = I, det R = 1); "
+                    f"got {ee_target.homogeneous.tolist()}"
+                )
+        self.v_x = min(max(v_x, self.cfg.v_x_range[0]), self.cfg.v_x_range[1])
+        self.yaw_rate = min(max(yaw_rate, self.cfg.yaw_rate_range[0]), self.cfg.yaw_rate_range[1])
+        if grip is not None:
+            self.gripper_closed = min(max(grip, 0.0), 1.0) >= 0.5
+        if ee_target is not None:
             self.ee_rel = ee_target.copy()
-        if ee_delta is not None:
-            d = _finite("ee_delta", ee_delta, (6,))
+        if delta is not None:
             self.ee_rel = pin.SE3(
-                pin.exp3(d[3:]) @ self.ee_rel.rotation, self.ee_rel.translation + d[:3]
+                pin.exp3(delta[3:]) @ self.ee_rel.rotation, self.ee_rel.translation + delta[:3]
             )
 
     # ----------------------------------------------------------------- helpers
