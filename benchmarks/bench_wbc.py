@@ -755,7 +755,13 @@ def main(cfg: BenchConfig) -> dict:
     default = LeggedManipulatorConfig.__dataclass_fields__["solver"].default
     walking = id_rows[f"walking (v_x 0.4, yaw 0.5 after 0.5 s), {default}"]
     standing = id_rows[f"standing (EE target held), {default}"]
-    recorded = id_tick(_walk_command, cfg.walk_warmup, cfg.walk_ticks, record=cfg.replay_ticks)
+    recorded = id_tick(
+        _walk_command,
+        cfg.walk_warmup,
+        cfg.walk_ticks,
+        record=cfg.replay_ticks,
+        options={"solver": "proxqp"},
+    )
     with OtherLoad() as load:
         replay = solver_replay(recorded["problems"], recorded["eps_abs"])
     other["solver replay"] = load.fraction
