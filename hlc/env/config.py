@@ -14,7 +14,7 @@ Backend = Literal["kinematic", "qp", "non_phased", "rl", "qp+rl"]
 
 @dataclass(frozen=True)
 class RewardConfig:
-    """Weights of the staged reward ``r_state + r_varm + r_action`` (SPEC.md) and its helpers.
+    """Weights of the staged reward ``r_state + r_varm + r_action`` and its helpers.
 
     The staged terms follow the reference: approach ``min(d_min - d, 0)``, execution
     ``min(D - D_max, 0)``, completion ``+1``, failure ``-1``. Because the printed staged
@@ -61,7 +61,7 @@ class RewardConfig:
 
 @dataclass(frozen=True)
 class EnvConfig:
-    """The high-level task: walk to an object on a table and move it (SPEC.md)."""
+    """The high-level task: walk to an object on a table and move it."""
 
     num_envs: int = 32
     """Number of parallel simulations."""

@@ -46,7 +46,8 @@ from hlc.lowlevel import LowLevel, LowLevelCommand, make_lowlevel
 from robots.b1z1 import constants as c
 from robots.b1z1.model import foot_geom_ids
 
-#: Size of the phased backends' action (SPEC.md's 9-D command).
+#: Size of the phased backends' action: the 9-D command (EE pose delta 6, v_x and yaw
+#: rate 2, gripper 1).
 NUM_ACTIONS = LowLevel.action_dim
 #: The object's settle time in [s] after reset, before its start pose is recorded.
 SETTLE_TIME = 0.04
@@ -174,7 +175,7 @@ def body_touching(data: mujoco.MjData, body: np.ndarray, world: np.ndarray) -> b
 
 
 class LocoManipEnv(VecEnv):
-    """The high-level loco-manipulation task over N MuJoCo simulations (SPEC.md).
+    """The high-level loco-manipulation task over N MuJoCo simulations.
 
     Args:
         cfg: the environment's configuration.

@@ -49,7 +49,7 @@ class ObsTerm:
 
 
 def proprio_terms(num_joints: int, num_actions: int, gripper_index: int) -> tuple[ObsTerm, ...]:
-    """Proprioception ``o_p`` (SPEC.md): joints, EE pose, base velocities, previous action.
+    """Proprioception ``o_p``: joints, EE pose, base velocities, previous action.
 
     Joint velocities exclude the gripper's (index ``gripper_index``).
     """

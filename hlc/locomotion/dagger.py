@@ -10,10 +10,11 @@ policy's otherwise, so later rounds visit the states the student drives into
 - terrain: plane, heightfield or trimesh, relief up to the curriculum level's amplitude;
 - friction (feet, terrain) scaled in ``friction_range``, trunk mass in
   ``mass_range`` (payload and model error), centre of mass moved up to ``com_offset``;
-- commands resampled every 1-3 s: standing, walking, turning, both, over SPEC.md's
-  ranges; the EE target either held, or moving toward a goal drawn in the whole-body
-  reach set (ahead of the shoulder, from ground level to above the trunk: the reaches a
-  high-level policy asks for at tables of 0-0.6 m) with a random rotation drift;
+- commands resampled every 1-3 s: standing, walking, turning, both, over the command
+  ranges (v_x in [-0.6, 0.6] m/s, yaw rate in [-1, 1] rad/s); the EE target either
+  held, or moving toward a goal drawn in the whole-body reach set (ahead of the
+  shoulder, from ground level to above the trunk: the reaches a high-level policy asks
+  for at tables of 0-0.6 m) with a random rotation drift;
 - chattering segments: the command redrawn every 0.1 s, as a high-level policy trained
   on the ideal low level sends it;
 - pushes: horizontal forces on the trunk.

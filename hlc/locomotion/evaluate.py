@@ -44,8 +44,9 @@ def reach_segments(direction: tuple[float, float, float], seconds: float = 4.0) 
 def chatter_segments(seed: int, total: float, period: float = 0.1) -> list[Segment]:
     """Return ``total`` seconds of commands redrawn every ``period`` (a high level's way).
 
-    Velocities uniform over SPEC.md's ranges, EE deltas uniform up to the high level's
-    bounds (+-2 cm, +-0.06 rad per 0.1 s), as an untrained or bang-bang policy sends.
+    Velocities uniform over the command ranges (v_x in [-0.6, 0.6] m/s, yaw rate in
+    [-1, 1] rad/s), EE deltas uniform up to the high level's bounds (+-2 cm, +-0.06 rad
+    per 0.1 s), as an untrained or bang-bang policy sends.
     """
     rng = np.random.default_rng(seed)
     bound = np.array([0.02, 0.02, 0.02, 0.06, 0.06, 0.06]) / 0.1

@@ -24,7 +24,7 @@ from robots.b1z1 import constants as c
 from robots.b1z1 import gripper as gp
 from robots.b1z1.model import Scene
 
-#: Command ranges (SPEC.md): forward velocity in [m/s], yaw rate in [rad/s].
+#: Command ranges: forward velocity in [m/s], yaw rate in [rad/s].
 V_X_RANGE = (-0.6, 0.6)
 YAW_RATE_RANGE = (-1.0, 1.0)
 #: Frame whose pose :meth:`LowLevel.ee_pose` reports and the EE command moves: the
@@ -57,7 +57,7 @@ def _finite_scalar(name: str, value: float) -> float:
 
 @dataclass(frozen=True, eq=False)
 class LowLevelCommand:
-    """One high-level command (SPEC.md's 9-D action), validated and clipped on creation.
+    """One high-level 9-D command (EE pose delta, v_x, yaw rate, gripper), validated on creation.
 
     Attributes:
         ee_delta: (6,) translation in [m] and rotation vector in [rad], in the command
@@ -180,7 +180,7 @@ class LowLevel(ABC):
         """Return the accumulated end-effector target: position (3,) [m], rotation (3, 3)."""
 
     # ------------------------------------------------------------------ actions
-    #: Size of the high level's normalized action; the phased backends take SPEC.md's
+    #: Size of the high level's normalized action; the phased backends take the
     #: 9-D command. A backend with another action space (the non-phased ablation)
     #: overrides :attr:`action_dim`, :meth:`command_from_action` and :meth:`hold_command`.
     action_dim: ClassVar[int] = 9

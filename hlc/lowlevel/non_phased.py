@@ -1,6 +1,6 @@
 """NonPhasedLowLevel: the non-phased ablation's thin low level (joint PD + arm IK).
 
-SPEC.md's non-phased ablation: one end-to-end policy emits the 12 leg joint targets
+The non-phased ablation: one end-to-end policy emits the 12 leg joint targets
 plus the gripper pose target; there is no locomotion controller, so the policy must
 walk by itself. This backend only tracks what the policy asks for:
 

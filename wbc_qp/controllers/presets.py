@@ -9,7 +9,7 @@ def b1z1_config(**overrides) -> LeggedManipulatorConfig:
     """Return the Unitree B1 + Z1 configuration (example-robot-data's ``b1-z1.urdf``).
 
     Gains and weights follow a trot prototype that walked this robot in MuJoCo at
-    500 Hz (see REFERENCES.md); keyword arguments override any field.
+    500 Hz (trot period 0.5 s, duty 0.6, swing apex 0.08 m); keyword arguments override any field.
     """
     legs = ("FL", "FR", "RL", "RR")
     cfg = dict(
