@@ -30,7 +30,6 @@ import logging
 import os
 import platform
 import shlex
-import subprocess
 import sys
 import tempfile
 import time
@@ -47,6 +46,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_sim's load helpers
 
 from bench_sim import OtherLoad, wait_for_idle  # noqa: E402
+from machine import code_state, cpu_name, package_version  # noqa: E402
 
 from robots import b1z1  # noqa: E402
 from robots.b1z1.wbc import B1Z1WholeBodyController  # noqa: E402
@@ -557,32 +557,9 @@ def ik_benchmark(cfg: BenchConfig) -> dict:
 # --------------------------------------------------------------------------- report
 def machine() -> dict:
     """Describe the machine, the software versions and the code measured."""
-    cpu = platform.processor()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if "model name" in line)
-    except (OSError, StopIteration):
-        pass
-    root = Path(__file__).resolve().parents[1]
-
-    def git(*args: str) -> str:
-        try:
-            return subprocess.run(
-                ["git", *args], cwd=root, capture_output=True, text=True, check=True
-            ).stdout.strip()
-        except (OSError, subprocess.CalledProcessError):
-            return "unknown"
-
-    daqp_version = "unknown"
-    try:
-        from importlib.metadata import version
-
-        daqp_version = version("daqp")
-    except Exception:  # noqa: BLE001 - informational only
-        pass
     return {
         "platform": platform.platform(),
-        "cpu": cpu,
+        "cpu": cpu_name(),
         "cpu_count": os.cpu_count(),
         "python": platform.python_version(),
         "mujoco": mujoco.__version__,
@@ -590,10 +567,9 @@ def machine() -> dict:
         "proxsuite": f"{proxsuite.__version__} ({BUILD.rsplit('.', 1)[-1]})",
         "numpy": np.__version__,
         "qpsolvers": qpsolvers.__version__,
-        "daqp": daqp_version,
+        "daqp": package_version("daqp"),
         "pink": getattr(pink, "__version__", "not installed"),
-        "git_commit": git("rev-parse", "--short", "HEAD"),
-        "wbc_qp_uncommitted_changes": bool(git("status", "--porcelain", "--", "wbc_qp")),
+        **code_state("wbc_qp"),
     }
 
 

@@ -41,14 +41,12 @@ import json
 import os
 import platform
 import shlex
-import subprocess
 import sys
 import tempfile
 import time
 from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Literal
 
@@ -59,7 +57,13 @@ import tyro
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from machine import load_average, machine_info  # noqa: E402
+from machine import (  # noqa: E402
+    code_state,
+    cpu_name,
+    load_average,
+    machine_info,
+    package_version,
+)
 
 from robots import arms, b1z1  # noqa: E402
 from robots.b1z1.wbc import B1Z1WholeBodyController  # noqa: E402
@@ -414,40 +418,17 @@ def _progress(cfg: FuzzConfig, name: str, i: int, ticks: int, tally: Tally) -> N
 # --------------------------------------------------------------------------- report
 def machine(load_start: tuple[float, float, float]) -> dict:
     """Describe the machine, the library versions and the code measured."""
-    cpu = platform.processor()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next(line.split(":", 1)[1].strip() for line in f if "model name" in line)
-    except (OSError, StopIteration):
-        pass
-    root = Path(__file__).resolve().parents[1]
-
-    def git(*args: str) -> str:
-        try:
-            return subprocess.run(
-                ["git", *args], cwd=root, capture_output=True, text=True, check=True
-            ).stdout.strip()
-        except (OSError, subprocess.CalledProcessError):
-            return "unknown"
-
-    def ver(name: str) -> str:
-        try:
-            return version(name)
-        except PackageNotFoundError:
-            return "unknown"
-
     return {
-        "cpu": cpu,
+        "cpu": cpu_name(),
         **machine_info(
             load_start,
             python=platform.python_version(),
             numpy=np.__version__,
             pinocchio=pin.__version__,
-            proxsuite=ver("proxsuite"),
-            mujoco=ver("mujoco"),
+            proxsuite=package_version("proxsuite"),
+            mujoco=package_version("mujoco"),
         ),
-        "git_commit": git("rev-parse", "--short", "HEAD"),
-        "wbc_qp_uncommitted_changes": bool(git("status", "--porcelain", "--", "wbc_qp")),
+        **code_state("wbc_qp"),
     }
 
 
