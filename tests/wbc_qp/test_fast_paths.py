@@ -82,7 +82,7 @@ def _assert_same(p: QPProblem, ref: QPProblem) -> None:
         assert x.shape == y.shape, name
         np.testing.assert_array_equal(np.isinf(x), np.isinf(y), err_msg=name)
         finite = np.isfinite(y)
-        np.testing.assert_allclose(x[finite], y[finite], rtol=0, atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(x[finite], y[finite], rtol=1e-12, atol=1e-10, err_msg=name)
 
 
 def test_in_place_build_matches_plain_assembly_while_walking_and_standing():

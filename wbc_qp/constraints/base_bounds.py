@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.model import RobotModel
 
@@ -64,6 +65,8 @@ class BaseBounds:
         fids = [fid for fid, _, _ in self.height_ids]
         #: rows of the height frames' support masks (which joints move each frame)
         self._masks = np.array([robot.support_mask(f) for f in fids]).reshape(len(fids), robot.nv)
+        self._positions = np.empty((0, 3))
+        self._drift_z = np.empty(0)
 
     def _limits(self) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper bounds per row, rebuilt only when the attributes change."""
@@ -73,6 +76,49 @@ class BaseBounds:
             self._hi_b = np.array([self.height[1], self.pitch[1]] + [f[2] for f in self.height_ids])
             self._limits_of = key
         return self._lo_b, self._hi_b
+
+    def num_rows(self, robot: RobotModel) -> int:
+        """Return the number of rows of :meth:`rows` (height, pitch, the height frames)."""
+        return 2 + len(self.height_ids)
+
+    def fill_rows(
+        self, robot: RobotModel, C: np.ndarray, lo: np.ndarray, hi: np.ndarray, row: int
+    ) -> None:
+        """Write :meth:`rows` into ``C[row:row + k, :nv]``, ``lo``, ``hi`` (k = num_rows)."""
+        if not _compiled.ENABLED:
+            k = self.num_rows(robot)
+            C[row : row + k, : robot.nv], lo[row : row + k], hi[row : row + k] = self.rows(robot)
+            return
+        placement = robot.frame_placement(self.frame_id)
+        oMf = robot.data.oMf
+        n = len(self.height_ids)
+        P = self._positions
+        if P.shape[0] != n:
+            P = self._positions = np.empty((n, 3))
+            self._drift_z = np.empty(n)
+        dz = self._drift_z
+        for i, (fid, _, _) in enumerate(self.height_ids):
+            P[i] = oMf[fid].translation
+            dz[i] = robot.frame_drift(fid)[2]
+        lo_b, hi_b = self._limits()
+        _kernels.base_bound_rows(
+            placement.rotation,
+            float(placement.translation[2]),
+            robot.frame_jacobian(self.frame_id),
+            robot.frame_drift(self.frame_id),
+            P,
+            robot.data.J,
+            self._masks,
+            dz,
+            robot.v,
+            self.horizon,
+            lo_b,
+            hi_b,
+            C,
+            lo,
+            hi,
+            row,
+        )
 
     def rows(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return ``(C_a, lo, hi)``: rows base height, pitch, then each height frame.

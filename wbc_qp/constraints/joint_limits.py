@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.model import RobotModel
 
@@ -39,6 +40,25 @@ class JointLimits:
         finite = np.isfinite(self._lo[robot._scalar_v]) & np.isfinite(self._hi[robot._scalar_v])
         self._limited_v = robot._scalar_v[finite]
         self._limited_q = robot._scalar_q[finite]
+
+    def fill_bounds(self, robot: RobotModel, lb: np.ndarray, ub: np.ndarray) -> None:
+        """Write :meth:`bounds` into ``lb[:nv]`` and ``ub[:nv]``."""
+        if _compiled.ENABLED:
+            _kernels.joint_limit_bounds(
+                robot.v,
+                robot.q,
+                self._vmax,
+                self._lo,
+                self._hi,
+                self._limited_v,
+                self._limited_q,
+                self.horizon,
+                self.dt,
+                lb,
+                ub,
+            )
+            return
+        lb[: robot.nv], ub[: robot.nv] = self.bounds(robot)
 
     def bounds(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(a_min, a_max)`` over the nv velocity coordinates."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.model import RobotModel
 
@@ -82,6 +83,18 @@ class PointContact:
             np.array([-np.inf, -np.inf, -np.inf, -np.inf, fmin]),
             np.array([0.0, 0.0, 0.0, 0.0, fmax]),
         )
+
+    def fill_acceleration_rows(
+        self, robot: RobotModel, A: np.ndarray, b: np.ndarray, row: int
+    ) -> None:
+        """Write :meth:`acceleration_rows` into ``A[row:row + 3, :nv]`` and ``b[row:...]``."""
+        if _compiled.ENABLED:
+            fid = self.frame_id
+            _kernels.contact_rows(
+                robot.frame_jacobian(fid), robot.frame_drift(fid), robot.v, self.kd, A, b, row
+            )
+            return
+        A[row : row + 3, : robot.nv], b[row : row + 3] = self.acceleration_rows(robot)
 
     def acceleration_rows(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(J_c, rhs)`` (3 x nv, 3) of ``J_c a = rhs``."""

@@ -6,6 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.model import RobotModel
 
@@ -59,6 +60,39 @@ class SupportPolygon:
     def set_stance(self, robot: RobotModel, frames: Sequence[str]) -> None:
         """Set the stance feet (frame names) for the next :meth:`rows`."""
         self.feet = [robot.frame_id(f) for f in frames]
+
+    def num_rows(self, robot: RobotModel) -> int:
+        """Return the number of rows of :meth:`rows` (one per stance foot; 0 below 3)."""
+        k = len(self.feet)
+        return k if k >= 3 else 0
+
+    def fill_rows(
+        self, robot: RobotModel, C: np.ndarray, lo: np.ndarray, hi: np.ndarray, row: int
+    ) -> None:
+        """Write :meth:`rows` into ``C[row:row + k, :nv]``, ``lo``, ``hi`` (k = num_rows)."""
+        k = self.num_rows(robot)
+        if not k:
+            return
+        if not _compiled.ENABLED:
+            C[row : row + k, : robot.nv], lo[row : row + k], hi[row : row + k] = self.rows(robot)
+            return
+        pts = np.empty((k, 2))
+        oMf = robot.data.oMf
+        for i, f in enumerate(self.feet):
+            pts[i] = oMf[f].translation[:2]
+        _kernels.support_rows(
+            pts,
+            robot.com(),
+            robot.com_velocity(),
+            robot.com_drift(),
+            robot.com_jacobian(),
+            self.margin,
+            self.horizon,
+            C,
+            lo,
+            hi,
+            row,
+        )
 
     def rows(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Return ``(C_a, lo, hi)`` with ``lo <= C_a a <= hi``."""

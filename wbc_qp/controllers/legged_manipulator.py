@@ -47,6 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.constraints.base_bounds import BaseBounds
 from wbc_qp.constraints.joint_limits import JointLimits
 from wbc_qp.constraints.point_contact import PointContact
@@ -226,6 +227,7 @@ class LeggedManipulatorController:
         self._arm_a = np.array(
             [int(np.flatnonzero(robot.actuated_v == i)[0]) for i in self._arm_v], dtype=int
         )
+        self._arm_friction = robot.model.friction[self._arm_v].copy()
         self._idle_time = 0.0
         self._foot_ids = [robot.frame_id(f) for f in cfg.feet.values()]
         # EE target in the heading frame of the base reference
@@ -567,6 +569,17 @@ class LeggedManipulatorController:
         if not np.any(self.ee.target_velocity):
             return out
         cols = self._arm_v
+        if _compiled.ENABLED:
+            _kernels.arm_friction(
+                robot.frame_jacobian(self.ee.frame_id),
+                cols,
+                self.ee.target_velocity,
+                self._arm_friction,
+                1e-3,
+                out,
+                self._arm_a,
+            )
+            return out
         J = robot.frame_jacobian(self.ee.frame_id)[:, cols]
         v_ref = J.T @ np.linalg.solve(J @ J.T + 1e-3 * np.eye(6), self.ee.target_velocity)
         out[self._arm_a] = robot.model.friction[cols] * np.tanh(v_ref / 0.02)

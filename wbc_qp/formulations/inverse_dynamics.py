@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.constraints.floating_base_dynamics import FloatingBaseDynamics, TorqueLimits
 from wbc_qp.constraints.joint_limits import JointLimits
 from wbc_qp.constraints.point_contact import PointContact
@@ -56,14 +57,14 @@ class _Workspace:
         form: InverseDynamicsQP,
         contacts: tuple[PointContact, ...],
         tasks: tuple[Task, ...],
-        extra: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]],
+        extra: Sequence[int],
     ) -> None:
         robot = form.robot
         nv, nc = robot.nv, len(contacts)
         n = nv + 3 * nc
         self.n_tau = robot.na if form.torque_limits is not None else 0
         n_eq = robot.n_base + 3 * nc
-        n_in = 5 * nc + self.n_tau + sum(e[0].shape[0] for e in extra)
+        n_in = 5 * nc + self.n_tau + sum(extra)
         H = np.zeros((n, n))
         lo, hi = np.zeros(n_in), np.zeros(n_in)
         for i in range(nc):
@@ -183,27 +184,37 @@ class InverseDynamicsQP:
         contacts = self._active(active)
         nc = len(contacts)
         tasks = tuple(t for t in self.tasks if t.enabled)
-        extra = [c.rows(robot) for c in self.inequalities]
-        ws_key = (contacts, tasks, tuple(e[0].shape[0] for e in extra))
+        # extra inequalities: a constraint with fill_rows writes in place; others' rows
+        # are computed here (their count is part of the structure)
+        extra = []
+        for con in self.inequalities:
+            if hasattr(con, "fill_rows"):
+                extra.append((con, con.num_rows(robot), None))
+            else:
+                rows = con.rows(robot)
+                extra.append((con, rows[0].shape[0], rows))
+        ws_key = (contacts, tasks, tuple(e[1] for e in extra))
         ws = self._workspaces.get(ws_key)
         if ws is None:
-            ws = _Workspace(self, contacts, tasks, extra)
+            ws = _Workspace(self, contacts, tasks, ws_key[2])
             self._workspaces[ws_key] = ws
         H, g, A, b, C, lo, hi, lb, ub = ws.arrays
+        compiled = _compiled.ENABLED
         # objective: motion tasks
         if tasks:
             J, ref, w = ws.J, ws.ref, ws.w
             for t, s in zip(tasks, ws.task_rows, strict=True):
-                J_t, ref_t = t.acceleration_reference(robot)
-                J[s] = J_t
-                ref[s] = ref_t
+                t.fill_acceleration_reference(robot, J, ref, s.start)
                 w[s] = t.weight
-            WJ = np.multiply(w[:, None], J, out=ws.WJ)
-            np.matmul(J.T, WJ, out=ws.JtWJ)
-            H[:nv, :nv] = ws.JtWJ
-            np.matmul(WJ.T, ref, out=ws.g_a)
-            np.negative(ws.g_a, out=g[:nv])
-            ws.H_diag[:nv] += self.regularization
+            if compiled:
+                _kernels.objective(J, ref, w, self.regularization, H, g)
+            else:
+                WJ = np.multiply(w[:, None], J, out=ws.WJ)
+                np.matmul(J.T, WJ, out=ws.JtWJ)
+                H[:nv, :nv] = ws.JtWJ
+                np.matmul(WJ.T, ref, out=ws.g_a)
+                np.negative(ws.g_a, out=g[:nv])
+                ws.H_diag[:nv] += self.regularization
         else:
             ws.H_diag[:nv] = self.regularization
         # objective: contact forces
@@ -217,34 +228,51 @@ class InverseDynamicsQP:
             ws.H_diag[nv:] = self.regularization
             g[nv:] = 0.0
         # equalities: base dynamics, contact accelerations (J_c is a view into A)
-        Jc, rhs_c = ws.Jc, b[nb:]
+        Jc = ws.Jc
         for i, c in enumerate(contacts):
-            Jc[3 * i : 3 * i + 3], rhs_c[3 * i : 3 * i + 3] = c.acceleration_rows(robot)
-        self.dynamics.rows(robot, Jc, A[:nb], b[:nb])
-        # inequalities: friction, torque limits, extra rows
+            c.fill_acceleration_rows(robot, A, b, nb + 3 * i)
+        if compiled:
+            _kernels.dynamics_rows(
+                robot.M,
+                robot.nle,
+                nb,
+                3 * nc,
+                robot.actuated_v,
+                robot.tau_max,
+                A,
+                b,
+                C,
+                lo,
+                hi,
+                5 * nc,
+                ws.n_tau,
+            )
+        else:
+            self.dynamics.rows(robot, Jc, A[:nb], b[:nb])
+            if self.torque_limits is not None:
+                r = slice(5 * nc, 5 * nc + ws.n_tau)
+                self.torque_limits.rows(robot, Jc, C[r], lo[r], hi[r])
+        # inequalities: friction, extra rows (torque limits above)
         r0 = 5 * nc + ws.n_tau
-        for con, (C_a, lo_e, hi_e) in zip(self.inequalities, extra, strict=True):
-            k = C_a.shape[0]
-            C[r0 : r0 + k, :nv] = C_a
-            lo[r0 : r0 + k] = lo_e
-            hi[r0 : r0 + k] = hi_e
+        for con, k, rows in extra:
+            if rows is None:
+                con.fill_rows(robot, C, lo, hi, r0)
+            else:
+                C[r0 : r0 + k, :nv], lo[r0 : r0 + k], hi[r0 : r0 + k] = rows
             if relax >= 1:
-                rows = getattr(con, "relaxable_rows", None)
-                if rows is not None:
-                    lo[r0 + rows] = -np.inf
-                    hi[r0 + rows] = np.inf
+                relaxable = getattr(con, "relaxable_rows", None)
+                if relaxable is not None:
+                    lo[r0 + relaxable] = -np.inf
+                    hi[r0 + relaxable] = np.inf
             r0 += k
         for i, c in enumerate(contacts):
             if ws.friction[i] is not c.friction_matrix:
                 C[5 * i : 5 * i + 5, nv + 3 * i : nv + 3 * i + 3] = c.friction_matrix
                 ws.friction[i] = c.friction_matrix
             lo[5 * i + 4], hi[5 * i + 4] = c.normal_force_bounds()
-        if self.torque_limits is not None:
-            r = slice(5 * nc, 5 * nc + ws.n_tau)
-            self.torque_limits.rows(robot, Jc, C[r], lo[r], hi[r])
         # box: joint limits on accelerations
         if self.joint_limits is not None and relax < 2:
-            lb[:nv], ub[:nv] = self.joint_limits.bounds(robot)
+            self.joint_limits.fill_bounds(robot, lb, ub)
         else:
             lb[:nv], ub[:nv] = -np.inf, np.inf
         self._last = (contacts, Jc)
@@ -261,6 +289,10 @@ class InverseDynamicsQP:
         a = x[:nv]
         f = x[nv:]
         idx = robot.actuated_v
-        tau = robot.M[idx] @ a + robot.nle[idx] - Jc[:, idx].T @ f
+        if _compiled.ENABLED:
+            tau = np.empty(idx.shape[0])
+            _kernels.id_torques(robot.M, robot.nle, Jc, x, idx, tau)
+        else:
+            tau = robot.M[idx] @ a + robot.nle[idx] - Jc[:, idx].T @ f
         forces = {c.name: f[3 * i : 3 * i + 3].copy() for i, c in enumerate(contacts)}
         return InverseDynamicsResult(a.copy(), forces, tau)

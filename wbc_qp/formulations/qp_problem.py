@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from wbc_qp import _compiled, _kernels
+
 
 @dataclass
 class QPProblem:
@@ -33,6 +35,10 @@ class QPProblem:
 
     def violation(self, x: np.ndarray) -> float:
         """Return the largest constraint violation of ``x`` (0 when feasible)."""
+        if _compiled.ENABLED:
+            return float(
+                _kernels.violation(self.A, self.b, self.C, self.l, self.u, self.lb, self.ub, x)
+            )
         # ndarray methods rather than np.max(..., initial=...): this runs every tick
         worst = 0.0
         if self.A.shape[0]:

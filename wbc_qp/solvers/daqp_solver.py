@@ -5,6 +5,7 @@ from __future__ import annotations
 import daqp
 import numpy as np
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.formulations.qp_problem import QPProblem
 from wbc_qp.solvers.solution import QPSolution
@@ -44,6 +45,11 @@ class _Stack:
         self.sense[n : n + n_eq] = _EQUALITY
 
     def fill(self, p: QPProblem) -> None:
+        if _compiled.ENABLED:
+            _kernels.daqp_stack(
+                p.A, p.b, p.C, p.l, p.u, p.lb, p.ub, _INF, self.A, self.upper, self.lower
+            )
+            return
         n, k = p.n, self.n_eq
         A, up, lo = self.A, self.upper, self.lower
         A[:k] = p.A

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.model import RobotModel
 from wbc_qp.tasks.task import Task, _as_rows
 
@@ -106,3 +107,32 @@ class BaseTask(Task):
         self.target_velocity = v_target
         ref = self.target_acceleration + self.kp * e + self.kd * (v_target - v) - drift
         return (h @ J_world.reshape(2, 3, -1)).reshape(6, -1), ref
+
+    def fill_acceleration_reference(
+        self, robot: RobotModel, J: np.ndarray, ref: np.ndarray, row: int
+    ) -> None:
+        """:meth:`acceleration_reference` into ``J``/``ref`` rows ``row .. row + 6``."""
+        if not _compiled.ENABLED:
+            super().fill_acceleration_reference(robot, J, ref, row)
+            return
+        fid, target = self.frame_id, self.target
+        current = robot.frame_placement(fid)
+        vt = np.empty(6)
+        _kernels.base_reference(
+            robot.frame_jacobian(fid),
+            robot.frame_drift(fid),
+            robot.v,
+            target.translation,
+            target.rotation,
+            current.translation,
+            current.rotation,
+            self.kp,
+            self.kd,
+            self.target_velocity_world,
+            self.target_acceleration,
+            J,
+            ref,
+            row,
+            vt,
+        )
+        self.target_velocity = vt

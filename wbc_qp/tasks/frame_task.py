@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.model import RobotModel
 from wbc_qp.tasks.task import Task, _as_rows
@@ -80,6 +81,33 @@ class FrameTask(Task):
     def compute_drift(self, robot: RobotModel) -> np.ndarray:
         """Return the frame's classical acceleration at zero joint acceleration."""
         return robot.frame_drift(self.frame_id)[self.rows]
+
+    def fill_acceleration_reference(
+        self, robot: RobotModel, J: np.ndarray, ref: np.ndarray, row: int
+    ) -> None:
+        """:meth:`Task.fill_acceleration_reference` in one kernel (error, J v, drift)."""
+        if not _compiled.ENABLED:
+            super().fill_acceleration_reference(robot, J, ref, row)
+            return
+        fid, target = self.frame_id, self.target
+        current = robot.frame_placement(fid)
+        _kernels.frame_reference(
+            robot.frame_jacobian(fid),
+            robot.frame_drift(fid),
+            robot.v,
+            target.translation,
+            target.rotation,
+            current.translation,
+            current.rotation,
+            self.kp,
+            self.kd,
+            self.target_velocity,
+            self.target_acceleration,
+            self.rows.start,
+            J,
+            ref,
+            row,
+        )
 
 
 class FramePositionTask(FrameTask):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.model import RobotModel
 from wbc_qp.tasks.task import Task
 
@@ -53,3 +54,23 @@ class PostureTask(Task):
     def compute_drift(self, robot: RobotModel) -> np.ndarray:
         """Return zeros: joint coordinates have no drift."""
         return self._drift
+
+    def fill_acceleration_reference(
+        self, robot: RobotModel, J: np.ndarray, ref: np.ndarray, row: int
+    ) -> None:
+        """:meth:`Task.fill_acceleration_reference` with the selection written directly."""
+        if not _compiled.ENABLED:
+            super().fill_acceleration_reference(robot, J, ref, row)
+            return
+        _kernels.posture_reference(
+            self.compute_error(robot),
+            robot.v,
+            self._n_base,
+            self.kp,
+            self.kd,
+            self.target_velocity,
+            self.target_acceleration,
+            J,
+            ref,
+            row,
+        )

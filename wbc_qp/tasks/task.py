@@ -117,6 +117,20 @@ class Task(ABC):
         )
         return J, ref
 
+    def fill_acceleration_reference(
+        self, robot: RobotModel, J: np.ndarray, ref: np.ndarray, row: int
+    ) -> None:
+        """Write :meth:`acceleration_reference` into ``J[row:row + dim]``, ``ref[row:...]``.
+
+        What :class:`~wbc_qp.InverseDynamicsQP` calls. This default copies the
+        reference's answer; the library's tasks override it with a compiled kernel (the
+        same numbers, see :mod:`wbc_qp._compiled`), so a task written by a user needs
+        only the three ``compute_*`` methods.
+        """
+        J_t, ref_t = self.acceleration_reference(robot)
+        J[row : row + self.dim] = J_t
+        ref[row : row + self.dim] = ref_t
+
     def velocity_reference(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
         """Return ``(J, ref)`` for the differential-IK objective ``|J v - ref|^2_W``."""
         return self.compute_jacobian(

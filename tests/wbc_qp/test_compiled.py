@@ -1,0 +1,177 @@
+"""The compiled kernels agree with the numpy reference path they replace."""
+
+import dataclasses
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from robots import b1z1
+from robots.b1z1.wbc import B1Z1WholeBodyController
+from wbc_qp import _compiled, _kernels
+from wbc_qp.constraints.support_polygon import SupportPolygon, _hull_2d
+from wbc_qp.formulations.qp_problem import QPProblem
+
+pytestmark = pytest.mark.skipif(not _compiled.AVAILABLE, reason="numba is not installed")
+
+
+def _scene():
+    model = b1z1.build_scene("plane", 0.0, None, seed=0).model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("stand").id)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def _recording(ctl, store: dict, tag: str) -> None:
+    build = ctl.qp.build
+
+    def record(*args, _build=build, **kwargs):
+        p = _build(*args, **kwargs)
+        store.setdefault(tag, []).append(
+            [np.array(getattr(p, f.name)) for f in dataclasses.fields(p) if f.name != "key"]
+        )
+        return p
+
+    ctl.qp.build = record
+
+
+def _walk(wbc, t):
+    moving = t > 0.5
+    wbc.controller.set_command(v_x=0.4 if moving else 0.0, yaw_rate=0.5 if moving else 0.0)
+
+
+def _reach(wbc, t):
+    if t == 0.0:
+        wbc.controller.set_command(ee_target=pin.SE3(np.eye(3), np.array([0.6, 0.0, 0.7])))
+
+
+@pytest.mark.parametrize(("command", "ticks"), [(_walk, 900), (_reach, 300)])
+def test_controller_agrees_with_the_reference_path_in_closed_loop(command, ticks):
+    """Two controllers on the same states, one compiled, one on the reference path.
+
+    Walking covers standing (4 contacts, the support polygon), the switch to a trot and
+    the trot (2 contacts, swing feet); reaching the standing QP with an EE target.
+    """
+    model, data = _scene()
+    fast, ref = B1Z1WholeBodyController(model), B1Z1WholeBodyController(model)
+    problems: dict = {}
+    _recording(fast.controller, problems, "fast")
+    _recording(ref.controller, problems, "ref")
+    stances = set()
+    worst_qp = worst_tau = 0.0
+    for i in range(ticks):
+        t = i * model.opt.timestep
+        command(fast, t)
+        command(ref, t)
+        with _compiled.reference_path():
+            out_ref = ref.step(data)
+        out = fast.step(data)  # writes the torques MuJoCo steps with
+        assert out.status == out_ref.status == "ok"
+        stances.add(len(out.stance))
+        worst_tau = max(worst_tau, float(np.abs(out.tau - out_ref.tau).max()))
+        for x, y in zip(problems["fast"][-1], problems["ref"][-1], strict=True):
+            finite = np.isfinite(y)
+            np.testing.assert_array_equal(np.isfinite(x), finite)
+            if finite.any():
+                worst_qp = max(worst_qp, float(np.abs(x[finite] - y[finite]).max()))
+        mujoco.mj_step(model, data)
+    assert len(problems["fast"]) == len(problems["ref"]) >= ticks
+    assert worst_qp < 1e-6 and worst_tau < 1e-6, (worst_qp, worst_tau)
+    if command is _walk:
+        assert {2, 4} <= stances
+
+
+def test_log3_and_exp3_match_pinocchio():
+    rng = np.random.default_rng(0)
+    out = np.empty(3)
+    R_out = np.empty((3, 3))
+    axes = rng.normal(size=(60, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate(
+        [rng.uniform(0, np.pi, 30), [0.0, 1e-9, 1e-5, 1e-3, np.pi - 1e-2, np.pi - 1e-4], [np.pi]]
+    )
+    for axis, angle in zip(axes, np.resize(angles, len(axes)), strict=True):
+        w = axis * angle
+        R = pin.exp3(w)
+        _kernels.exp3(w, R_out)
+        np.testing.assert_allclose(R_out, R, atol=1e-12)
+        _kernels.log3(R, out, 0)
+        np.testing.assert_allclose(pin.exp3(out), R, atol=1e-9)  # same rotation
+        if angle < np.pi - 1e-6:  # away from pi the vector is unique
+            np.testing.assert_allclose(out, pin.log3(R), atol=1e-9)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_support_rows_match_the_reference_hull_and_rows(seed):
+    rng = np.random.default_rng(seed)
+    k = 3 + seed % 2
+    pts = rng.uniform(-0.4, 0.4, size=(k, 2))
+    if seed == 5:  # collinear feet: a degenerate two-point hull
+        pts[:, 1] = 0.5 * pts[:, 0]
+    com, com_v, drift = rng.normal(size=3) * 0.1, rng.normal(size=3), rng.normal(size=3)
+    Jcom = rng.normal(size=(3, 7))
+    C = np.zeros((k + 2, 7))
+    lo, hi = np.zeros(k + 2), np.zeros(k + 2)
+    _kernels.support_rows(pts, com, com_v, drift, Jcom, 0.05, 0.2, C, lo, hi, 1)
+    hull = _hull_2d(pts)
+    edges = np.roll(hull, -1, axis=0) - hull
+    normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    b = np.einsum("ij,ij->i", normals, hull) - 0.05
+    h = 0.2
+    want = 2.0 * (b - normals @ (com[:2] + com_v[:2] * h)) / h**2 - normals @ drift[:2]
+    want = np.maximum(want, -normals @ drift[:2] - 2.0 * (normals @ com_v[:2]) / h)
+    m = len(hull)
+    np.testing.assert_allclose(C[1 : 1 + m], normals @ Jcom[:2], atol=1e-12)
+    np.testing.assert_allclose(hi[1 : 1 + m], want, atol=1e-9)
+    assert np.all(np.isneginf(lo[1 : 1 + k])) and np.all(np.isposinf(hi[1 + m : 1 + k]))
+    assert not C[1 + m : 1 + k].any()
+
+
+def test_violation_kernel_matches_the_reference():
+    rng = np.random.default_rng(3)
+    n = 9
+    p = QPProblem(
+        np.eye(n),
+        np.zeros(n),
+        rng.normal(size=(3, n)),
+        rng.normal(size=3),
+        rng.normal(size=(5, n)),
+        np.r_[-np.inf, rng.normal(size=4) - 1],
+        np.r_[rng.normal(size=4) + 1, np.inf],
+        np.full(n, -0.5),
+        np.r_[np.full(n - 1, 0.5), np.inf],
+    )
+    for _ in range(20):
+        x = rng.normal(size=n)
+        fast = p.violation(x)
+        with _compiled.reference_path():
+            ref = p.violation(x)
+        assert fast == pytest.approx(ref, abs=1e-12) and ref > 0
+
+
+def test_the_switch_selects_the_path(monkeypatch):
+    model, data = _scene()
+    wbc = B1Z1WholeBodyController(model)
+
+    def boom(*args):
+        raise RuntimeError("kernel called")
+
+    monkeypatch.setattr(_kernels, "objective", boom)
+    with _compiled.reference_path():
+        assert not _compiled.ENABLED
+        assert wbc.step(data).status == "ok"
+    assert _compiled.ENABLED
+    with pytest.raises(RuntimeError, match="kernel called"):
+        wbc.step(data)
+
+
+def test_support_polygon_fill_rows_needs_three_feet():
+    robot = B1Z1WholeBodyController(_scene()[0]).robot
+    sp = SupportPolygon(robot)
+    sp.set_stance(robot, ["FL_foot", "RR_foot"])
+    assert sp.num_rows(robot) == 0
+    sp.set_stance(robot, ["FL_foot", "FR_foot", "RR_foot"])
+    assert sp.num_rows(robot) == 3

@@ -1,0 +1,653 @@
+"""numba kernels of the hot path (see :mod:`wbc_qp._compiled` for the switch).
+
+Each kernel does in one call what the reference path does in several numpy operations;
+the reference code stays next to each call site and the tests compare the two. Kernels
+write into the caller's buffers and allocate nothing per call (a few scalars aside).
+Conventions: Jacobians are 6 x nv, LOCAL_WORLD_ALIGNED (linear rows first); rotation
+vectors are ``log3`` of a rotation matrix, as Pinocchio's.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from wbc_qp._compiled import njit
+
+_PI = math.pi
+
+
+@njit
+def log3(R: np.ndarray, out: np.ndarray, o: int) -> None:
+    """Write the rotation vector of ``R`` (3 x 3) into ``out[o:o + 3]`` (Pinocchio's log3)."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    c = 0.5 * (tr - 1.0)
+    wx = 0.5 * (R[2, 1] - R[1, 2])
+    wy = 0.5 * (R[0, 2] - R[2, 0])
+    wz = 0.5 * (R[1, 0] - R[0, 1])
+    if c >= 1.0:
+        out[o], out[o + 1], out[o + 2] = wx, wy, wz
+        return
+    if c <= -1.0:
+        c = -1.0
+    theta = math.acos(c)
+    if theta < 1e-4:  # sin(t) / t ~ 1 - t^2 / 6
+        k = 1.0 + theta * theta / 6.0
+        out[o], out[o + 1], out[o + 2] = k * wx, k * wy, k * wz
+        return
+    if theta < _PI - 1e-3:
+        k = theta / math.sin(theta)
+        out[o], out[o + 1], out[o + 2] = k * wx, k * wy, k * wz
+        return
+    # near pi: the axis from the diagonal (R = c I + (1 - c) a a^T + s [a]x), signs from
+    # the skew part, the largest component first
+    inv = 1.0 / (1.0 - c)
+    ax = math.sqrt(max(0.0, (R[0, 0] - c) * inv))
+    ay = math.sqrt(max(0.0, (R[1, 1] - c) * inv))
+    az = math.sqrt(max(0.0, (R[2, 2] - c) * inv))
+    if ax >= ay and ax >= az:
+        if wx < 0.0:
+            ax = -ax
+        ay = math.copysign(ay, (R[0, 1] + R[1, 0]) * ax)
+        az = math.copysign(az, (R[0, 2] + R[2, 0]) * ax)
+    elif ay >= az:
+        if wy < 0.0:
+            ay = -ay
+        ax = math.copysign(ax, (R[0, 1] + R[1, 0]) * ay)
+        az = math.copysign(az, (R[1, 2] + R[2, 1]) * ay)
+    else:
+        if wz < 0.0:
+            az = -az
+        ax = math.copysign(ax, (R[0, 2] + R[2, 0]) * az)
+        ay = math.copysign(ay, (R[1, 2] + R[2, 1]) * az)
+    n = math.sqrt(ax * ax + ay * ay + az * az)
+    k = theta / n
+    out[o], out[o + 1], out[o + 2] = k * ax, k * ay, k * az
+
+
+@njit
+def exp3(w: np.ndarray, out: np.ndarray) -> None:
+    """Write the rotation matrix ``exp([w]x)`` into ``out`` (3 x 3) (Rodrigues)."""
+    t2 = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
+    t = math.sqrt(t2)
+    if t < 1e-4:
+        a = 1.0 - t2 / 6.0
+        b = 0.5 - t2 / 24.0
+    else:
+        a = math.sin(t) / t
+        b = (1.0 - math.cos(t)) / t2
+    x, y, z = w[0], w[1], w[2]
+    out[0, 0] = 1.0 - b * (y * y + z * z)
+    out[1, 1] = 1.0 - b * (x * x + z * z)
+    out[2, 2] = 1.0 - b * (x * x + y * y)
+    out[0, 1] = -a * z + b * x * y
+    out[1, 0] = a * z + b * x * y
+    out[0, 2] = a * y + b * x * z
+    out[2, 0] = -a * y + b * x * z
+    out[1, 2] = -a * x + b * y * z
+    out[2, 1] = a * x + b * y * z
+
+
+@njit
+def pose_error(
+    p_t: np.ndarray, R_t: np.ndarray, p: np.ndarray, R: np.ndarray, e: np.ndarray
+) -> None:
+    """Write ``[p_t - p, log3(R_t R^T)]`` into ``e`` (6,)."""
+    M = np.empty((3, 3))
+    for i in range(3):
+        e[i] = p_t[i] - p[i]
+        for j in range(3):
+            M[i, j] = R_t[i, 0] * R[j, 0] + R_t[i, 1] * R[j, 1] + R_t[i, 2] * R[j, 2]
+    log3(M, e, 3)
+
+
+@njit
+def frame_reference(
+    Jf: np.ndarray,
+    drift: np.ndarray,
+    v: np.ndarray,
+    p_t: np.ndarray,
+    R_t: np.ndarray,
+    p: np.ndarray,
+    R: np.ndarray,
+    kp: np.ndarray,
+    kd: np.ndarray,
+    vt: np.ndarray,
+    aff: np.ndarray,
+    r0: int,
+    J: np.ndarray,
+    ref: np.ndarray,
+    m: int,
+) -> None:
+    """Write a frame task's rows ``r0 .. r0 + dim`` (dim = len(kp)) into ``J``, ``ref``.
+
+    ``ref = a_ff + kp e + kd (v* - J v) - drift`` with the pose error ``e`` in world axes.
+    """
+    e = np.empty(6)
+    pose_error(p_t, R_t, p, R, e)
+    nv = v.shape[0]
+    for i in range(kp.shape[0]):
+        r = r0 + i
+        jv = 0.0
+        for j in range(nv):
+            x = Jf[r, j]
+            J[m + i, j] = x
+            jv += x * v[j]
+        ref[m + i] = aff[i] + kp[i] * e[r] + kd[i] * (vt[i] - jv) - drift[r]
+
+
+@njit
+def base_reference(
+    Jf: np.ndarray,
+    drift: np.ndarray,
+    v: np.ndarray,
+    p_t: np.ndarray,
+    R_t: np.ndarray,
+    p: np.ndarray,
+    R: np.ndarray,
+    kp: np.ndarray,
+    kd: np.ndarray,
+    vt_world: np.ndarray,
+    aff: np.ndarray,
+    J: np.ndarray,
+    ref: np.ndarray,
+    m: int,
+    vt_out: np.ndarray,
+) -> None:
+    """Write the base task's 6 rows in the heading frame (world turned by the yaw).
+
+    Writes ``J`` and ``ref`` rows ``m .. m + 6`` and the heading-frame target velocity
+    into ``vt_out``.
+    """
+    e = np.empty(6)
+    pose_error(p_t, R_t, p, R, e)
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    nv = v.shape[0]
+    for half in range(2):
+        o = 3 * half
+        # world -> heading: x' = c x + s y, y' = -s x + c y, z' = z
+        ex, ey = e[o], e[o + 1]
+        e[o], e[o + 1] = c * ex + s * ey, -s * ex + c * ey
+        tx, ty = vt_world[o], vt_world[o + 1]
+        vt_out[o], vt_out[o + 1], vt_out[o + 2] = c * tx + s * ty, -s * tx + c * ty, vt_world[o + 2]
+        for k in range(3):
+            r = o + k
+            jv = 0.0
+            for j in range(nv):
+                if k == 0:
+                    x = c * Jf[o, j] + s * Jf[o + 1, j]
+                elif k == 1:
+                    x = -s * Jf[o, j] + c * Jf[o + 1, j]
+                else:
+                    x = Jf[o + 2, j]
+                J[m + r, j] = x
+                jv += x * v[j]
+            if k == 0:
+                d = c * drift[o] + s * drift[o + 1]
+            elif k == 1:
+                d = -s * drift[o] + c * drift[o + 1]
+            else:
+                d = drift[o + 2]
+            ref[m + r] = aff[r] + kp[r] * e[r] + kd[r] * (vt_out[r] - jv) - d
+
+
+@njit
+def posture_reference(
+    e: np.ndarray,
+    v: np.ndarray,
+    nb: int,
+    kp: np.ndarray,
+    kd: np.ndarray,
+    vt: np.ndarray,
+    aff: np.ndarray,
+    J: np.ndarray,
+    ref: np.ndarray,
+    m: int,
+) -> None:
+    """Write the posture task's rows (the joint dofs' selection) into ``J``, ``ref``."""
+    n = e.shape[0]
+    for i in range(n):
+        row = J[m + i]
+        row[:] = 0.0
+        row[nb + i] = 1.0
+        ref[m + i] = aff[i] + kp[i] * e[i] + kd[i] * (vt[i] - v[nb + i])
+
+
+@njit
+def generic_reference(
+    Jt: np.ndarray,
+    e: np.ndarray,
+    drift: np.ndarray,
+    v: np.ndarray,
+    kp: np.ndarray,
+    kd: np.ndarray,
+    vt: np.ndarray,
+    aff: np.ndarray,
+    J: np.ndarray,
+    ref: np.ndarray,
+    m: int,
+) -> None:
+    """Any task's ``(J, ref)`` from its Jacobian, error and drift into ``J[m:]``, ``ref[m:]``."""
+    nv = v.shape[0]
+    for i in range(Jt.shape[0]):
+        jv = 0.0
+        for j in range(nv):
+            x = Jt[i, j]
+            J[m + i, j] = x
+            jv += x * v[j]
+        ref[m + i] = aff[i] + kp[i] * e[i] + kd[i] * (vt[i] - jv) - drift[i]
+
+
+@njit
+def objective(
+    J: np.ndarray, ref: np.ndarray, w: np.ndarray, reg: float, H: np.ndarray, g: np.ndarray
+) -> None:
+    """``H[:nv, :nv] = J^T W J + reg I`` and ``g[:nv] = -J^T W ref``, skipping zeros.
+
+    Task rows are sparse (a frame row touches the base and one chain, a posture row one
+    dof), so each row adds the outer product of its non-zero entries only.
+    """
+    m, nv = J.shape
+    for i in range(nv):
+        g[i] = 0.0
+        for j in range(nv):
+            H[i, j] = 0.0
+    idx = np.empty(nv, dtype=np.int64)
+    for r in range(m):
+        wr = w[r]
+        if wr == 0.0:
+            continue
+        k = 0
+        for j in range(nv):
+            if J[r, j] != 0.0:
+                idx[k] = j
+                k += 1
+        wref = wr * ref[r]
+        for a in range(k):
+            ia = idx[a]
+            wa = wr * J[r, ia]
+            g[ia] -= J[r, ia] * wref
+            for b in range(a, k):
+                H[ia, idx[b]] += wa * J[r, idx[b]]
+    for i in range(nv):
+        H[i, i] += reg
+        for j in range(i + 1, nv):
+            H[j, i] = H[i, j]
+
+
+@njit
+def contact_rows(
+    Jf: np.ndarray,
+    drift: np.ndarray,
+    v: np.ndarray,
+    kd: float,
+    A: np.ndarray,
+    b: np.ndarray,
+    r: int,
+) -> None:
+    """Write a point contact's ``J_c a = -drift - kd J_c v`` into ``A``, ``b`` rows ``r..``."""
+    nv = v.shape[0]
+    for i in range(3):
+        jv = 0.0
+        for j in range(nv):
+            x = Jf[i, j]
+            A[r + i, j] = x
+            jv += x * v[j]
+        b[r + i] = -drift[i] - kd * jv
+
+
+@njit
+def dynamics_rows(
+    M: np.ndarray,
+    nle: np.ndarray,
+    nb: int,
+    nc3: int,
+    act: np.ndarray,
+    tau_max: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    C: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    r_tau: int,
+    n_tau: int,
+) -> None:
+    """Floating-base rows and torque-limit rows from ``M``, ``nle`` and ``J_c``.
+
+    ``J_c`` is read from ``A[nb:nb + nc3, :nv]`` (the contact rows); the base rows are
+    ``[M_b, -J_cb^T] x = -h_b`` and the torque rows ``-tau_max <= [M_a, -J_ca^T] x + h_a
+    <= tau_max`` (``C[r_tau:r_tau + n_tau]``, none when ``n_tau`` is 0).
+    """
+    nv = M.shape[0]
+    for i in range(nb):
+        for j in range(nv):
+            A[i, j] = M[i, j]
+        for k in range(nc3):
+            A[i, nv + k] = -A[nb + k, i]
+        b[i] = -nle[i]
+    for t in range(n_tau):
+        a = act[t]
+        row = r_tau + t
+        for j in range(nv):
+            C[row, j] = M[a, j]
+        for k in range(nc3):
+            C[row, nv + k] = -A[nb + k, a]
+        lo[row] = -tau_max[a] - nle[a]
+        hi[row] = tau_max[a] - nle[a]
+
+
+@njit
+def joint_limit_bounds(
+    v: np.ndarray,
+    q: np.ndarray,
+    vmax: np.ndarray,
+    q_lo: np.ndarray,
+    q_hi: np.ndarray,
+    iv: np.ndarray,
+    iq: np.ndarray,
+    h: float,
+    dt: float,
+    lb: np.ndarray,
+    ub: np.ndarray,
+) -> None:
+    """Acceleration bounds from velocity and position limits into ``lb``/``ub`` (nv,)."""
+    nv = v.shape[0]
+    for j in range(nv):
+        lb[j] = (-vmax[j] - v[j]) / dt
+        ub[j] = (vmax[j] - v[j]) / dt
+    h2 = h * h
+    for k in range(iv.shape[0]):
+        j = iv[k]
+        qj, vj = q[iq[k]], v[j]
+        lb[j] = max(2.0 * (q_lo[j] - qj - vj * h) / h2, lb[j])
+        ub[j] = min(2.0 * (q_hi[j] - qj - vj * h) / h2, ub[j])
+    for j in range(nv):
+        if lb[j] > ub[j]:
+            mid = 0.5 * (lb[j] + ub[j])
+            lb[j] = mid
+            ub[j] = mid
+
+
+@njit
+def base_bound_rows(
+    R: np.ndarray,
+    z: float,
+    Jf: np.ndarray,
+    drift: np.ndarray,
+    P: np.ndarray,
+    Jw: np.ndarray,
+    masks: np.ndarray,
+    dz: np.ndarray,
+    v: np.ndarray,
+    h: float,
+    lo_b: np.ndarray,
+    hi_b: np.ndarray,
+    C: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    r0: int,
+) -> None:
+    """:class:`BaseBounds`' rows (height, pitch, height frames) into ``C[r0:, :nv]``.
+
+    ``P`` (k x 3) are the height frames' positions, ``dz`` their z drifts, ``Jw`` the
+    joint Jacobians (6 x nv) and ``masks`` (k x nv) their supports.
+    """
+    nv = v.shape[0]
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    k = 2 + P.shape[0]
+    h2 = h * h
+    for i in range(k):
+        row = r0 + i
+        if i == 0:
+            for j in range(nv):
+                C[row, j] = Jf[2, j]
+            d = drift[2]
+            value = z
+        elif i == 1:
+            for j in range(nv):
+                C[row, j] = -s * Jf[3, j] + c * Jf[4, j]
+            d = -s * drift[3] + c * drift[4]
+            h0 = c * R[0, 0] + s * R[1, 0]
+            h1 = -s * R[0, 0] + c * R[1, 0]
+            value = math.atan2(-R[2, 0], math.sqrt(h0 * h0 + h1 * h1))
+        else:
+            f = i - 2
+            px, py = P[f, 0], P[f, 1]
+            for j in range(nv):
+                C[row, j] = masks[f, j] * (Jw[2, j] + py * Jw[3, j] - px * Jw[4, j])
+            d = dz[f]
+            value = P[f, 2]
+        vel = 0.0
+        for j in range(nv):
+            vel += C[row, j] * v[j]
+        a = 2.0 * (lo_b[i] - value - vel * h) / h2 - d
+        bb = 2.0 * (hi_b[i] - value - vel * h) / h2 - d
+        if a > bb:  # bounds set crossed: keep the row feasible
+            a, bb = bb, a
+        lo[row] = a
+        hi[row] = bb
+
+
+@njit
+def support_rows(
+    pts: np.ndarray,
+    com: np.ndarray,
+    com_v: np.ndarray,
+    drift: np.ndarray,
+    Jcom: np.ndarray,
+    margin: float,
+    h: float,
+    C: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    r0: int,
+) -> None:
+    """:class:`SupportPolygon`'s rows (one per foot, unused rows free) into ``C[r0:]``.
+
+    The convex hull of the (k, 2) foot points by the monotone chain (counter-clockwise),
+    then per edge ``n . (c + c_dot h + c_ddot h^2 / 2) <= b - margin`` with the
+    move-back floor of a state already outside.
+    """
+    k = pts.shape[0]
+    nv = Jcom.shape[1]
+    # lexicographic sort (x, then y) by insertion on the few points
+    srt = np.empty((k, 2))
+    for i in range(k):
+        srt[i, 0], srt[i, 1] = pts[i, 0], pts[i, 1]
+    for i in range(1, k):
+        j = i
+        while j > 0 and (
+            srt[j - 1, 0] > srt[j, 0] or (srt[j - 1, 0] == srt[j, 0] and srt[j - 1, 1] > srt[j, 1])
+        ):
+            tx, ty = srt[j - 1, 0], srt[j - 1, 1]
+            srt[j - 1, 0], srt[j - 1, 1] = srt[j, 0], srt[j, 1]
+            srt[j, 0], srt[j, 1] = tx, ty
+            j -= 1
+    hull = np.empty((2 * k, 2))
+    n_h = 0
+    for i in range(k):  # lower chain
+        while (
+            n_h >= 2
+            and (
+                (hull[n_h - 1, 0] - hull[n_h - 2, 0]) * (srt[i, 1] - hull[n_h - 2, 1])
+                - (hull[n_h - 1, 1] - hull[n_h - 2, 1]) * (srt[i, 0] - hull[n_h - 2, 0])
+            )
+            <= 0.0
+        ):
+            n_h -= 1
+        hull[n_h, 0], hull[n_h, 1] = srt[i, 0], srt[i, 1]
+        n_h += 1
+    base = n_h
+    for i in range(k - 2, -1, -1):  # upper chain
+        while (
+            n_h > base
+            and (
+                (hull[n_h - 1, 0] - hull[n_h - 2, 0]) * (srt[i, 1] - hull[n_h - 2, 1])
+                - (hull[n_h - 1, 1] - hull[n_h - 2, 1]) * (srt[i, 0] - hull[n_h - 2, 0])
+            )
+            <= 0.0
+        ):
+            n_h -= 1
+        hull[n_h, 0], hull[n_h, 1] = srt[i, 0], srt[i, 1]
+        n_h += 1
+    n_h -= 1  # the last point repeats the first
+    h2 = h * h
+    for e in range(k):
+        row = r0 + e
+        lo[row] = -np.inf
+        if e >= n_h:
+            for j in range(nv):
+                C[row, j] = 0.0
+            hi[row] = np.inf
+            continue
+        nxt = e + 1 if e + 1 < n_h else 0
+        ex, ey = hull[nxt, 0] - hull[e, 0], hull[nxt, 1] - hull[e, 1]
+        nn = math.sqrt(ex * ex + ey * ey)
+        nx, ny = ey / nn, -ex / nn
+        b = nx * hull[e, 0] + ny * hull[e, 1] - margin
+        for j in range(nv):
+            C[row, j] = nx * Jcom[0, j] + ny * Jcom[1, j]
+        nd = nx * drift[0] + ny * drift[1]
+        ncd = nx * com_v[0] + ny * com_v[1]
+        val = 2.0 * (b - (nx * (com[0] + com_v[0] * h) + ny * (com[1] + com_v[1] * h))) / h2 - nd
+        hi[row] = max(val, -nd - 2.0 * ncd / h)
+
+
+@njit
+def violation(
+    A: np.ndarray,
+    b: np.ndarray,
+    C: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    x: np.ndarray,
+) -> float:
+    """Return the largest constraint violation of ``x`` (0 when feasible)."""
+    n = x.shape[0]
+    worst = 0.0
+    for i in range(A.shape[0]):
+        r = -b[i]
+        for j in range(n):
+            r += A[i, j] * x[j]
+        worst = max(worst, abs(r))
+    for i in range(C.shape[0]):
+        r = 0.0
+        for j in range(n):
+            r += C[i, j] * x[j]
+        worst = max(worst, lo[i] - r, r - hi[i])
+    for j in range(n):
+        worst = max(worst, lb[j] - x[j], x[j] - ub[j])
+    return worst
+
+
+@njit
+def daqp_stack(
+    A: np.ndarray,
+    b: np.ndarray,
+    C: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    big: float,
+    S: np.ndarray,
+    upper: np.ndarray,
+    lower: np.ndarray,
+) -> None:
+    """DAQP's stacked form ``lower <= [I; A; C] x <= upper`` (bounds clipped to ``big``)."""
+    n = lb.shape[0]
+    k = A.shape[0]
+    for i in range(k):
+        for j in range(n):
+            S[i, j] = A[i, j]
+        upper[n + i] = min(b[i], big)
+        lower[n + i] = max(b[i], -big)
+    for i in range(C.shape[0]):
+        for j in range(n):
+            S[k + i, j] = C[i, j]
+        upper[n + k + i] = min(hi[i], big)
+        lower[n + k + i] = max(lo[i], -big)
+    for j in range(n):
+        upper[j] = min(ub[j], big)
+        lower[j] = max(lb[j], -big)
+
+
+@njit
+def id_torques(
+    M: np.ndarray,
+    nle: np.ndarray,
+    Jc: np.ndarray,
+    x: np.ndarray,
+    act: np.ndarray,
+    tau: np.ndarray,
+) -> None:
+    """``tau = M_a a + h_a - J_ca^T f`` (``x = [a, f]``, ``Jc`` the stacked contact rows)."""
+    nv = M.shape[0]
+    nf = Jc.shape[0]
+    for t in range(act.shape[0]):
+        i = act[t]
+        s = nle[i]
+        for j in range(nv):
+            s += M[i, j] * x[j]
+        for k in range(nf):
+            s -= Jc[k, i] * x[nv + k]
+        tau[t] = s
+
+
+@njit
+def arm_friction(
+    Jf: np.ndarray,
+    cols: np.ndarray,
+    vt: np.ndarray,
+    friction: np.ndarray,
+    damping: float,
+    out: np.ndarray,
+    out_idx: np.ndarray,
+) -> None:
+    """``out[out_idx] = friction * tanh(v_ref / 0.02)``, ``v_ref = J^T (J J^T + d I)^-1 v*``.
+
+    ``J`` = the columns ``cols`` of the 6-row Jacobian ``Jf``; the 6 x 6 system is solved
+    by Cholesky (it is symmetric positive definite for ``d > 0``).
+    """
+    n = cols.shape[0]
+    G = np.empty((6, 6))
+    for i in range(6):
+        for j in range(i, 6):
+            s = 0.0
+            for k in range(n):
+                s += Jf[i, cols[k]] * Jf[j, cols[k]]
+            G[i, j] = s
+            G[j, i] = s
+        G[i, i] += damping
+    L = np.zeros((6, 6))
+    for i in range(6):
+        for j in range(i + 1):
+            s = G[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            if i == j:
+                L[i, i] = math.sqrt(s)
+            else:
+                L[i, j] = s / L[j, j]
+    y = np.empty(6)
+    for i in range(6):
+        s = vt[i]
+        for k in range(i):
+            s -= L[i, k] * y[k]
+        y[i] = s / L[i, i]
+    for i in range(5, -1, -1):
+        s = y[i]
+        for k in range(i + 1, 6):
+            s -= L[k, i] * y[k]
+        y[i] = s / L[i, i]
+    for k in range(n):
+        c = cols[k]
+        s = 0.0
+        for i in range(6):
+            s += Jf[i, c] * y[i]
+        out[out_idx[k]] = friction[k] * math.tanh(s / 0.02)
