@@ -651,3 +651,91 @@ def arm_friction(
         for i in range(6):
             s += Jf[i, c] * y[i]
         out[out_idx[k]] = friction[k] * math.tanh(s / 0.02)
+
+
+@njit
+def ee_track(
+    goal_p: np.ndarray,
+    goal_R: np.ndarray,
+    ref_p: np.ndarray,
+    ref_R: np.ndarray,
+    frame: np.ndarray,
+    dt: float,
+    max_p: float,
+    max_r: float,
+    v_x: float,
+    wz: float,
+    out: np.ndarray,
+) -> None:
+    """Step the EE reference toward the goal under rate limits, in the command frame.
+
+    ``frame`` = (x, y, yaw, ground) is the command frame. ``out`` (30,) receives the new
+    reference in the command frame (position 0:3, rotation 3:12 row-major), in the world
+    (12:15, 15:24) and its world velocity (24:30: linear, angular), which adds the
+    frame's commanded twist (forward ``v_x``, yaw rate ``wz``) to the reference's own.
+    """
+    step_p = np.empty(3)
+    dist2 = 0.0
+    for i in range(3):
+        step_p[i] = goal_p[i] - ref_p[i]
+        dist2 += step_p[i] * step_p[i]
+    dist = math.sqrt(dist2)
+    if dist > max_p:
+        for i in range(3):
+            step_p[i] *= max_p / dist
+    M = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            M[i, j] = (
+                goal_R[i, 0] * ref_R[j, 0] + goal_R[i, 1] * ref_R[j, 1] + goal_R[i, 2] * ref_R[j, 2]
+            )
+    step_r = np.empty(3)
+    log3(M, step_r, 0)
+    ang = math.sqrt(step_r[0] ** 2 + step_r[1] ** 2 + step_r[2] ** 2)
+    if ang > max_r:
+        for i in range(3):
+            step_r[i] *= max_r / ang
+    E = np.empty((3, 3))
+    exp3(step_r, E)
+    c, s = math.cos(frame[2]), math.sin(frame[2])
+    for i in range(3):
+        out[i] = ref_p[i] + step_p[i]
+        for j in range(3):
+            out[3 + 3 * i + j] = (
+                E[i, 0] * ref_R[0, j] + E[i, 1] * ref_R[1, j] + E[i, 2] * ref_R[2, j]
+            )
+    # world = Rz(yaw) * rel + (x, y, ground)
+    px, py, pz = out[0], out[1], out[2]
+    out[12] = c * px - s * py + frame[0]
+    out[13] = s * px + c * py + frame[1]
+    out[14] = pz + frame[3]
+    for j in range(3):
+        a, b = out[3 + j], out[6 + j]
+        out[15 + j] = c * a - s * b
+        out[18 + j] = s * a + c * b
+        out[21 + j] = out[9 + j]
+    lx, ly = out[12] - frame[0], out[13] - frame[1]
+    sx, sy = step_p[0] / dt, step_p[1] / dt
+    out[24] = c * sx - s * sy + c * v_x - wz * ly
+    out[25] = s * sx + c * sy + s * v_x + wz * lx
+    out[26] = step_p[2] / dt
+    rx, ry = step_r[0] / dt, step_r[1] / dt
+    out[27] = c * rx - s * ry
+    out[28] = s * rx + c * ry
+    out[29] = step_r[2] / dt + wz
+
+
+@njit
+def finish_torques(
+    tau: np.ndarray,
+    damping: np.ndarray,
+    v: np.ndarray,
+    act: np.ndarray,
+    ff: np.ndarray,
+    tau_max: np.ndarray,
+) -> None:
+    """``tau += damping v + ff`` on the actuated dofs, clipped to ``+-tau_max``, in place."""
+    for t in range(act.shape[0]):
+        i = act[t]
+        x = tau[t] + damping[i] * v[i] + ff[t]
+        tau[t] = min(max(x, -tau_max[i]), tau_max[i])

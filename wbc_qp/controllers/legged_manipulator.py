@@ -228,6 +228,11 @@ class LeggedManipulatorController:
             [int(np.flatnonzero(robot.actuated_v == i)[0]) for i in self._arm_v], dtype=int
         )
         self._arm_friction = robot.model.friction[self._arm_v].copy()
+        self._ee_buf = np.zeros(30)
+        self._frame_buf = np.zeros(4)
+        self._grip_q = [
+            robot.model.joints[robot.model.getJointId(name)].idx_q for name in cfg.gripper_joints
+        ]
         self._idle_time = 0.0
         self._foot_ids = [robot.frame_id(f) for f in cfg.feet.values()]
         # EE target in the heading frame of the base reference
@@ -401,6 +406,33 @@ class LeggedManipulatorController:
         reference's world velocity adds the frame's commanded twist.
         """
         cfg, ref = self.cfg, self.ee_ref_rel
+        if _compiled.ENABLED:
+            buf = self._ee_buf
+            frame = self._frame_buf
+            frame[0], frame[1], frame[2], frame[3] = (
+                self.cmd_xy[0],
+                self.cmd_xy[1],
+                self.cmd_yaw,
+                self.ground,
+            )
+            _kernels.ee_track(
+                goal_rel.translation,
+                goal_rel.rotation,
+                ref.translation,
+                ref.rotation,
+                frame,
+                cfg.dt,
+                cfg.ee_max_speed * cfg.dt,
+                cfg.ee_max_angular_speed * cfg.dt,
+                self.v_x,
+                self.yaw_rate,
+                buf,
+            )
+            self.ee_ref_rel = pin.SE3(buf[3:12].reshape(3, 3), buf[0:3])
+            self.ee_ref = pin.SE3(buf[15:24].reshape(3, 3), buf[12:15])
+            self.ee.target = self.ee_ref.copy()
+            self.ee.target_velocity = buf[24:30].copy()
+            return
         dp = goal_rel.translation - ref.translation
         dist = math.sqrt(float(dp @ dp))
         max_p = cfg.ee_max_speed * cfg.dt
@@ -531,8 +563,8 @@ class LeggedManipulatorController:
         if cfg.gripper_joints:
             grip = cfg.gripper_closed if self.gripper_closed else cfg.gripper_open
             qt = self.posture.target
-            for name, val in zip(cfg.gripper_joints, grip, strict=True):
-                qt[robot.model.joints[robot.model.getJointId(name)].idx_q] = val
+            for i_q, val in zip(self._grip_q, grip, strict=True):
+                qt[i_q] = val
         self.support.set_stance(robot, [cfg.feet[leg] for leg in stance])
         problem = self.qp.build(stance, copy=False)
         sol = self.solver.solve(problem)
@@ -549,9 +581,15 @@ class LeggedManipulatorController:
             )
         tau = self.qp.recover(sol.x).tau
         idx = robot.actuated_v
-        tau = tau + robot.model.damping[idx] * v[idx]  # simulated viscous joint damping
-        tau = tau + self._arm_friction_feedforward()
-        tau = np.clip(tau, -robot.tau_max[idx], robot.tau_max[idx])
+        if _compiled.ENABLED:
+            # + simulated viscous joint damping + arm friction feed-forward, clipped
+            _kernels.finish_torques(
+                tau, robot.model.damping, v, idx, self._arm_friction_feedforward(), robot.tau_max
+            )
+        else:
+            tau = tau + robot.model.damping[idx] * v[idx]  # simulated viscous joint damping
+            tau = tau + self._arm_friction_feedforward()
+            tau = np.clip(tau, -robot.tau_max[idx], robot.tau_max[idx])
         return ControlOutput(
             tau, "ok", stance, ee_world, projected, sol.cold_retry or relaxed > 0, relaxed
         )

@@ -39,6 +39,14 @@ def non_negative(name: str, value: Any) -> float:
 
 def vector(name: str, value: Any, sizes: tuple[int, ...]) -> np.ndarray:
     """Return ``value`` as a finite float vector whose length is one of ``sizes``."""
+    if (
+        type(value) is np.ndarray
+        and value.dtype == np.float64
+        and value.ndim == 1
+        and value.shape[0] in sizes
+        and all(map(math.isfinite, value.tolist()))
+    ):  # the common case, checked without numpy's per-call overhead
+        return value.copy()
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:

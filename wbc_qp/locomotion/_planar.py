@@ -30,6 +30,14 @@ def integrate_twist(
     Returns:
         The displacement of the base origin in world coordinates in [m], (2,).
     """
+    dx, dy = integrate_twist_xy(yaw, float(velocity[0]), float(velocity[1]), yaw_rate, duration)
+    return np.array((dx, dy))
+
+
+def integrate_twist_xy(
+    yaw: float, v_x: float, v_y: float, yaw_rate: float, duration: float
+) -> tuple[float, float]:
+    """:func:`integrate_twist` on scalars: the displacement ``(dx, dy)`` in [m]."""
     angle = yaw_rate * duration
     if abs(angle) < 1e-6:  # series of sin(x)/x and (1 - cos(x))/x, error below 1e-25
         along = duration * (1.0 - angle * angle / 6.0)
@@ -37,5 +45,6 @@ def integrate_twist(
     else:
         along = math.sin(angle) / yaw_rate
         across = (1.0 - math.cos(angle)) / yaw_rate
-    vx, vy = velocity
-    return rotation(yaw) @ np.array([along * vx - across * vy, across * vx + along * vy])
+    bx, by = along * v_x - across * v_y, across * v_x + along * v_y
+    c, s = math.cos(yaw), math.sin(yaw)
+    return c * bx - s * by, s * bx + c * by

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 
 from wbc_qp.locomotion import _checks
-from wbc_qp.locomotion._planar import integrate_twist, rotation, wrap_angle
+from wbc_qp.locomotion._planar import integrate_twist_xy, wrap_angle
 
 
 class BaseTarget(NamedTuple):
@@ -104,12 +104,15 @@ class BaseReference:
         Raises:
             ConfigurationError: naming the field, if one is not finite.
         """
-        values = {"v_x": v_x, "v_y": v_y, "yaw_rate": yaw_rate}
-        clipped = {}
-        for field, value in values.items():
-            low, high = self._ranges[field]
-            clipped[field] = min(high, max(low, _checks.finite(field, value)))
-        return clipped["v_x"], clipped["v_y"], clipped["yaw_rate"]
+        r = self._ranges
+        vx = _checks.finite("v_x", v_x)
+        vy = _checks.finite("v_y", v_y)
+        wz = _checks.finite("yaw_rate", yaw_rate)
+        return (
+            min(r["v_x"][1], max(r["v_x"][0], vx)),
+            min(r["v_y"][1], max(r["v_y"][0], vy)),
+            min(r["yaw_rate"][1], max(r["yaw_rate"][0], wz)),
+        )
 
     def update(
         self,
@@ -142,16 +145,22 @@ class BaseReference:
         if self._target is None:
             self.reset(measured, measured_yaw)
         previous: BaseTarget = self._target  # type: ignore[assignment]
-        body_velocity = np.array([vx, vy])
-        position = previous.position + integrate_twist(previous.yaw, body_velocity, wz, dt)
+        # scalar arithmetic: a tick's few numbers cost more as numpy arrays
+        mx, my = float(measured[0]), float(measured[1])
+        dx, dy = integrate_twist_xy(previous.yaw, vx, vy, wz, dt)
+        x, y = float(previous.position[0]) + dx, float(previous.position[1]) + dy
         yaw = previous.yaw + wz * dt
-        error = position - measured
-        distance = math.hypot(float(error[0]), float(error[1]))
+        ex, ey = x - mx, y - my
+        distance = math.hypot(ex, ey)
         if distance > self._max_position_error:
-            position = measured + error * (self._max_position_error / distance)
+            k = self._max_position_error / distance
+            x, y = mx + ex * k, my + ey * k
         if self._max_yaw_error is not None:
             yaw_error = wrap_angle(yaw - measured_yaw)
             if abs(yaw_error) > self._max_yaw_error:
                 yaw -= yaw_error - math.copysign(self._max_yaw_error, yaw_error)
-        self._target = BaseTarget(position, yaw, rotation(yaw) @ body_velocity, wz)
+        c, s = math.cos(yaw), math.sin(yaw)
+        self._target = BaseTarget(
+            np.array((x, y)), yaw, np.array((c * vx - s * vy, s * vx + c * vy)), wz
+        )
         return self._target
