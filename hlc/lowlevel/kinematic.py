@@ -54,6 +54,7 @@ from hlc.lowlevel.base import LowLevel, LowLevelCommand, LowLevelStatus
 from hlc.lowlevel.command_frame import CommandFrame, rx, ry, rz, ypr
 from hlc.lowlevel.contact_free import ContactFreeCheck
 from hlc.lowlevel.kinematic_config import KinematicConfig
+from hlc.lowlevel.kinematic_ik import KinematicIK
 from hlc.lowlevel.lone_joint import LoneJoint
 from hlc.lowlevel.registry import register
 from robots.b1z1 import constants as c
@@ -62,38 +63,12 @@ from robots.b1z1.kinematic import (
     SERVO_JOINTS,
     build_kinematic_scene,
 )
-from robots.b1z1.model import Scene, load_pinocchio, stand_configuration
-from wbc_qp import (
-    BaseTask,
-    DifferentialIKQP,
-    FramePositionTask,
-    FrameTask,
-    PointContact,
-    PostureTask,
-    ProxQPSolver,
-    QPProblem,
-    RobotModel,
-)
+from robots.b1z1.model import Scene
 
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #: Gripper joint speed in [rad/s] below which it counts as settled (physics may be
 #: skipped and the joint is held): its servo then creeps the last ~0.015 rad to the target
 #: with a ~0.3 s time constant (joint friction loss 1 N m against kp 20 N m/rad).
 GRIPPER_REST_SPEED = 0.05
-
-
-class _KinematicsModel(RobotModel):
-    """RobotModel whose update computes kinematics and Jacobians only (no dynamics)."""
-
-    def update(self, q: np.ndarray, v: np.ndarray) -> None:
-        """Compute frame placements and Jacobians at ``q`` (``v`` is stored)."""
-        self.q, self.v = q, v
-        m, d = self.model, self.data
-        pin.computeJointJacobians(m, d, q)  # also the forward kinematics (oMi)
-        pin.updateFramePlacements(m, d)
-        self.tick += 1
-        self._jac.clear()
-        self._drift.clear()
 
 
 class _LastPointHeight:
@@ -131,62 +106,12 @@ class KinematicLowLevel(LowLevel):
         self.cfg = cfg
         self.physics_dt = cfg.physics_dt
         self._k = round(cfg.ik_dt / cfg.physics_dt)
-        gain = cfg.ik_correction / cfg.ik_dt
-        pin_model = load_pinocchio()
-        robot = _KinematicsModel(pin_model, actuated_joints=c.ACTUATED_JOINTS)
-        self.robot = robot
-        self.q_stand = stand_configuration(pin_model)
-        robot.update(self.q_stand, np.zeros(robot.nv))
-        self.ee = FrameTask(
-            robot, c.GRIPPER_STATOR_FRAME, cfg.ee_weight[:3], cfg.ee_weight[3:], ik_gain=gain
-        )
-        self.base = BaseTask(robot, c.BASE_FRAME, cfg.base_weight, ik_gain=gain)
-        self.feet = [FramePositionTask(robot, f, 0.0, ik_gain=gain) for f in c.FOOT_FRAMES]
-        w = np.full(robot.nv - 6, cfg.posture_weight)
-        self._grip_v = pin_model.joints[pin_model.getJointId(c.GRIPPER_JOINT)].idx_v
+        self.ik = KinematicIK(cfg)
+        pin_model = self.ik.robot.model
+        self.q_stand = self.ik.q_stand
         self._grip_q = pin_model.joints[pin_model.getJointId(c.GRIPPER_JOINT)].idx_q
-        w[self._grip_v - 6] = 100.0
-        self.posture = PostureTask(robot, w, ik_gain=cfg.posture_gain)
-        self.posture.set_target(self.q_stand)
-        contacts = []
-        for f in c.FOOT_FRAMES:
-            contact = PointContact(robot, f)
-            contacts.append(contact)
-        self._tasks_stand = [self.ee, self.base, self.posture]
-        self._tasks_walk = [*self._tasks_stand, *self.feet]
-        self.ik = DifferentialIKQP(robot, list(self._tasks_stand), contacts, dt=cfg.ik_dt)
-        # what _ik_problem needs of the generic build: contact names, limits
-        if [ct.frame_id for ct in contacts] != [f.frame_id for f in self.feet]:
-            raise AssertionError("the stance contacts must be the feet tasks' frames")
-        self._contact_names = tuple(self.ik.contacts)
-        self._vmax = robot.v_max.copy()
-        self._vmax[: robot.n_base] = np.inf
-        limited = np.isfinite(robot.q_lower) & np.isfinite(robot.q_upper)
-        scalar = np.zeros(robot.nv, bool)
-        scalar[robot._scalar_v] = True
-        self._limit_v = np.flatnonzero(limited & scalar)
-        q_of_v = np.zeros(robot.nv, int)
-        q_of_v[robot._scalar_v] = robot._scalar_q
-        self._limit_q = q_of_v[self._limit_v]
-        self._limit_lo = robot.q_lower[self._limit_v]
-        self._limit_hi = robot.q_upper[self._limit_v]
-        self._limit_vlo = -self._vmax[self._limit_v]
-        self._limit_vhi = self._vmax[self._limit_v]
-        self._row_bufs: dict[tuple[bool, ...], tuple[np.ndarray, ...]] = {}
-        self._no_ineq = (np.zeros((0, robot.nv)), np.zeros(0))
-        self._kkt: dict[int, np.ndarray] = {}
-        self.solver = ProxQPSolver()
-        # Stand footprint: feet relative to the base, heading frame (x, y).
-        base0 = robot.frame_placement(robot.frame_id(c.BASE_FRAME)).translation
-        self._footprint = np.array(
-            [
-                robot.frame_placement(robot.frame_id(f)).translation[:2] - base0[:2]
-                for f in c.FOOT_FRAMES
-            ]
-        )
-        shoulder = robot.frame_placement(robot.frame_id("link01")).translation.copy()
-        shoulder[2] -= base0[2] - cfg.base_height
-        self.frame = CommandFrame(shoulder - np.r_[base0[:2], 0.0])
+        self._footprint = self.ik.footprint
+        self.frame = CommandFrame(self.ik.shoulder)
         self._arm_q = [pin_model.joints[pin_model.getJointId(j)].idx_q for j in c.ARM_JOINTS]
         self._limb_q = np.array(
             [pin_model.joints[pin_model.getJointId(j)].idx_q for j in SERVO_JOINTS[6:]]
@@ -199,12 +124,6 @@ class KinematicLowLevel(LowLevel):
         self._height_at = None
         self._ground_key = None
         self._feet_z = np.zeros(len(c.FOOT_FRAMES))
-        self._v0 = np.zeros(robot.nv)
-        self._v_world = np.zeros(6)
-        self._eye3 = np.eye(3)
-        self._no_contacts: tuple[str, ...] = ()
-        self._walking = False
-        self._held = (np.zeros(0, bool), np.zeros(0, bool))
         self._ahead: dict[tuple[float, float, float], np.ndarray] = {}
 
     # ------------------------------------------------------------------ scene
@@ -275,10 +194,7 @@ class KinematicLowLevel(LowLevel):
     def set_mode(self, non_full_body: bool) -> None:
         """Lock (True) or free base height and pitch."""
         self.non_full_body = bool(non_full_body)
-        w = np.array(self.cfg.base_weight, dtype=float)
-        if self.non_full_body:
-            w[2] = w[4] = self.cfg.locked_weight
-        self.base.set_weight(w)
+        self.ik.set_mode(self.non_full_body)
 
     # ------------------------------------------------------------------ contract
     def reset(
@@ -299,11 +215,10 @@ class KinematicLowLevel(LowLevel):
         for idx, val in zip(self._arm_q, self.cfg.arm_ready, strict=True):
             q[idx] = val
         self.q = q
-        self.posture.set_target(q)
-        robot = self.robot
-        robot.update(q, np.zeros(robot.nv))
-        self.frame.reset(x, y, yaw, ground, robot.frame_placement(self.ee.frame_id))
-        self.ee.set_target(self.frame.ee_target())
+        ik = self.ik
+        ik.reset(q)
+        self.frame.reset(x, y, yaw, ground, ik.robot.frame_placement(ik.ee.frame_id))
+        ik.ee.set_target(self.frame.ee_target())
         self._servo_q[3] = yaw
         self._servo_targets(q, self._servo_q)
         m = self._model
@@ -315,13 +230,8 @@ class KinematicLowLevel(LowLevel):
         data.act[self._grip_actadr] = c.GRIPPER_OPEN
         data.ctrl[:] = 0.0
         data.ctrl[self._grip_act] = -GRIPPER_SPEED
-        self._walking = False
-        for task in self.feet:
-            task.set_weight(0.0)
-        self.ik.tasks = self._tasks_stand
         self._ground_key = None
         self._ik_failures = 0
-        self._held = (np.zeros(0, bool), np.zeros(0, bool))  # the bounded solve's active set
         mujoco.mj_forward(m, data)
 
     def _resync(self, data: mujoco.MjData, expected: np.ndarray) -> bool:
@@ -359,221 +269,6 @@ class KinematicLowLevel(LowLevel):
         expected[:] = measured
         return True
 
-    def _ik_problem(self, heading_t: np.ndarray) -> QPProblem:
-        """Return ``self.ik.build(...)`` of the current tasks, in fewer numpy calls.
-
-        The same rows, order and arithmetic as :meth:`wbc_qp.DifferentialIKQP.build` over
-        this backend's tasks (EE pose, base, posture, walking feet; the stance contacts
-        while standing), so the same numbers (``tests/hlc/test_lowlevel.py`` compares
-        them), for about half the cost. ``heading_t`` is the transposed heading rotation
-        of the base (:class:`wbc_qp.BaseTask`'s frame) at the robot's state.
-        """
-        robot, ik = self.robot, self.ik
-        m, d, q = robot.model, robot.data, robot.q
-        walking = ik.tasks is self._tasks_walk
-        ee, base, posture = self.ee, self.base, self.posture
-        feet = self.feet if walking else ()
-        on = (ee.enabled, base.enabled, posture.enabled, *(f.enabled for f in feet))
-        J, ref, w, WJ = self._rows(on)  # the stacked rows, written in place
-        r = 0
-        if on[0]:
-            cur = d.oMf[ee.frame_id]
-            e = ref[r : r + 6]
-            e[:3] = ee.target.translation - cur.translation
-            e[3:] = pin.log3(ee.target.rotation @ cur.rotation.T)
-            J[r : r + 6] = pin.getFrameJacobian(m, d, ee.frame_id, _LWA)
-            e *= ee.ik_gain  # target_velocity + ik_gain * e, in place
-            e += ee.target_velocity
-            w[r : r + 6] = ee.weight
-            r += 6
-        if on[1]:
-            h = heading_t
-            cur = d.oMf[base.frame_id]
-            e = np.empty(6)
-            e[:3] = base.target.translation - cur.translation
-            e[3:] = pin.log3(base.target.rotation @ cur.rotation.T)
-            Jb = pin.getFrameJacobian(m, d, base.frame_id, _LWA)
-            np.matmul(h, Jb[:3], out=J[r : r + 3])
-            np.matmul(h, Jb[3:], out=J[r + 3 : r + 6])
-            er = ref[r : r + 6]
-            np.matmul(h, e[:3], out=er[:3])
-            np.matmul(h, e[3:], out=er[3:])
-            er *= base.ik_gain
-            er += base.target_velocity
-            w[r : r + 6] = base.weight
-            r += 6
-        if on[2]:  # its rows of J are the constant posture._J, written by _rows
-            nj = posture.dim
-            diff = pin.difference(m, q, posture.target)[robot.n_base :]
-            e = ref[r : r + nj]
-            np.multiply(diff, posture.ik_gain, out=e)
-            e += posture.target_velocity
-            w[r : r + nj] = posture.weight
-            r += nj
-        foot_jac = [pin.getFrameJacobian(m, d, f.frame_id, _LWA)[:3] for f in self.feet]
-        for i, (task, enabled) in enumerate(zip(feet, on[3:], strict=True)):
-            if enabled:
-                e = ref[r : r + 3]
-                np.subtract(task.target.translation, d.oMf[task.frame_id].translation, out=e)
-                J[r : r + 3] = foot_jac[i]
-                e *= task.ik_gain
-                e += task.target_velocity
-                w[r : r + 3] = task.weight
-                r += 3
-        nv = robot.nv
-        if r:
-            np.multiply(w[:, None], J, out=WJ)
-            H = J.T @ WJ
-            g = -WJ.T @ ref
-        else:
-            H, g = np.zeros((nv, nv)), np.zeros(nv)
-        H.ravel()[:: nv + 1] += ik.damping  # the diagonal (a view: H is contiguous)
-        names = self._no_contacts if walking else self._contact_names
-        A = np.zeros((0, nv)) if walking else np.concatenate(foot_jac)
-        # joint position bounds over one step (DifferentialIKQP's), velocity limits
-        qj = q[self._limit_q]
-        lo = np.minimum(ik.limit_gain * (self._limit_lo - qj) / ik.dt, 0.0)
-        hi = np.maximum(ik.limit_gain * (self._limit_hi - qj) / ik.dt, 0.0)
-        lb, ub = -self._vmax, self._vmax.copy()
-        lb[self._limit_v] = np.maximum(lo, self._limit_vlo)
-        ub[self._limit_v] = np.minimum(hi, self._limit_vhi)
-        no_c, no_b = self._no_ineq
-        b = np.zeros(3 * len(names))
-        return QPProblem(H, g, A, b, no_c, no_b, no_b, lb, ub, key=("ik",) + names)
-
-    def _rows(self, on: tuple[bool, ...]) -> tuple[np.ndarray, ...]:
-        """Return buffers ``(J, ref, w, WJ)`` of :meth:`_ik_problem`'s stacked task rows.
-
-        ``on`` says which of the tasks (EE, base, posture, walking feet) are enabled; one
-        set of buffers per combination, the posture's constant Jacobian rows filled in.
-        """
-        bufs = self._row_bufs.get(on)
-        if bufs is None:
-            dims = (6, 6, self.posture.dim, *(3 for _ in on[3:]))
-            n = sum(dim for dim, enabled in zip(dims, on, strict=True) if enabled)
-            nv = self.robot.nv
-            J = np.zeros((n, nv))
-            if on[2]:
-                r = 6 * on[0] + 6 * on[1]
-                J[r : r + self.posture.dim] = self.posture._J
-            bufs = self._row_bufs[on] = (J, np.zeros(n), np.zeros(n), np.zeros((n, nv)))
-        return bufs
-
-    def _solve(self, problem: QPProblem) -> np.ndarray | None:
-        """Solve the IK QP: the equality-constrained optimum if it is inside the bounds.
-
-        That optimum is one linear solve of the KKT system (~50 us against ~100 us
-        for a warm-started ProxQP); when it violates a joint position or velocity
-        bound (a third of the updates in training, mostly one to three arm joints), a
-        few active-set iterations (:meth:`_solve_bounded`) find the bounded optimum,
-        and ProxQP solves the problem only where they do not converge. Returns None when
-        ProxQP fails.
-        """
-        n, m = problem.n, problem.A.shape[0]
-        if problem.C.shape[0] == 0:
-            K = self._kkt.get(m)
-            if K is None:
-                K = self._kkt[m] = np.zeros((n + m, n + m))
-            K[:n, :n] = problem.H
-            K[:n, n:] = problem.A.T
-            K[n:, :n] = problem.A
-            rhs = np.concatenate((-problem.g, problem.b))
-            try:
-                x = np.linalg.solve(K, rhs)[:n]
-            except np.linalg.LinAlgError:
-                x = None
-            if x is not None:
-                low, high = x < problem.lb, x > problem.ub
-                if not (low.any() or high.any()):
-                    return x
-                x = self._solve_bounded(problem, low, high)
-                if x is not None:
-                    return x
-        sol = self.solver.solve(problem)
-        return sol.x if sol.ok else None
-
-    def _solve_bounded(
-        self, problem: QPProblem, low: np.ndarray, high: np.ndarray, max_iter: int = 30
-    ) -> np.ndarray | None:
-        """Return the optimum of the box- and equality-constrained QP, or None.
-
-        Primal-dual active set: variables in ``low`` / ``high`` (the bounds the
-        unconstrained optimum violates, first together with those held at the last
-        bounded solve, then, if that does not converge, alone) and those with equal
-        bounds are held at their bound and the KKT system is solved with their rows
-        replaced by ``x_i = bound``; free variables past a bound join the set, held ones
-        whose multiplier has the wrong sign leave it (the worst one), until the KKT
-        conditions hold (then the answer is the QP's unique optimum: ``H`` is positive
-        definite) or ``max_iter`` solves are spent (None: the caller uses ProxQP).
-        """
-        H, g, A, b, lb, ub = problem.H, problem.g, problem.A, problem.b, problem.lb, problem.ub
-        n, m = problem.n, A.shape[0]
-        K0 = np.zeros((n + m, n + m))
-        K0[:n, :n] = H
-        K0[:n, n:] = A.T
-        K0[n:, :n] = A
-        rhs0 = np.concatenate((-g, b))
-        pinned = lb == ub
-        tol = 1e-9 * (1.0 + np.abs(g).max())
-        starts = [(low, high)]
-        prev_low, prev_high = self._held
-        if prev_low.shape == (n,) and ((prev_low & ~low) | (prev_high & ~high)).any():
-            starts.insert(0, (low | (prev_low & ~high), high | (prev_high & ~low)))
-        for low, high in starts:
-            high = high & ~pinned & np.isfinite(ub)
-            low = (low | pinned) & ~high & np.isfinite(lb)
-            for _ in range(max_iter):
-                held = np.flatnonzero(low | high)
-                K, rhs = K0.copy(), rhs0.copy()
-                K[held] = 0.0
-                K[held, held] = 1.0
-                rhs[held] = np.where(low[held], lb[held], ub[held])
-                try:
-                    sol = np.linalg.solve(K, rhs)
-                except np.linalg.LinAlgError:
-                    break
-                x = sol[:n]
-                if not np.isfinite(sol).all():
-                    break
-                below, above = x < lb - tol, x > ub + tol
-                if below.any() or above.any():
-                    low, high = low | below, high | above
-                    continue
-                # multipliers of the held bounds: >= 0 at a lower, <= 0 at an upper bound
-                r = K0[held] @ sol + g[held]
-                wrong = np.where(pinned[held], -np.inf, np.where(low[held], -r, r))
-                worst = int(np.argmax(wrong)) if held.size else 0
-                if held.size and wrong[worst] > tol:
-                    low[held[worst]] = high[held[worst]] = False
-                    continue
-                self._held = (low & ~pinned, high)
-                return np.clip(x, lb, ub)
-        return None
-
-    def _bound_base(self, problem: QPProblem, ground: float, dt: float) -> None:
-        """Bound the base's height above ``ground`` and its pitch (the qp backend's limits).
-
-        Hard bounds on the base's local z and pitch-rate velocities over one IK period
-        (small-tilt approximation): the EE task may squat and pitch the body only down to
-        ``height_bounds[0]`` and up to ``pitch_limit``; beyond, the arm must do the rest.
-        """
-        lo, hi = self.cfg.height_bounds
-        z = self.q[2] - ground
-        # pitch of Rz Ry Rx: asin(-R[2, 0]), R[2, 0] of the (x, y, z, w) quaternion as
-        # Eigen's toRotationMatrix forms it (in floats: ~25 us cheaper per update)
-        qx, qy, qz, qw = self.q[3:7].tolist()
-        r20 = qx * (2.0 * qz) - qw * (2.0 * qy)
-        pitch = float(np.arcsin(min(max(-r20, -1.0), 1.0)))  # numpy's asin, as ypr
-        p = self.cfg.pitch_limit
-        for i, low, high in (
-            (2, (lo - z) / dt, (hi - z) / dt),
-            (4, (-p - pitch) / dt, (p - pitch) / dt),
-        ):
-            a, b = max(problem.lb[i], low), min(problem.ub[i], high)
-            if a > b:  # outside the band: head straight back into it
-                a = b = low if z < lo or pitch < -p else high
-            problem.lb[i], problem.ub[i] = a, b
-
     def _query_ahead(self, command: LowLevelCommand, n: int) -> None:
         """Query the terrain under the feet of every IK update of this step at once.
 
@@ -601,72 +296,28 @@ class KinematicLowLevel(LowLevel):
         self._ahead = {key: z[i * nf : (i + 1) * nf] for i, key in enumerate(keys)}
 
     def _ik_update(self, command: LowLevelCommand, dt: float) -> bool:
-        """Advance the IK state by ``dt`` [s]; return whether the QP solved."""
-        # Targets at the interval's start with their velocity fed forward: the IK state
-        # then tracks a moving target without lag or lead; the frame moves on after.
-        cfg, robot, frame = self.cfg, self.robot, self.frame
-        walking = command.moving
-        robot.update(self.q, self._v0)
-        v_x, w = command.v_x, command.yaw_rate
-        heading = frame.heading()  # rz(frame.yaw)
-        cy, sy = heading[0, 0], heading[1, 0]  # its cos and sin of the yaw
-        v_world = self._v_world
-        v_world[0], v_world[1], v_world[5] = v_x * cy, v_x * sy, w
-        # base: planar pose of the command frame, height over the terrain under the feet
-        rel = self._footprint @ heading[:2, :2].T
-        feet_xy = frame.xy + rel
+        """Advance the IK state by ``dt`` [s]; return whether the QP solved.
+
+        The IK (:meth:`KinematicIK.solve`) tracks the command frame's targets at the
+        interval's start with their velocity fed forward; the frame moves on after.
+        """
+        frame = self.frame
+        rel = self._footprint @ frame.heading()[:2, :2].T
         key = (frame.xy[0], frame.xy[1], frame.yaw)
         if key != self._ground_key:  # the frame moved: query the terrain (~0.1 ms)
             z = self._ahead.get(key)
-            self._feet_z = self._ground(feet_xy[:, 0], feet_xy[:, 1]) if z is None else z
+            if z is None:
+                feet_xy = frame.xy + rel
+                z = self._ground(feet_xy[:, 0], feet_xy[:, 1])
+            self._feet_z = z
             self._ground_key = key
-        feet_z = self._feet_z
-        ground = float(feet_z.sum()) / feet_z.size  # np.mean of the 4 feet, cheaper
-        base_pos = np.array([frame.xy[0], frame.xy[1], ground + cfg.base_height])
-        self.base.target = pin.SE3(heading, base_pos)
-        self.base.target_velocity_world = v_world
-        # BaseTask refreshes its heading-frame target velocity inside compute_error,
-        # which Task.velocity_reference calls *after* reading target_velocity: refresh
-        # it here (as compute_error does: world axes turned by the base's yaw), or the
-        # IK feeds the previous update's velocity forward
-        rot = robot.frame_placement(self.base.frame_id).rotation
-        h = rz(float(np.arctan2(rot[1, 0], rot[0, 0]))).T
-        tv_base = np.empty(6)
-        tv_base[:3], tv_base[3:] = h @ v_world[:3], h @ v_world[3:]
-        self.base.target_velocity = tv_base
-        # end effector: target and its velocity under the command
-        ee = frame.ee_target()
-        self.ee.target = ee
-        r = ee.translation
-        tv = self.ee.target_velocity
-        tv[0] = v_world[0] - w * (r[1] - frame.xy[1])
-        tv[1] = v_world[1] + w * (r[0] - frame.xy[0])
-        tv[2:5] = 0.0
-        tv[5] = w
-        # feet: contacts while standing, glide with the base while walking
-        if walking != self._walking:
-            weight = cfg.foot_weight if walking else 0.0
-            for task in self.feet:
-                task.set_weight(weight)
-            self.ik.tasks = self._tasks_walk if walking else self._tasks_stand
-            self._walking = walking
-        if walking:
-            for i, task in enumerate(self.feet):
-                task.target = pin.SE3(
-                    self._eye3, np.array([feet_xy[i, 0], feet_xy[i, 1], feet_z[i] + c.FOOT_RADIUS])
-                )
-                fv = task.target_velocity
-                fv[0] = v_world[0] - w * rel[i, 1]
-                fv[1] = v_world[1] + w * rel[i, 0]
-                fv[2] = 0.0
-        problem = self._ik_problem(h)
-        self._bound_base(problem, ground, dt)
-        v = self._solve(problem)
-        frame.integrate(v_x, w, dt)
+        v = self.ik.solve(
+            self.q, frame, command.v_x, command.yaw_rate, rel, self._feet_z, command.moving
+        )
+        frame.integrate(command.v_x, command.yaw_rate, dt)
         if v is None:
             return False
-        v[self._grip_v] = 0.0
-        self.q = pin.integrate(robot.model, self.q, v * dt)
+        self.q = pin.integrate(self.ik.robot.model, self.q, v * dt)
         return True
 
     def _skip_physics(self, data: mujoco.MjData, nxt: np.ndarray, vel: np.ndarray, k: int) -> bool:
@@ -763,7 +414,7 @@ class KinematicLowLevel(LowLevel):
         info = {
             "ik_failures": failures,
             "resyncs": resyncs,
-            "walking": self._walking,
+            "walking": self.ik.walking,
             "physics_skipped": skipped,
         }
         return self._end_step(data, info, "ik_failed" if failures else "")

@@ -39,6 +39,9 @@ class KinematicConfig:
     """Fraction of the EE, base and feet task errors corrected per IK update (the
     tasks' error gain is ``ik_correction / ik_dt`` in [1/s]); 1 at 10 Hz (0.8 leaves
     6 mm of a 2 cm + 2 cm step after 0.1 s)."""
+    ik_solver: str = "daqp"
+    """Solver of the IK QP: ``"daqp"`` (:class:`wbc_qp.solvers.DaqpSolver`, exact, cold)
+    or ``"proxqp"`` (:class:`wbc_qp.ProxQPSolver`, warm-started)."""
     posture_gain: float = 2.0
     """Error gain in [1/s] of the posture task."""
     ee_weight: tuple[float, ...] = (30.0, 30.0, 30.0, 3.0, 3.0, 3.0)
@@ -101,6 +104,8 @@ class KinematicConfig:
     def __post_init__(self) -> None:
         if not (0 < self.ik_correction <= 1):
             raise ValueError(f"ik_correction must be in (0, 1]; got {self.ik_correction}")
+        if self.ik_solver not in ("daqp", "proxqp"):
+            raise ValueError(f"ik_solver must be 'daqp' or 'proxqp'; got {self.ik_solver!r}")
         if not (np.isfinite(self.free_margin) and self.free_margin >= 0):
             raise ValueError(f"free_margin must be finite and >= 0; got {self.free_margin}")
         for name in ("physics_dt", "ik_dt", "posture_gain", "base_height", "servo_frequency"):

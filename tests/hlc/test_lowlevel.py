@@ -377,59 +377,62 @@ def test_kinematic_terrain_memo_and_servo_frequency():
     assert m.opt.timestep == 0.01
 
 
-def test_kinematic_active_set_matches_proxqp_on_bounded_problems(kinematic):
+def test_kinematic_ik_daqp_matches_proxqp_on_bounded_problems(kinematic):
     from dataclasses import replace
 
     from wbc_qp import ProxQPSolver
+    from wbc_qp.solvers import DaqpSolver
 
     ll, scene = kinematic
     data = _new_data(scene, ll)
     rng = np.random.default_rng(0)
-    solved = several = 0
+    several = 0
     for i in range(30):
         walk = i % 2 == 1
         cmd = LowLevelCommand(rng.uniform(-0.01, 0.01, 6), 0.3 * walk, 0.0, 0.0)
         _run(ll, data, cmd, 0.1)
-        ll.robot.update(ll.q, np.zeros(ll.robot.nv))
-        ll.base.compute_error(ll.robot)
-        p = ll.ik.build(ll._no_contacts if ll._walking else None)
+        assert ll.ik.walking == walk and ll.ik.problem is not None
+        p = ll.ik.problem  # the backend's last IK QP (its own buffers: copy them)
+        p = replace(p, **{k: getattr(p, k).copy() for k in ("H", "g", "A", "b", "C", "l", "u")})
         # tight velocity bounds (zero inside them) make several bounds active
         p = replace(p, lb=np.maximum(p.lb, -rng.uniform(0.0, 0.05, p.n)))
         p = replace(p, ub=np.minimum(p.ub, rng.uniform(0.0, 0.05, p.n)))
-        x0 = np.linalg.lstsq(np.block([[p.H, p.A.T], [p.A, np.zeros((len(p.b),) * 2)]]),
-                             np.r_[-p.g, p.b], rcond=None)[0][: p.n]  # fmt: skip
-        low, high = x0 < p.lb, x0 > p.ub
-        x = ll._solve_bounded(p, low, high)
+        x = DaqpSolver().solve(p)
         ref = ProxQPSolver(eps_abs=1e-10).solve(p)
-        assert ref.ok
-        if x is None:  # not converged: the backend falls back to ProxQP
-            continue
-        solved += 1
-        several += int((low | high).sum() > 2)
-        assert p.violation(x) < 1e-9 and np.allclose(x, ref.x, atol=1e-5)
-        assert p.objective(x) <= p.objective(ref.x) + 1e-7
-    assert solved >= 27 and several >= 20  # measured: 29 and 25
+        assert x.ok and ref.ok
+        active = (np.abs(x.x - p.lb) < 1e-9) | (np.abs(x.x - p.ub) < 1e-9)
+        several += int(active.sum() > 2)
+        assert p.violation(x.x) < 1e-9 and np.allclose(x.x, ref.x, atol=1e-5)
+        assert p.objective(x.x) <= p.objective(ref.x) + 1e-7
+    assert several >= 20
 
 
-def test_kinematic_fast_ik_problem_equals_the_generic_build(kinematic):
-    from hlc.lowlevel.command_frame import rz
-
+def test_kinematic_ik_build_equals_the_tasks_rows_assembled_from_scratch(kinematic):
     ll, scene = kinematic
     data = _new_data(scene, ll)
     rng = np.random.default_rng(1)
+    ik = ll.ik
     for i in range(6):
         walk = i % 2 == 1
         cmd = LowLevelCommand(rng.uniform(-0.01, 0.01, 6), 0.3 * walk, 0.2 * walk, 0.0)
         _run(ll, data, cmd, 0.1)
-        assert ll._walking == walk
-        ll.robot.update(ll.q, np.zeros(ll.robot.nv))
-        ll.base.compute_error(ll.robot)  # refreshes its heading-frame target velocity
-        rot = ll.robot.frame_placement(ll.base.frame_id).rotation
-        fast = ll._ik_problem(rz(float(np.arctan2(rot[1, 0], rot[0, 0]))).T)
-        ref = ll.ik.build(ll._no_contacts if walk else None)
-        for name in ("H", "g", "A", "b", "C", "l", "u", "lb", "ub"):
-            assert np.array_equal(getattr(fast, name), getattr(ref, name)), name
-        assert fast.key == ref.key
+        robot, qp = ik.robot, ik.qp
+        built = qp.build(() if walk else None, copy=True)
+        rows = [t.velocity_reference(robot) + (t.weight,) for t in qp.tasks if t.enabled]
+        J = np.vstack([r[0] for r in rows])
+        ref = np.concatenate([r[1] for r in rows])
+        w = np.concatenate([r[2] for r in rows])
+        H = J.T @ (w[:, None] * J) + qp.damping * np.eye(robot.nv)
+        np.testing.assert_allclose(built.H, H, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(built.g, -(w[:, None] * J).T @ ref, rtol=1e-12, atol=1e-9)
+        feet = [] if walk else [robot.frame_jacobian(robot.frame_id(f))[:3] for f in c.FOOT_FRAMES]
+        A = np.vstack(feet) if feet else np.zeros((0, robot.nv))
+        np.testing.assert_array_equal(built.A, A)
+        C, lo, hi = ik.band.rows(robot)
+        np.testing.assert_array_equal(built.C, C)
+        np.testing.assert_array_equal(built.l, lo)
+        assert np.all(built.lb <= 0.0) and np.all(built.ub >= 0.0)
+        assert np.all(built.ub[6:] <= robot.v_max[6:]) and np.all(built.lb[6:] >= -robot.v_max[6:])
 
 
 def test_kinematic_walking_queries_the_terrain_once_per_step(kinematic):

@@ -117,3 +117,43 @@ def test_differential_ik_holds_feet_and_agrees_with_daqp(robot):
     after = robot.frame_placement(ee.frame_id).translation
     target = ee.target.translation
     assert np.linalg.norm(after - target) < np.linalg.norm(before - target)
+
+
+class _HeightBand:
+    """Bounds the base's z velocity to [lo, hi] (one inequality row)."""
+
+    def __init__(self, nv, lo, hi):
+        self.C = np.zeros((1, nv))
+        self.C[0, 2] = 1.0
+        self.lo, self.hi = np.array([lo]), np.array([hi])
+
+    def rows(self, robot):
+        return self.C, self.lo, self.hi
+
+
+def test_differential_ik_inequalities_bound_the_answer_and_buffers_are_reused(robot):
+    from wbc_qp.exceptions import ConfigurationError
+    from wbc_qp.solvers import DaqpSolver
+
+    q = b1z1.stand_configuration(robot.model)
+    robot.update(q, np.zeros(robot.nv))
+    ee = FrameTask(robot, "gripperStator", 1.0, 0.1, ik_gain=5.0)
+    ee.set_target(pin.SE3(np.eye(3), np.array([0.9, 0.0, 0.0])))  # low: the base squats
+    posture = PostureTask(robot, 1e-3)
+    posture.set_target(q)
+    contacts = [PointContact(robot, f) for f in b1z1.FOOT_FRAMES]
+    with pytest.raises(ConfigurationError, match="inequalities"):
+        DifferentialIKQP(robot, [ee, posture], contacts, inequalities=[object()])
+    free = DaqpSolver().solve(DifferentialIKQP(robot, [ee, posture], contacts).build())
+    assert free.ok and free.x[2] < -0.05  # unbounded, the base drops
+    band = _HeightBand(robot.nv, -0.05, 0.05)
+    ik = DifferentialIKQP(robot, [ee, posture], contacts, inequalities=[band])
+    p = ik.build(copy=False)
+    assert p.C.shape == (1, robot.nv) and p.l[0] == -0.05 and p.u[0] == 0.05
+    sol = DaqpSolver().solve(p)
+    assert sol.ok and sol.x[2] == pytest.approx(-0.05, abs=1e-8)
+    assert p.violation(sol.x) < 1e-9
+    # in place: the same structure refills the same buffers; copy=True owns its arrays
+    assert ik.build(copy=False).H is p.H
+    owned = ik.build()
+    assert owned.H is not p.H and np.array_equal(owned.H, p.H)
