@@ -1,14 +1,18 @@
 """Locomotion references for a whole-body QP: gait, footholds, swing feet and base motion.
 
 Legs are named end effectors; nothing assumes four legs or three joints per leg. Every
-class works in the world frame in SI units and imports only numpy. Invalid arguments raise
+class works in the world frame in SI units and imports only numpy (the command frame's EE
+target is a ``pinocchio.SE3``). Invalid arguments raise
 :class:`~wbc_qp.exceptions.ConfigurationError`, a ``ValueError`` naming the argument.
 
 - :class:`Gait`, :class:`GaitScheduler`: periodic gaits (stand, trot, walk, or any phase
   offsets), contact state, phases and contact-force ramps.
 - :class:`FootholdPlanner`: Raibert footholds with velocity feedback, yaw and reach clamping.
 - :class:`SwingTrajectory`: C2 swing-foot trajectories with an apex, re-targetable.
-- :class:`BaseReference`: desired base pose integrated from a velocity command, anti-windup.
+- :class:`BaseReference`: desired base pose integrated from a velocity command, anti-windup,
+  anchored over the feet while standing.
+- :class:`CommandFrame`: the planar frame integrating the command, holding the EE target
+  (:class:`ReachSet`, :func:`clip_to_reach`: where that target may be).
 
 One control tick, for a swing leg ``leg`` (``swings[leg]`` made at its lift-off)::
 
@@ -27,6 +31,7 @@ One control tick, for a swing leg ``leg`` (``swings[leg]`` made at its lift-off)
 """
 
 from wbc_qp.locomotion.base_reference import BaseReference, BaseTarget
+from wbc_qp.locomotion.command_frame import CommandFrame, ReachSet, clip_to_reach
 from wbc_qp.locomotion.foothold_planner import Foothold, FootholdPlanner
 from wbc_qp.locomotion.gait import Gait
 from wbc_qp.locomotion.gait_scheduler import GaitScheduler
@@ -35,10 +40,13 @@ from wbc_qp.locomotion.swing_trajectory import SwingState, SwingTrajectory
 __all__ = [
     "BaseReference",
     "BaseTarget",
+    "CommandFrame",
     "Foothold",
     "FootholdPlanner",
     "Gait",
     "GaitScheduler",
+    "ReachSet",
     "SwingState",
     "SwingTrajectory",
+    "clip_to_reach",
 ]

@@ -7,6 +7,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.locomotion import _checks
 from wbc_qp.locomotion._planar import integrate_twist_xy, wrap_angle
 
@@ -41,6 +42,13 @@ class BaseReference:
 
     A non-finite field (NaN, inf) raises ``ConfigurationError`` (a ``ValueError``) naming
     it: a broken command must not be silently turned into a full-speed one.
+
+    Standing, a legged robot anchors its base over its feet instead (a reference that
+    follows the measured base would let a reaching arm drag the base until the robot
+    tips): :meth:`set_anchor` records where the base stands relative to the feet,
+    :meth:`anchor` puts the desired position back there after each :meth:`update`.
+    :meth:`take_over` continues another reference's pose and anchor (a handover between
+    two controllers of one robot).
     """
 
     def __init__(
@@ -76,6 +84,7 @@ class BaseReference:
             "yaw_rate": _checks.interval("yaw_rate_range", yaw_rate_range),
         }
         self._target: BaseTarget | None = None
+        self._anchor_offset = np.zeros(2)
 
     @property
     def max_position_error(self) -> float:
@@ -95,6 +104,62 @@ class BaseReference:
         """
         xy = _checks.vector("position", position, (2, 3))[:2]
         self._target = BaseTarget(xy, _checks.finite("yaw", yaw), np.zeros(2), 0.0)
+
+    @property
+    def anchor_offset(self) -> np.ndarray:
+        """Base (x, y) in [m] relative to the feet centroid, in the heading frame, (2,)."""
+        return self._anchor_offset.copy()
+
+    def set_anchor(self, position: np.ndarray, yaw: float, feet: np.ndarray) -> None:
+        """Record the base at ``position`` (x, y[, z]) [m] and ``yaw`` [rad] over ``feet``.
+
+        ``feet``: the foot positions (n, 2) or (n, 3) in [m], world frame. :meth:`anchor`
+        then keeps this offset from the feet centroid, turned with the desired yaw.
+
+        Raises:
+            ConfigurationError: naming the argument, if one is malformed or not finite.
+        """
+        p = _checks.vector("position", position, (2, 3))
+        yaw = _checks.finite("yaw", yaw)
+        centroid = np.mean(_feet(feet), axis=0)
+        rel = np.zeros(3)
+        rel[: p.size] = p
+        rel[: centroid.size] -= centroid
+        c, s = np.cos(yaw), np.sin(yaw)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        self._anchor_offset = (rot.T @ rel)[:2]
+
+    def anchor(self, feet: np.ndarray) -> np.ndarray:
+        """Put the desired position over ``feet`` (n, 2) or (n, 3) [m] and return it, (2,).
+
+        The position is the feet centroid plus :attr:`anchor_offset` turned by the desired
+        yaw; the reference restarts there at rest (its yaw is kept). Call it after
+        :meth:`update`, on the ticks the robot stands.
+
+        Raises:
+            ConfigurationError: if ``feet`` is malformed, or before the first update or reset.
+        """
+        if self._target is None:
+            raise ConfigurationError("anchor needs a desired pose: call update or reset first")
+        yaw = self._target.yaw
+        c, s = np.cos(yaw), np.sin(yaw)
+        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        xy = _feet(feet)[:, :2].mean(axis=0) + rot[:2, :2] @ self._anchor_offset
+        self._target = BaseTarget(xy.copy(), yaw, np.zeros(2), 0.0)
+        return xy
+
+    def take_over(self, other: BaseReference) -> None:
+        """Continue from ``other``'s desired pose (at rest) and anchor offset.
+
+        Raises:
+            ConfigurationError: if ``other`` is not a :class:`BaseReference` or has no pose.
+        """
+        if not isinstance(other, BaseReference) or other.target is None:
+            raise ConfigurationError(
+                f"other must be a BaseReference with a desired pose; got {other!r}"
+            )
+        self.reset(other.target.position, other.target.yaw)
+        self._anchor_offset = other.anchor_offset
 
     def clip_command(
         self, v_x: float, yaw_rate: float, v_y: float = 0.0
@@ -164,3 +229,13 @@ class BaseReference:
             np.array((x, y)), yaw, np.array((c * vx - s * vy, s * vx + c * vy)), wz
         )
         return self._target
+
+
+def _feet(feet: np.ndarray) -> np.ndarray:
+    """Return ``feet`` as a finite (n, 2) or (n, 3) float array, n >= 1, else raise."""
+    arr = np.asarray(feet, dtype=float)
+    if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] not in (2, 3):
+        raise ConfigurationError(f"feet must have shape (n, 2) or (n, 3); got {arr.shape}")
+    if not all(map(math.isfinite, arr.ravel().tolist())):  # cheaper than np.isfinite here
+        raise ConfigurationError(f"feet must be finite; got {arr.tolist()}")
+    return arr

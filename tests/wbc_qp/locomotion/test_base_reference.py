@@ -125,3 +125,58 @@ def test_validation():
         )
     with pytest.raises(ValueError, match=r"measured_position must have shape \(2,\) or \(3,\)"):
         reference.update(DT, v_x=0.0, yaw_rate=0.0, measured_position=np.zeros(4), measured_yaw=0.0)
+
+
+FEET = np.array([[0.4, 0.25, 0.02], [0.4, -0.25, 0.02], [-0.4, 0.25, 0.02], [-0.4, -0.25, 0.02]])
+
+
+def test_anchor_keeps_the_base_where_it_stood_over_the_feet():
+    reference = BaseReference()
+    base, yaw = np.array([0.05, 0.01, 0.5]), 0.4
+    reference.reset(base, yaw)
+    reference.set_anchor(base, yaw, FEET)
+    rot = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    np.testing.assert_allclose(rot @ reference.anchor_offset, [0.05, 0.01], atol=1e-12)
+    # the measured base drifts forward (an arm reaching out): the reference stays over the feet
+    for _ in range(200):
+        reference.update(
+            DT, v_x=0.0, yaw_rate=0.0, measured_position=base + [0.08, 0.0, 0.0], measured_yaw=yaw
+        )
+        xy = reference.anchor(FEET)
+    np.testing.assert_allclose(xy, [0.05, 0.01], atol=1e-12)
+    target = reference.target
+    np.testing.assert_allclose(target.position, xy)
+    assert target.yaw == yaw and target.yaw_rate == 0.0 and not target.velocity.any()
+    # feet moved by d (a step): the anchor moves by d; (n, 2) feet do the same
+    d = np.array([0.2, -0.1, 0.0])
+    np.testing.assert_allclose(reference.anchor(FEET + d), xy + d[:2], atol=1e-12)
+    np.testing.assert_allclose(reference.anchor((FEET + d)[:, :2]), xy + d[:2], atol=1e-12)
+
+
+def test_take_over_continues_the_pose_and_the_anchor():
+    a = BaseReference()
+    a.reset(np.array([1.0, 2.0]), 0.5)
+    a.set_anchor(np.array([1.0, 2.0]), 0.5, FEET + [1.0, 2.0, 0.0])
+    track(a, 100, v_x=0.3, yaw_rate=0.2)
+    b = BaseReference()
+    b.take_over(a)
+    np.testing.assert_array_equal(b.target.position, a.target.position)
+    assert b.target.yaw == a.target.yaw
+    np.testing.assert_array_equal(b.anchor_offset, a.anchor_offset)
+    pa, pb = a.anchor(FEET), b.anchor(FEET)
+    np.testing.assert_array_equal(pa, pb)
+
+
+def test_anchor_arguments_are_checked():
+    reference = BaseReference()
+    with pytest.raises(ValueError, match="anchor needs a desired pose"):
+        reference.anchor(FEET)
+    reference.reset(np.zeros(2), 0.0)
+    with pytest.raises(ValueError, match=r"feet must have shape \(n, 2\) or \(n, 3\)"):
+        reference.anchor(np.zeros(3))
+    with pytest.raises(ValueError, match="feet must be finite"):
+        reference.anchor(np.full((4, 3), math.nan))
+    with pytest.raises(ValueError, match="yaw must be finite"):
+        reference.set_anchor(np.zeros(3), math.inf, FEET)
+    with pytest.raises(ValueError, match="other must be a BaseReference with a desired pose"):
+        reference.take_over(BaseReference())
