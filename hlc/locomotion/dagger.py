@@ -217,7 +217,7 @@ class _Sim:
         ll.command = self.command
         targets = self.expert.label(d, *self.command)
         # the clock and reference the policy sees follow the expert's gait, after its tick
-        ll.track_reference(d, self.expert.controller.gait)
+        ll.track_reference(d, self.expert.controller.gait_switch)
         obs = ll.observe(d, clock_features(self.expert.controller.gait))
         label = np.clip(
             ll.targets_to_action(targets[: ll.policy.action_dim]), -ACTION_CLIP, ACTION_CLIP

@@ -1,13 +1,13 @@
 """GaitClock: wbc_qp's gait schedule, run without the controller, as policy inputs.
 
 The learned low level walks to the same clock as the QP controller it imitates: a
-:class:`wbc_qp.locomotion.GaitScheduler` holding wbc_qp's stand and trot gaits
-(:func:`wbc_qp.controllers.b1z1_config`'s period, duty and force ramp), switched by the
-controller's rule (:meth:`LeggedManipulatorController._update_gait`): trot as soon as
-``|v_x|`` or ``|yaw_rate|`` exceeds 0.02, stand after 0.5 s without such a command. So
-the clock an ``rl`` backend runs on its own equals, tick for tick, the one in the
-expert's controller (``tests/hlc/test_locomotion.py`` checks it), and the ``qp+rl``
-backend can hand the QP's schedule to the policy and back.
+:class:`wbc_qp.locomotion.GaitSwitch` with wbc_qp's stand and trot gaits
+(:func:`wbc_qp.controllers.b1z1_config`'s period, duty and force ramp) and its rule (trot
+as soon as ``|v_x|`` or ``|yaw_rate|`` exceeds 0.02, stand after 0.5 s without such a
+command), the same class the controller runs (its ``gait_switch``). So the clock an ``rl``
+backend runs on its own equals, tick for tick, the one in the expert's controller
+(``tests/hlc/test_locomotion.py`` checks it), and the ``qp+rl`` backend hands the QP's
+schedule to the policy and back (:meth:`GaitClock.take_over`, ``GaitSwitch.take_over``).
 
 :func:`clock_features` turns a scheduler into :data:`CLOCK_DIM` numbers per tick: for
 each leg (``FL, FR, RL, RR``) whether it is scheduled in contact, its swing phase, its
@@ -16,18 +16,11 @@ stance phase and its contact-force ramp, then whether the trot runs.
 
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 
 from wbc_qp.controllers import b1z1_config
-from wbc_qp.locomotion.gait import Gait
-from wbc_qp.locomotion.gait_scheduler import GaitScheduler
+from wbc_qp.locomotion import Gait, GaitScheduler, GaitSwitch
 
-#: Command magnitude above which the robot trots (the controller's rule), [m/s] / [rad/s].
-MOVING_THRESHOLD = 0.02
-#: Time without a moving command before the trot stops, [s] (the controller's rule).
-IDLE_TIME = 0.5
 #: Features per tick: 4 legs x (contact, swing phase, stance phase, force ramp) + trot.
 CLOCK_DIM = 17
 
@@ -46,43 +39,39 @@ def clock_features(gait: GaitScheduler) -> np.ndarray:
     return out
 
 
+def b1_gait_switch() -> GaitSwitch:
+    """Return the B1's stand/trot :class:`GaitSwitch` as wbc_qp's controller builds it."""
+    cfg = b1z1_config()
+    trot = Gait.trot(cfg.trot_pairs, period=cfg.gait_period, duty=cfg.duty)
+    return GaitSwitch(Gait.stand(tuple(cfg.feet)), trot, ramp_duration=cfg.contact_ramp)
+
+
 class GaitClock:
     """wbc_qp's B1 stand/trot schedule advanced by the command, as the controller does."""
 
     def __init__(self) -> None:
-        cfg = b1z1_config()
-        legs = tuple(cfg.feet)
-        gaits = [Gait.stand(legs), Gait.trot(cfg.trot_pairs, period=cfg.gait_period, duty=cfg.duty)]
-        self.scheduler = GaitScheduler(gaits, "stand", ramp_duration=cfg.contact_ramp)
-        self._idle_time = 0.0
+        #: the schedule and its switching rule
+        self.switch = b1_gait_switch()
 
-    def update(self, v_x: float, yaw_rate: float, dt: float) -> np.ndarray:
-        """Advance by ``dt`` [s] under the command; return the new :func:`clock_features`."""
-        gait = self.scheduler
-        moving = abs(v_x) > MOVING_THRESHOLD or abs(yaw_rate) > MOVING_THRESHOLD
-        self._idle_time = 0.0 if moving else self._idle_time + dt
-        if moving and gait.gait.name != "trot":
-            gait.request_gait("trot")
-        elif self._idle_time > IDLE_TIME and gait.gait.name != "stand":
-            gait.request_gait("stand")
-        gait.update(dt)
-        return clock_features(gait)
-
-    def features(self) -> np.ndarray:
-        """Return the clock features of the current state (no time advance)."""
-        return clock_features(self.scheduler)
-
-    def take_over(self, scheduler: GaitScheduler, idle_time: float) -> None:
-        """Continue from another schedule (a controller's ``gait`` and ``_idle_time``)."""
-        # Gaits are immutable; the scheduler's own state is floats and dicts of floats
-        new = copy.copy(scheduler)
-        for name, value in vars(scheduler).items():
-            if isinstance(value, dict):
-                setattr(new, name, dict(value))
-        self.scheduler = new
-        self._idle_time = float(idle_time)
+    @property
+    def scheduler(self) -> GaitScheduler:
+        """The gait schedule (contact state, phases, force ramps)."""
+        return self.switch.scheduler
 
     @property
     def idle_time(self) -> float:
         """Time in [s] since the last moving command."""
-        return self._idle_time
+        return self.switch.idle_time
+
+    def update(self, v_x: float, yaw_rate: float, dt: float) -> np.ndarray:
+        """Advance by ``dt`` [s] under the command; return the new :func:`clock_features`."""
+        self.switch.update(v_x, yaw_rate, dt)
+        return clock_features(self.switch.scheduler)
+
+    def features(self) -> np.ndarray:
+        """Return the clock features of the current state (no time advance)."""
+        return clock_features(self.switch.scheduler)
+
+    def take_over(self, other: GaitSwitch) -> None:
+        """Continue from another owner's schedule (a controller's ``gait_switch``)."""
+        self.switch.take_over(other)

@@ -643,8 +643,7 @@ class PPOLocomotionEnv(VecEnv):
         for r, (clock, tracker) in enumerate(zip(self.clocks, self.trackers, strict=True)):
             v, w = float(self.command[r, 0]), float(self.command[r, 1])
             self.clock[r] = clock.update(v, w, dt)
-            gait = clock.scheduler
-            standing = gait.gait.name == "stand" and not gait.pending
+            standing = clock.switch.standing
             self.ref_error[r] = tracker.update(dt, v, w, pos[r], yaw[r], self.feet[r], standing)
 
     def _reset_trackers(self, rows: np.ndarray) -> None:

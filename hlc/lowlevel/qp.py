@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from hlc.lowlevel.base import ARM_READY, LowLevel, LowLevelCommand, LowLevelStatus
-from hlc.lowlevel.command_frame import ReachSet, clip_to_reach, rz
+from hlc.lowlevel.command_frame import rz
 from hlc.lowlevel.registry import register
 from robots.b1z1 import constants as c
 from robots.b1z1.model import Scene, build_scene, load_pinocchio, stand_configuration
@@ -37,13 +37,7 @@ def send_command(ctl: LeggedManipulatorController, command: LowLevelCommand) -> 
         gripper=command.gripper,
         ee_delta=np.asarray(command.ee_delta),
     )
-    locked = ctl.non_full_body
-    reach = ReachSet(
-        ctl.cfg.reach_radius_locked if locked else ctl.cfg.reach_radius,
-        ctl.cfg.reach_height_locked if locked else ctl.cfg.reach_height,
-    )
-    rel = ctl.ee_rel
-    ctl.ee_rel = pin.SE3(rel.rotation, clip_to_reach(rel.translation, ctl.shoulder_rel, reach))
+    ctl.frame.clip_target(ctl.reach)
 
 
 @register

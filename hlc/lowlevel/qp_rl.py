@@ -43,6 +43,7 @@ injection for tests and benchmarks).
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import mujoco
@@ -279,9 +280,9 @@ class QPRLLowLevel(RLLowLevel):
     def _to_rl(self, data: mujoco.MjData, reason: str) -> None:
         ctl = self.qp
         self._start_blend(self._targets.copy())  # the last good QP targets, held
-        self.clock.take_over(ctl.gait, ctl._idle_time)
-        self.tracker.take_over(ctl.ref_xy, ctl.ref_yaw, ctl.base_offset)
-        world = ctl._heading_se3() * ctl.ee_rel
+        self.clock.take_over(ctl.gait_switch)
+        self.tracker.take_over(ctl.base_ref)
+        world = ctl.frame.ee_target()
         self._heading = self._heading_of(self._trunk(data))
         self.ee_rel = self._heading.actInv(world)
         self.q_arm = data.qpos[self._qadr[12:18]].copy()
@@ -293,16 +294,18 @@ class QPRLLowLevel(RLLowLevel):
 
     def _to_qp(self, data: mujoco.MjData) -> bool:
         ctl = self._new_controller(data)
-        ctl.gait = self.clock.scheduler  # continue the policy's schedule
-        ctl._idle_time = self.clock.idle_time
+        ctl.gait_switch.take_over(self.clock.switch)  # continue the policy's schedule
         heading = self._heading_of(self._trunk(data))
-        ctl.ee_rel = ctl._heading_se3().inverse() * (heading * self.ee_rel)
-        ctl.ee_ref_rel = ctl.ee_rel.copy()
+        ctl.take_over_ee_target(heading * self.ee_rel)
         ctl.set_command(v_x=self.command[0], yaw_rate=self.command[1])
         q, v = self._bridge.to_pinocchio(data.qpos, data.qvel)
         out = ctl.compute(q, v)
         if out.status != "ok" or out.relaxed:
             self._calm_since = self._t  # not yet: try again after another calm spell
+            # The trial tick's schedule stays the policy's (its idle time does not): the
+            # numbers of the design that shared one scheduler between the two, kept.
+            trial = dataclasses.replace(ctl.gait_switch.state(), idle_time=self.clock.idle_time)
+            self.clock.switch.restore(trial)
             return False
         self._start_blend(self._targets.copy())  # the policy's targets
         self.qp = ctl

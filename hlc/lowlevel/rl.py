@@ -37,6 +37,7 @@ from hlc.lowlevel.base import ARM_READY, LowLevel, LowLevelCommand, LowLevelStat
 from hlc.lowlevel.non_phased import NonPhasedLowLevel, leg_stand
 from hlc.lowlevel.registry import register
 from robots.b1z1 import constants as c
+from wbc_qp.locomotion import GaitSwitch
 
 #: The shipped checkpoint the ``rl`` backend loads by default.
 DEFAULT_CHECKPOINT = Path(__file__).resolve().parents[1] / "assets" / "locomotion" / "legs.pt"
@@ -149,10 +150,13 @@ class RLLowLevel(NonPhasedLowLevel):
         r = data.xmat[b]
         return data.xpos[b].copy(), float(np.arctan2(r[3], r[0]))
 
-    def track_reference(self, data: mujoco.MjData, gait=None) -> np.ndarray:
-        """Advance the base reference one tick; ``gait``: the schedule (default the clock's)."""
-        gait = self.clock.scheduler if gait is None else gait
-        standing = gait.gait.name == "stand" and not gait.pending
+    def track_reference(self, data: mujoco.MjData, gaits: GaitSwitch | None = None) -> np.ndarray:
+        """Advance the base reference one tick, anchored while ``gaits`` stands.
+
+        ``gaits``: the gait switch whose schedule counts (default this backend's clock's;
+        DAgger passes the expert controller's ``gait_switch``).
+        """
+        standing = (self.clock.switch if gaits is None else gaits).standing
         pos, yaw = self._base_pos_yaw(data)
         self.ref_error = self.tracker.update(
             self.control_dt, *self.command, pos, yaw, data.site_xpos[self._foot_sites], standing

@@ -78,6 +78,34 @@ def test_gait_clock_follows_the_controller_schedule():
     assert clock.scheduler.gait.name == "stand"
 
 
+def test_clock_and_tracker_take_over_the_controller_mid_trot():
+    """A clock that takes over the controller's schedule goes on exactly as the controller."""
+    ll = RLLowLevel(policy=LocomotionPolicy("legs"))
+    scene = ll.build_scene("plane", 0.0, None, 0)
+    data = mujoco.MjData(scene.model)
+    ll.bind(scene)
+    ll.reset(data, (0.0, 0.0, 0.0))
+    expert = QPExpert(ll, data)
+    ctl = expert.controller
+    plan = [(0.3, 0.0)] * 23 + [(0.0, 0.0)] * 40 + [(0.0, 0.5)] * 20 + [(0.0, 0.0)] * 50
+    for v, w in plan[:23]:
+        expert.label(data, v, w)
+    assert ctl.gait.gait.name == "trot" and ctl.gait.swing_legs()
+    clock = GaitClock()
+    clock.take_over(ctl.gait_switch)
+    ll.tracker.take_over(ctl.base_ref)
+    np.testing.assert_array_equal(ll.tracker.ref_xy, ctl.ref_xy)
+    assert ll.tracker.ref_yaw == ctl.ref_yaw
+    np.testing.assert_array_equal(clock.features(), clock_features(ctl.gait))
+    for v, w in plan[23:]:
+        expert.label(data, v, w)
+        np.testing.assert_array_equal(clock.update(v, w, ll.control_dt), clock_features(ctl.gait))
+        assert clock.idle_time == ctl.gait_switch.idle_time
+    assert clock.scheduler.gait.name == "stand"
+    with pytest.raises(AttributeError):
+        ctl.gait = clock.scheduler  # the schedule is the gait switch's to advance
+
+
 def test_expert_walks_the_pd_scene():
     """The QP's torques as 50 Hz PD targets walk the rl scene at the commanded speed."""
     ll = RLLowLevel(policy=LocomotionPolicy("legs"))
@@ -92,7 +120,7 @@ def test_expert_walks_the_pd_scene():
         ll.command = cmd
         targets = expert.label(data, *cmd)
         # the backend's replica of the controller's base reference matches it
-        ll.track_reference(data, expert.controller.gait)
+        ll.track_reference(data, expert.controller.gait_switch)
         ctl = expert.controller
         np.testing.assert_allclose(ll.tracker.ref_xy, ctl.ref_xy, atol=1e-9)
         assert ll.tracker.ref_yaw == pytest.approx(ctl.ref_yaw, abs=1e-9)

@@ -55,7 +55,17 @@ from wbc_qp.constraints.support_polygon import SupportPolygon
 from wbc_qp.controllers.legged_config import LeggedManipulatorConfig
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.formulations.inverse_dynamics import InverseDynamicsQP
-from wbc_qp.locomotion import BaseReference, FootholdPlanner, Gait, GaitScheduler, SwingTrajectory
+from wbc_qp.locomotion import (
+    BaseReference,
+    CommandFrame,
+    FootholdPlanner,
+    Gait,
+    GaitScheduler,
+    GaitSwitch,
+    ReachSet,
+    SwingTrajectory,
+)
+from wbc_qp.locomotion.command_frame import rz as _rz
 from wbc_qp.model import RobotModel
 from wbc_qp.solvers.daqp_solver import DaqpSolver
 from wbc_qp.solvers.proxqp_solver import ProxQPSolver
@@ -63,11 +73,6 @@ from wbc_qp.tasks.base_task import BaseTask
 from wbc_qp.tasks.contact_force_task import ContactForceTask
 from wbc_qp.tasks.frame_task import FramePositionTask, FrameTask
 from wbc_qp.tasks.posture_task import PostureTask
-
-
-def _rz(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def _finite(name: str, value, shape=()) -> np.ndarray:
@@ -107,6 +112,14 @@ class ControlOutput:
 
 class LeggedManipulatorController:
     """Whole-body controller of a legged manipulator (floating base, legs, arm, gripper).
+
+    Its locomotion reference is three parts of :mod:`wbc_qp.locomotion`, public so that
+    another owner (a learned policy walking to the same clock) can read them and hand
+    them back: :attr:`gait_switch` (the stand/trot schedule, :class:`GaitSwitch`),
+    :attr:`base_ref` (the base pose reference, anchored over the feet while standing,
+    :class:`BaseReference`) and :attr:`frame` (the command frame holding the EE target,
+    :class:`CommandFrame`). :attr:`ref_xy` and :attr:`ref_yaw` are this tick's base
+    reference.
 
     Args:
         robot: floating-base robot model (its ``actuated_joints`` get the torques).
@@ -184,11 +197,12 @@ class LeggedManipulatorController:
             )
         else:
             raise ConfigurationError(f"solver must be 'proxqp' or 'daqp'; got {cfg.solver!r}")
-        stand = Gait.stand(self.legs)
-        gaits = [stand]
+        trot = None
         if cfg.trot_pairs:
-            gaits.append(Gait.trot(cfg.trot_pairs, period=cfg.gait_period, duty=cfg.duty))
-        self.gait = GaitScheduler(gaits, "stand", ramp_duration=cfg.contact_ramp)
+            trot = Gait.trot(cfg.trot_pairs, period=cfg.gait_period, duty=cfg.duty)
+        #: the stand/trot schedule, switched by the velocity command
+        self.gait_switch = GaitSwitch(Gait.stand(self.legs), trot, ramp_duration=cfg.contact_ramp)
+        self._scheduler = self.gait_switch.scheduler
         base_pl = robot.frame_placement(self.base.frame_id)
         feet0 = {
             leg: robot.frame_placement(robot.frame_id(f)).translation for leg, f in cfg.feet.items()
@@ -196,10 +210,6 @@ class LeggedManipulatorController:
         yaw0 = float(np.arctan2(base_pl.rotation[1, 0], base_pl.rotation[0, 0]))
         hips = {leg: (_rz(yaw0).T @ (p - base_pl.translation))[:2] for leg, p in feet0.items()}
         self.ground = float(np.mean([p[2] for p in feet0.values()]) - cfg.foot_radius)
-        #: base position relative to the feet centroid, heading frame (standing anchor)
-        self.base_offset = (
-            _rz(yaw0).T @ (base_pl.translation - np.mean(list(feet0.values()), axis=0))
-        )[:2]
         self.planner = FootholdPlanner(
             {leg: np.r_[h, 0.0] for leg, h in hips.items()},
             k_v=cfg.raibert_gain,
@@ -211,8 +221,8 @@ class LeggedManipulatorController:
             v_x_range=cfg.v_x_range, v_y_range=(0.0, 0.0), yaw_rate_range=cfg.yaw_rate_range
         )
         self.base_ref.reset(base_pl.translation, yaw0)
+        self.base_ref.set_anchor(base_pl.translation, yaw0, np.array(list(feet0.values())))
         self.ref_xy, self.ref_yaw = base_pl.translation[:2].copy(), yaw0
-        self.cmd_xy, self.cmd_yaw = base_pl.translation[:2].copy(), yaw0
         self.swings: dict[str, SwingTrajectory] = {}
         #: the command and gait time of the last foothold re-plan
         self._planned_command: tuple[float, float] = (math.nan, math.nan)
@@ -233,19 +243,61 @@ class LeggedManipulatorController:
         self._grip_q = [
             robot.model.joints[robot.model.getJointId(name)].idx_q for name in cfg.gripper_joints
         ]
-        self._idle_time = 0.0
         self._foot_ids = [robot.frame_id(f) for f in cfg.feet.values()]
-        # EE target in the heading frame of the base reference
-        ee_world = robot.frame_placement(self.ee.frame_id)
-        self.ee_rel = self._heading_se3().inverse() * ee_world
-        #: the rate-limited EE reference, in the command frame (it walks with the robot)
-        self.ee_ref_rel = self.ee_rel.copy()
+        #: the arm's shoulder in the command frame [m] (the reach set's centre)
         self.shoulder_rel = np.zeros(3)
         if cfg.arm_base_frame:
             sh = robot.frame_placement(robot.frame_id(cfg.arm_base_frame)).translation
             self.shoulder_rel = _rz(yaw0).T @ (sh - np.r_[base_pl.translation[:2], self.ground])
         self._shoulder = tuple(self.shoulder_rel.tolist())
+        #: the command frame, holding the EE target (it starts at the base, on the ground)
+        self.frame = CommandFrame(self.shoulder_rel)
+        self.frame.reset(
+            base_pl.translation[0],
+            base_pl.translation[1],
+            yaw0,
+            self.ground,
+            robot.frame_placement(self.ee.frame_id),
+        )
+        #: the rate-limited EE reference, in the command frame (it walks with the robot)
+        self.ee_ref_rel = self.frame.ee_rel.copy()
         self.set_mode(self.non_full_body)
+
+    # ----------------------------------------------------------------- state
+    @property
+    def gait(self) -> GaitScheduler:
+        """The gait schedule (read-only: :attr:`gait_switch` advances it every tick)."""
+        return self._scheduler
+
+    @property
+    def ee_rel(self) -> pin.SE3:
+        """The commanded EE target in the command frame (:attr:`frame`'s ``ee_rel``)."""
+        return self.frame.ee_rel
+
+    @property
+    def base_offset(self) -> np.ndarray:
+        """Base (x, y) [m] relative to the feet centroid, heading frame: the standing anchor."""
+        return self.base_ref.anchor_offset
+
+    @property
+    def reach(self) -> ReachSet:
+        """Where the EE target is projected to, in the command frame (mode dependent)."""
+        cfg = self.cfg
+        if self.non_full_body:
+            return ReachSet(cfg.reach_radius_locked, cfg.reach_height_locked)
+        return ReachSet(cfg.reach_radius, cfg.reach_height)
+
+    def take_over_ee_target(self, ee_world: pin.SE3) -> None:
+        """Aim at the world placement ``ee_world``, the rate-limited reference already there.
+
+        For a handover: the target another controller was holding becomes this one's,
+        without a rate-limited move from where this controller's reference was.
+
+        Raises:
+            ConfigurationError: if ``ee_world`` is not a ``pinocchio.SE3``.
+        """
+        self.frame.set_ee_target(ee_world)
+        self.ee_ref_rel = self.frame.ee_rel.copy()
 
     # ----------------------------------------------------------------- commands
     def _posture_weights(self) -> np.ndarray:
@@ -339,44 +391,11 @@ class LeggedManipulatorController:
         if grip is not None:
             self.gripper_closed = min(max(grip, 0.0), 1.0) >= 0.5
         if ee_target is not None:
-            self.ee_rel = ee_target.copy()
+            self.frame.ee_rel = ee_target.copy()
         if delta is not None:
-            self.ee_rel = pin.SE3(
-                pin.exp3(delta[3:]) @ self.ee_rel.rotation, self.ee_rel.translation + delta[:3]
-            )
+            self.frame.apply_delta(delta)
 
     # ----------------------------------------------------------------- helpers
-    def _heading_se3(self) -> pin.SE3:
-        """Return the command frame (on the ground) as a world placement."""
-        return pin.SE3(_rz(self.cmd_yaw), np.array([self.cmd_xy[0], self.cmd_xy[1], self.ground]))
-
-    def _integrate_command(self, dt: float) -> None:
-        w, v = self.yaw_rate, self.v_x
-        if abs(w) > 1e-9:
-            dx = v / w * (np.sin(self.cmd_yaw + w * dt) - np.sin(self.cmd_yaw))
-            dy = -v / w * (np.cos(self.cmd_yaw + w * dt) - np.cos(self.cmd_yaw))
-        else:
-            dx, dy = v * dt * np.cos(self.cmd_yaw), v * dt * np.sin(self.cmd_yaw)
-        self.cmd_xy = self.cmd_xy + np.array([dx, dy])
-        self.cmd_yaw += w * dt
-
-    def _hold_command_frame(self) -> None:
-        """Keep the command frame near the base reference while walking.
-
-        Integrated open loop, the command frame runs away from a base that lags (turning
-        while walking backward, a push): the EE target, fixed in that frame, then leaves
-        the arm's reach and drags the whole body after it. The base reference itself is
-        held near the measured base, so the frame is clamped to it.
-        """
-        lim_p, lim_yaw = self.cfg.command_frame_max_error
-        d = self.cmd_xy - self.ref_xy
-        n = math.hypot(d[0], d[1])
-        if n > lim_p:
-            self.cmd_xy = self.ref_xy + d * (lim_p / n)
-        dy = self.cmd_yaw - self.ref_yaw
-        if abs(dy) > lim_yaw:
-            self.cmd_yaw = self.ref_yaw + math.copysign(lim_yaw, dy)
-
     def _project(self, rel: pin.SE3) -> tuple[pin.SE3, bool]:
         cfg = self.cfg
         r_lo, r_hi = cfg.reach_radius_locked if self.non_full_body else cfg.reach_radius
@@ -409,12 +428,8 @@ class LeggedManipulatorController:
         if _compiled.ENABLED:
             buf = self._ee_buf
             frame = self._frame_buf
-            frame[0], frame[1], frame[2], frame[3] = (
-                self.cmd_xy[0],
-                self.cmd_xy[1],
-                self.cmd_yaw,
-                self.ground,
-            )
+            cmd = self.frame
+            frame[0], frame[1], frame[2], frame[3] = cmd.xy[0], cmd.xy[1], cmd.yaw, cmd.ground
             _kernels.ee_track(
                 goal_rel.translation,
                 goal_rel.rotation,
@@ -442,7 +457,7 @@ class LeggedManipulatorController:
         max_r = cfg.ee_max_angular_speed * cfg.dt
         step_r = dr if ang <= max_r else dr * (max_r / ang)
         self.ee_ref_rel = pin.SE3(pin.exp3(step_r) @ ref.rotation, ref.translation + step_p)
-        heading = self._heading_se3()
+        heading = self.frame.placement()
         self.ee_ref = heading * self.ee_ref_rel
         R = heading.rotation
         wz = self.yaw_rate
@@ -455,22 +470,13 @@ class LeggedManipulatorController:
         self.ee.set_target(self.ee_ref)
         self.ee.target_velocity = np.concatenate((lin, ang))
 
-    def _update_gait(self) -> None:
-        moving = abs(self.v_x) > 0.02 or abs(self.yaw_rate) > 0.02
-        self._idle_time = 0.0 if moving else self._idle_time + self.cfg.dt
-        names = self.gait.gait_names
-        if moving and "trot" in names and self.gait.gait.name != "trot":
-            self.gait.request_gait("trot")
-        elif self._idle_time > 0.5 and self.gait.gait.name != "stand":
-            self.gait.request_gait("stand")
-        self.gait.update(self.cfg.dt)
-
     # ----------------------------------------------------------------- tick
     def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
         """Return the torques for state ``(q, v)`` (Pinocchio conventions)."""
         robot, cfg = self.robot, self.cfg
         robot.update(q, v)
-        self._update_gait()
+        self.gait_switch.update(self.v_x, self.yaw_rate, cfg.dt)
+        gait = self._scheduler
         base_pl = robot.frame_placement(self.base.frame_id)
         yaw = float(np.arctan2(base_pl.rotation[1, 0], base_pl.rotation[0, 0]))
         ref = self.base_ref.update(
@@ -481,21 +487,23 @@ class LeggedManipulatorController:
             measured_yaw=yaw,
         )
         self.ref_xy, self.ref_yaw = np.asarray(ref.position[:2], float), float(ref.yaw)
-        self._integrate_command(cfg.dt)
-        if self.gait.gait.name == "stand" and not self.gait.pending:
+        self.frame.integrate(self.v_x, self.yaw_rate, cfg.dt)
+        if self.gait_switch.standing:
             # Standing: anchor the base over the feet. The walking reference follows the
             # measured base (anti-windup), which would let a reaching arm drag the base
             # forward until the robot tips over its front feet.
             feet = np.array([robot.frame_placement(fid).translation[:2] for fid in self._foot_ids])
-            self.ref_xy = feet.mean(axis=0) + _rz(self.ref_yaw)[:2, :2] @ self.base_offset
-            self.base_ref.reset(self.ref_xy, self.ref_yaw)
+            self.ref_xy = self.base_ref.anchor(feet)
             if self._walking:
                 # just stopped: the command frame (the EE target's) settles where the
                 # robot stands, not where the walk's reference ended up
-                self.cmd_xy, self.cmd_yaw = self.ref_xy.copy(), self.ref_yaw
+                self.frame.move_to(self.ref_xy, self.ref_yaw)
             self._apply_base_weights(False)
         else:
-            self._hold_command_frame()
+            # Walking: the command frame, integrated open loop, is held near the base
+            # reference (itself held near the measured base), so the EE target fixed in
+            # it stays in reach of a base that lags (a push, turning while walking back).
+            self.frame.hold_near(self.ref_xy, self.ref_yaw, *cfg.command_frame_max_error)
             self._apply_base_weights(True)
         height = cfg.base_height + self.ground
         self.base.set_target(
@@ -503,24 +511,24 @@ class LeggedManipulatorController:
             np.array([ref.velocity[0], ref.velocity[1], 0.0, 0.0, 0.0, ref.yaw_rate]),
         )
         # feet
-        stance = self.gait.stance_legs()
-        swing_T = self.gait.gait.swing_duration
+        stance = gait.stance_legs()
+        swing_T = gait.gait.swing_duration
         command = (self.v_x, self.yaw_rate)
         replan = (
             command != self._planned_command
-            or self.gait.time - self._planned_at >= cfg.foothold_replan_period - 1e-9
+            or gait.time - self._planned_at >= cfg.foothold_replan_period - 1e-9
         )
         if replan:
-            self._planned_command, self._planned_at = command, self.gait.time
+            self._planned_command, self._planned_at = command, gait.time
         for leg in self.legs:
             task = self.feet[leg]
             if leg in stance:
                 self.swings.pop(leg, None)
                 if task.enabled:
                     task.set_weight(0.0)
-                self.qp.contacts[leg].set_force_scale(self.gait.force_scale(leg))
+                self.qp.contacts[leg].set_force_scale(gait.force_scale(leg))
                 continue
-            phase = self.gait.swing_phase(leg)
+            phase = gait.swing_phase(leg)
             if leg not in self.swings or replan:
                 kw = dict(
                     base_position=base_pl.translation,
@@ -528,8 +536,8 @@ class LeggedManipulatorController:
                     base_velocity=robot.frame_velocity(self.base.frame_id)[:3],
                     command_velocity=np.array([self.v_x, 0.0]),
                     command_yaw_rate=self.yaw_rate,
-                    time_to_touchdown=self.gait.time_to_touchdown(leg),
-                    stance_duration=self.gait.gait.stance_duration,
+                    time_to_touchdown=gait.time_to_touchdown(leg),
+                    stance_duration=gait.gait.stance_duration,
                 )
                 if leg not in self.swings:
                     self.planner.reset()
@@ -545,8 +553,8 @@ class LeggedManipulatorController:
             if not task.enabled:
                 task.set_weight(cfg.swing.weight)
         # end effector and gripper
-        target_rel, projected = self._project(self.ee_rel)
-        ee_world = self._heading_se3() * target_rel
+        target_rel, projected = self._project(self.frame.ee_rel)
+        ee_world = self.frame.placement() * target_rel
         self._track_ee(target_rel)
         if cfg.ee_ki > 0:
             e = self.ee.target.translation - robot.frame_placement(self.ee.frame_id).translation

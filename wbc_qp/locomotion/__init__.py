@@ -6,7 +6,10 @@ target is a ``pinocchio.SE3``). Invalid arguments raise
 :class:`~wbc_qp.exceptions.ConfigurationError`, a ``ValueError`` naming the argument.
 
 - :class:`Gait`, :class:`GaitScheduler`: periodic gaits (stand, trot, walk, or any phase
-  offsets), contact state, phases and contact-force ramps.
+  offsets), contact state, phases and contact-force ramps. Gaits are values: a scheduler is
+  asked for a :class:`Gait`, names serve display and serialization only.
+- :class:`GaitSwitch`: the stand/walk rule driven by the velocity command, over a
+  scheduler; its state is a value (:class:`GaitSwitchState`) to hand the schedule on.
 - :class:`FootholdPlanner`: Raibert footholds with velocity feedback, yaw and reach clamping.
 - :class:`SwingTrajectory`: C2 swing-foot trajectories with an apex, re-targetable.
 - :class:`BaseReference`: desired base pose integrated from a velocity command, anti-windup,
@@ -16,8 +19,11 @@ target is a ``pinocchio.SE3``). Invalid arguments raise
 
 One control tick, for a swing leg ``leg`` (``swings[leg]`` made at its lift-off)::
 
-    gaits.update(dt)
+    switch.update(v_x, w, dt)
+    gaits = switch.scheduler
     base = reference.update(dt, v_x=v_x, yaw_rate=w, measured_position=p, measured_yaw=yaw)
+    if switch.standing:
+        reference.anchor(feet)
     phase = gaits.swing_phase(leg)
     foothold = footholds.target(
         leg, phase, base_position=p, base_yaw=yaw, base_velocity=v,
@@ -34,7 +40,8 @@ from wbc_qp.locomotion.base_reference import BaseReference, BaseTarget
 from wbc_qp.locomotion.command_frame import CommandFrame, ReachSet, clip_to_reach
 from wbc_qp.locomotion.foothold_planner import Foothold, FootholdPlanner
 from wbc_qp.locomotion.gait import Gait
-from wbc_qp.locomotion.gait_scheduler import GaitScheduler
+from wbc_qp.locomotion.gait_scheduler import GaitScheduler, GaitSchedulerState
+from wbc_qp.locomotion.gait_switch import GaitSwitch, GaitSwitchState
 from wbc_qp.locomotion.swing_trajectory import SwingState, SwingTrajectory
 
 __all__ = [
@@ -45,6 +52,9 @@ __all__ = [
     "FootholdPlanner",
     "Gait",
     "GaitScheduler",
+    "GaitSchedulerState",
+    "GaitSwitch",
+    "GaitSwitchState",
     "ReachSet",
     "SwingState",
     "SwingTrajectory",

@@ -3,15 +3,45 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import MappingProxyType
 
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.locomotion import _checks
 from wbc_qp.locomotion.gait import Gait
 
-__all__ = ["Gait", "GaitScheduler"]
+__all__ = ["Gait", "GaitScheduler", "GaitSchedulerState"]
 
 _EPS = 1e-9  # [s] and phase: tolerance on coinciding instants
+
+
+@dataclass(frozen=True)
+class GaitSchedulerState:
+    """Everything a :class:`GaitScheduler` remembers, as a value (:meth:`GaitScheduler.state`).
+
+    :meth:`GaitScheduler.restore` of it continues the schedule exactly where it was taken,
+    on the same scheduler or on another one running the same gaits.
+    """
+
+    time: float
+    """Time since construction in [s]."""
+    gait: Gait
+    """The gait running."""
+    pending: Gait | None
+    """The requested gait not yet switched to, or ``None``."""
+    cutoff: float
+    """Time in [s] from which no swing may begin (``inf`` when nothing is pending)."""
+    entry_time: float
+    """Time in [s] at which :attr:`gait` started."""
+    entry_phase: float
+    """Clock phase in [0, 1) at which :attr:`gait` started."""
+    ramp_duration: float
+    """Duration of the force ramps in [s]."""
+    contact_start: Mapping[str, float | None]
+    """Per leg, the time in [s] of its last touch-down; ``None`` in swing."""
+    first_liftoff: Mapping[str, float]
+    """Per leg, the time in [s] of its first lift-off in :attr:`gait` (``inf``: none)."""
 
 
 class GaitScheduler:
@@ -37,18 +67,18 @@ class GaitScheduler:
     nothing is pending does nothing.
     """
 
-    def __init__(self, gaits: Sequence[Gait], initial: str, ramp_duration: float = 0.05) -> None:
+    def __init__(self, gaits: Sequence[Gait], initial: Gait, ramp_duration: float = 0.05) -> None:
         """Create the scheduler at time 0 running ``initial`` with every leg in contact.
 
         Args:
             gaits: the gaits it can run, over the same legs, with distinct names.
-            initial: name of the gait to start with.
+            initial: the gait to start with, one of ``gaits``.
             ramp_duration: duration in [s] of the force ramps before each lift-off and after
                 each touch-down, >= 0 (0: the force limit steps).
 
         Raises:
             ConfigurationError: if ``gaits`` is empty, holds a non-:class:`Gait`, repeats a name or
-                mixes leg sets; if ``initial`` names none of them; if ``ramp_duration`` is
+                mixes leg sets; if ``initial`` is not one of them; if ``ramp_duration`` is
                 negative or not finite.
         """
         if isinstance(gaits, Gait) or not gaits:
@@ -68,16 +98,16 @@ class GaitScheduler:
                     f"but {first.name!r} has {list(first.legs)}"
                 )
             self._gaits[gait.name] = gait
-        self._check_name("initial", initial)
+        initial = self._own("initial", initial)
         self._ramp = _checks.non_negative("ramp_duration", ramp_duration)
         self._legs = next(iter(self._gaits.values())).legs
         self._time = 0.0
         self._contact_start: dict[str, float | None] = dict.fromkeys(self._legs, -math.inf)
-        self._pending: str | None = None
+        self._pending: Gait | None = None
         self._cutoff = math.inf
         #: in_contact's answers since the last change of time, gait or request
         self._contact: dict[str, bool] = {}
-        self._enter(self._gaits[initial])
+        self._enter(initial)
 
     # ----------------------------------------------------------------------- state
     @property
@@ -86,9 +116,27 @@ class GaitScheduler:
         return self._legs
 
     @property
+    def gaits(self) -> tuple[Gait, ...]:
+        """The gaits it can run."""
+        return tuple(self._gaits.values())
+
+    @property
     def gait_names(self) -> tuple[str, ...]:
-        """The names of the gaits it can run."""
+        """The names of the gaits it can run (for display and serialization)."""
         return tuple(self._gaits)
+
+    def gait_named(self, name: str) -> Gait:
+        """Return the gait called ``name`` (to read a serialized gait back).
+
+        Raises:
+            ConfigurationError: if ``name`` is not one of :attr:`gait_names`.
+        """
+        gait = self._gaits.get(name) if isinstance(name, str) else None
+        if gait is None:
+            raise ConfigurationError(
+                f"name must be one of the gait names {list(self._gaits)}; got {name!r}"
+            )
+        return gait
 
     @property
     def gait(self) -> Gait:
@@ -96,8 +144,8 @@ class GaitScheduler:
         return self._gait
 
     @property
-    def pending(self) -> str | None:
-        """Name of the requested gait not yet switched to, or ``None``."""
+    def pending(self) -> Gait | None:
+        """The requested gait not yet switched to, or ``None``."""
         return self._pending
 
     @property
@@ -134,20 +182,68 @@ class GaitScheduler:
                 self._contact_start[leg] = self._time - self._leg_phase(leg) * self._gait.period
         self._switch_if_ready()
 
-    def request_gait(self, name: str) -> None:
-        """Ask for the gait ``name``; it starts at the next safe moment (see the class doc).
+    def request_gait(self, gait: Gait) -> None:
+        """Ask for ``gait``; it starts at the next safe moment (see the class doc).
 
         Raises:
-            ConfigurationError: if ``name`` is not one of :attr:`gait_names`.
+            ConfigurationError: if ``gait`` is not one of :attr:`gaits` (a name is not a
+                gait: look it up with :meth:`gait_named`).
         """
-        self._check_name("name", name)
+        gait = self._own("gait", gait)
         if self._pending is None:
-            if name == self._gait.name:
+            if gait is self._gait:
                 return
             self._cutoff = self._time + self._ramp
-        self._pending = name
+        self._pending = gait
         self._contact.clear()
         self._switch_if_ready()
+
+    def state(self) -> GaitSchedulerState:
+        """Return the schedule's state as a value (see :meth:`restore`)."""
+        return GaitSchedulerState(
+            time=self._time,
+            gait=self._gait,
+            pending=self._pending,
+            cutoff=self._cutoff,
+            entry_time=self._entry_time,
+            entry_phase=self._entry_phase,
+            ramp_duration=self._ramp,
+            contact_start=MappingProxyType(dict(self._contact_start)),
+            first_liftoff=MappingProxyType(dict(self._first_liftoff)),
+        )
+
+    def restore(self, state: GaitSchedulerState) -> None:
+        """Continue from ``state`` (of this scheduler or of one running the same gaits).
+
+        Every later query and :meth:`update` answers as the scheduler ``state`` was taken
+        from would have.
+
+        Raises:
+            ConfigurationError: if ``state`` is not a :class:`GaitSchedulerState`, holds a
+                gait this scheduler does not run, another ramp duration or other legs.
+        """
+        if not isinstance(state, GaitSchedulerState):
+            raise ConfigurationError(f"state must be a GaitSchedulerState; got {state!r}")
+        gait = self._own("state.gait", state.gait)
+        pending = None if state.pending is None else self._own("state.pending", state.pending)
+        if state.ramp_duration != self._ramp:
+            raise ConfigurationError(
+                f"state.ramp_duration must be this scheduler's {self._ramp}; "
+                f"got {state.ramp_duration}"
+            )
+        legs = set(self._legs)
+        for name in ("contact_start", "first_liftoff"):
+            if set(getattr(state, name)) != legs:
+                raise ConfigurationError(
+                    f"state.{name} must hold the legs {list(self._legs)}; "
+                    f"got {list(getattr(state, name))}"
+                )
+        self._time, self._gait, self._pending = state.time, gait, pending
+        self._cutoff = state.cutoff
+        self._entry_time, self._entry_phase = state.entry_time, state.entry_phase
+        self._contact_start = {leg: state.contact_start[leg] for leg in self._legs}
+        self._first_liftoff = {leg: state.first_liftoff[leg] for leg in self._legs}
+        self._contact.clear()
 
     # --------------------------------------------------------------------- queries
     def in_contact(self, leg: str) -> bool:
@@ -235,11 +331,15 @@ class GaitScheduler:
         return min(up, down)
 
     # -------------------------------------------------------------------- internals
-    def _check_name(self, argument: str, name: str) -> None:
-        if name not in self._gaits:
+    def _own(self, argument: str, gait: Gait) -> Gait:
+        """Return this scheduler's own gait equal to ``gait``, else raise naming ``argument``."""
+        own = self._gaits.get(gait.name) if isinstance(gait, Gait) else None
+        if own is None or (own is not gait and own != gait):
             raise ConfigurationError(
-                f"{argument} must name one of the gaits {list(self._gaits)}; got {name!r}"
+                f"{argument} must be one of the scheduler's gaits {list(self._gaits)} "
+                f"(a Gait, not a name); got {gait!r}"
             )
+        return own
 
     def _check_leg(self, leg: str) -> None:
         if leg not in self._first_liftoff:
@@ -272,7 +372,7 @@ class GaitScheduler:
         if self._pending is None:
             return
         if all(self.in_contact(leg) and math.isinf(self._next_liftoff(leg)) for leg in self._legs):
-            gait = self._gaits[self._pending]
+            gait = self._pending
             self._pending, self._cutoff = None, math.inf
             self._enter(gait)
 

@@ -16,7 +16,8 @@ def quad_scheduler(period=0.5, duty=0.6, ramp=0.05, initial="trot"):
         Gait.trot(DIAGONALS, period, duty),
         Gait.walk(("RL", "FL", "RR", "FR")),
     ]
-    return GaitScheduler(gaits, initial, ramp_duration=ramp)
+    start = next(gait for gait in gaits if gait.name == initial)
+    return GaitScheduler(gaits, start, ramp_duration=ramp)
 
 
 def run(scheduler, duration, dt=DT, on_tick=None):
@@ -108,9 +109,9 @@ def test_force_scale_ramps_continuously_and_is_zero_in_swing():
 
     def switch(k, s):
         if k == 100:
-            s.request_gait("trot")
+            s.request_gait(s.gait_named("trot"))
         if k == 1737:
-            s.request_gait("stand")
+            s.request_gait(s.gait_named("stand"))
 
     contact, scale = run(scheduler, 2.5, on_tick=switch)
     assert scheduler.gait.name == "stand"
@@ -150,7 +151,7 @@ def test_stand_keeps_every_leg_in_contact():
 
 def test_stand_to_trot_starts_after_one_ramp_with_all_feet_down():
     scheduler = quad_scheduler(initial="stand", ramp=0.05)
-    scheduler.request_gait("trot")
+    scheduler.request_gait(scheduler.gait_named("trot"))
     assert scheduler.gait.name == "trot" and scheduler.pending is None
     assert scheduler.stance_legs() == QUAD
     assert min(scheduler.time_to_liftoff(leg) for leg in QUAD) == pytest.approx(0.05)
@@ -161,8 +162,8 @@ def test_switch_waits_for_all_feet_down_and_starts_no_new_swing():
     scheduler = quad_scheduler(period=0.5, duty=0.6, ramp=0.05)
     run(scheduler, 0.4)  # FL and RR in swing (they lift at 0.3 s)
     assert scheduler.swing_legs() == ("FL", "RR")
-    scheduler.request_gait("stand")
-    assert scheduler.gait.name == "trot" and scheduler.pending == "stand"
+    scheduler.request_gait(scheduler.gait_named("stand"))
+    assert scheduler.gait.name == "trot" and scheduler.pending == scheduler.gait_named("stand")
     assert scheduler.stance_legs() == ("FR", "RL")
     assert math.isinf(scheduler.time_to_liftoff("FR"))  # its lift-off is cancelled
     touchdown = scheduler.time_to_touchdown("FL")
@@ -176,13 +177,13 @@ def test_switch_waits_for_all_feet_down_and_starts_no_new_swing():
 def test_no_swing_begins_once_a_switch_is_pending():
     # a walk whose swings overlap: a stand request must hold down the legs due to lift off
     walk = Gait.walk(("RL", "FL", "RR", "FR"), period=1.0, duty=0.6)
-    scheduler = GaitScheduler([Gait.stand(QUAD), walk], "walk", ramp_duration=0.05)
+    scheduler = GaitScheduler([Gait.stand(QUAD), walk], walk, ramp_duration=0.05)
     scheduler.update(0.5 * DT)
     run(scheduler, 1.3)
     wait = max(scheduler.time_to_touchdown(leg) for leg in scheduler.swing_legs())
     due = [leg for leg in scheduler.stance_legs() if 0.05 < scheduler.time_to_liftoff(leg) < wait]
     assert due  # some leg would lift off before the last swing lands
-    scheduler.request_gait("stand")
+    scheduler.request_gait(scheduler.gait_named("stand"))
     contact, _ = run(scheduler, wait + 2 * DT)
     assert scheduler.gait.name == "stand"
     for leg in due:
@@ -214,10 +215,9 @@ def test_walk_has_at_most_one_foot_in_the_air():
 def test_two_and_six_legs(groups):
     legs = tuple(leg for group in groups for leg in group)
     duty, period = 0.6, 0.8
-    scheduler = GaitScheduler(
-        [Gait.stand(legs), Gait.trot(groups, period=period, duty=duty)], "stand"
-    )
-    scheduler.request_gait("trot")
+    stand = Gait.stand(legs)
+    scheduler = GaitScheduler([stand, Gait.trot(groups, period=period, duty=duty)], stand)
+    scheduler.request_gait(scheduler.gait_named("trot"))
     contact, scale = run(scheduler, 3 * period)
     for group in groups:
         for leg in group:
@@ -234,7 +234,7 @@ def test_requesting_the_running_gait_does_nothing():
     scheduler = quad_scheduler()
     run(scheduler, 0.37)
     phase = scheduler.phase
-    scheduler.request_gait("trot")
+    scheduler.request_gait(scheduler.gait_named("trot"))
     assert scheduler.pending is None and scheduler.phase == phase
 
 
@@ -260,19 +260,19 @@ def test_gait_validation(make, match):
 def test_scheduler_validation():
     stand, trot = Gait.stand(QUAD), Gait.trot(DIAGONALS)
     with pytest.raises(ValueError, match="gaits must be a non-empty sequence"):
-        GaitScheduler([], "stand")
-    with pytest.raises(ValueError, match="initial must name one of the gaits"):
-        GaitScheduler([stand, trot], "gallop")
+        GaitScheduler([], stand)
+    with pytest.raises(ValueError, match="initial must be one of the scheduler's gaits"):
+        GaitScheduler([stand, trot], Gait.walk(QUAD))
     with pytest.raises(ValueError, match="'stand' appears twice"):
-        GaitScheduler([stand, stand], "stand")
+        GaitScheduler([stand, stand], stand)
     with pytest.raises(ValueError, match="gaits must share one set of legs"):
-        GaitScheduler([stand, Gait.trot((("L",), ("R",)))], "stand")
+        GaitScheduler([stand, Gait.trot((("L",), ("R",)))], stand)
     with pytest.raises(ValueError, match="ramp_duration must be >= 0"):
-        GaitScheduler([stand, trot], "stand", ramp_duration=-0.1)
-    scheduler = GaitScheduler([stand, trot], "stand")
+        GaitScheduler([stand, trot], stand, ramp_duration=-0.1)
+    scheduler = GaitScheduler([stand, trot], stand)
     with pytest.raises(ValueError, match="dt must be > 0"):
         scheduler.update(0.0)
-    with pytest.raises(ValueError, match="name must name one of the gaits"):
-        scheduler.request_gait("gallop")
+    with pytest.raises(ValueError, match="gait must be one of the scheduler's gaits"):
+        scheduler.request_gait(Gait.walk(QUAD))
     with pytest.raises(ValueError, match="leg must be one of"):
         scheduler.in_contact("XX")

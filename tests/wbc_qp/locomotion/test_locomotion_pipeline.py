@@ -23,16 +23,16 @@ def rot(yaw):
 
 def walk_the_base(v_x, yaw_rate, duration=3.0):
     legs = tuple(HIPS)
-    gaits = GaitScheduler(
-        [Gait.stand(legs), Gait.trot((("FL", "RR"), ("FR", "RL")), period=0.5, duty=0.6)], "stand"
-    )
+    stand = Gait.stand(legs)
+    trot = Gait.trot((("FL", "RR"), ("FR", "RL")), period=0.5, duty=0.6)
+    gaits = GaitScheduler([stand, trot], stand)
     reference = BaseReference()
     reference.reset(np.zeros(2), 0.0)
     planner = FootholdPlanner(HIPS, k_v=0.1, max_step=0.3, foot_height=0.02)
     feet = {leg: np.append(HIPS[leg], 0.02) for leg in legs}
     swings: dict[str, SwingTrajectory] = {}
     base = reference.target
-    gaits.request_gait("trot")
+    gaits.request_gait(trot)
     log = {"jump": 0.0, "landing_jump": 0.0, "mid_stance_offsets": [], "touchdown_steps": []}
     was_in_contact = dict.fromkeys(legs, True)
     for k in range(round(duration / DT)):
