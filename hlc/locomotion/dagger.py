@@ -168,7 +168,8 @@ class _Sim:
             el = rng.uniform(-1.2, 0.7)  # [rad] below / above the shoulder
             r = rng.uniform(ll.reach.radius[0] + 0.15, ll.reach.radius[1])
             d = np.array([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)])
-            self.ee_goal = clip_to_reach(ll._shoulder + r * d, ll._shoulder, ll.reach)
+            shoulder = ll.shoulder
+            self.ee_goal = clip_to_reach(shoulder + r * d, shoulder, ll.reach)
             self.ee_speed = float(rng.uniform(0.3, 1.0)) * cfg.ee_speed
             # an orientation within 0.6 rad of the reset one (no drift over segments)
             w = rng.normal(size=3)
@@ -178,7 +179,7 @@ class _Sim:
 
     def _push(self) -> None:
         cfg, rng, d = self.cfg, self.rng, self.data
-        base = self.ll._base_body
+        base = self.ll.base_body
         if self.t >= self.next_push and cfg.push_force[1] > 0:
             ang = rng.uniform(-math.pi, math.pi)
             f = rng.uniform(*cfg.push_force)
@@ -227,9 +228,9 @@ class _Sim:
         student = self.rng.random() >= beta
         action = ll.policy.act(obs) if student else label
         ll.apply(d, action)
-        ll.ramp_gripper(d, c.GRIPPER_OPEN, ll._k)
+        ll.ramp_gripper(d, c.GRIPPER_OPEN, ll.steps_per_tick)
         self._push()
-        mujoco.mj_step(self.model, d, ll._k)
+        mujoco.mj_step(self.model, d, ll.steps_per_tick)
         self.t += ll.control_dt
         stats.seconds += ll.control_dt
         stats.student_seconds += ll.control_dt * student

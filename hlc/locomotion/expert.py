@@ -34,7 +34,7 @@ class QPExpert:
     """
 
     def __init__(self, lowlevel: RLLowLevel, data: mujoco.MjData) -> None:
-        m = lowlevel._model
+        m = lowlevel.mj_model
         if m is None:
             raise RuntimeError("bind() and reset() the low level before building the expert")
         self.lowlevel = lowlevel
@@ -59,7 +59,6 @@ class QPExpert:
         q, v = self.bridge.to_pinocchio(data.qpos, data.qvel)
         out = ctl.compute(q, v)
         self.failures += out.status != "ok"
-        ll = self.lowlevel
-        qj = data.qpos[ll._qadr[:18]]
-        vj = data.qvel[ll._vadr[:18]]
+        q_joints, v_joints = self.lowlevel.joint_state(data)
+        qj, vj = q_joints[:18], v_joints[:18]
         return qj + (out.tau[:18] + self.kd * vj) / self.kp

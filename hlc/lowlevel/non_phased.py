@@ -228,6 +228,27 @@ class NonPhasedLowLevel(LowLevel):
         #: peak-to-peak relief in [m] of the heightfield/trimesh terrains it builds
         self.terrain_amplitude = 0.03
 
+    # ------------------------------------------------------------------ read-only state
+    @property
+    def mj_model(self) -> mujoco.MjModel | None:
+        """The bound MuJoCo model, or ``None`` before :meth:`bind`."""
+        return self._model
+
+    @property
+    def base_body(self) -> int:
+        """MuJoCo body id of the base (trunk); after :meth:`bind`."""
+        return self._base_body
+
+    @property
+    def shoulder(self) -> np.ndarray:
+        """The reach set's centre (the shoulder) in the heading frame, (3,) [m] (a copy)."""
+        return self._shoulder.copy()
+
+    @property
+    def steps_per_tick(self) -> int:
+        """Physics steps per IK (or policy) tick: ``ik_dt / physics_dt``."""
+        return self._k
+
     # ------------------------------------------------------------------ actions
     def command_from_action(self, action: np.ndarray) -> NonPhasedCommand:
         """Return the command of a normalized action (19,) (clipped to [-1, 1]).

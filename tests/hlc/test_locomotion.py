@@ -126,7 +126,7 @@ def test_expert_walks_the_pd_scene():
         assert ll.tracker.ref_yaw == pytest.approx(ctl.ref_yaw, abs=1e-9)
         data.ctrl[ll._act_leg] = targets[:12]
         ll._ik_tick(data)
-        mujoco.mj_step(scene.model, data, ll._k)
+        mujoco.mj_step(scene.model, data, ll.steps_per_tick)
         if 100 <= i < 150:
             mujoco.mj_forward(scene.model, data)
             vs.append(ll.base_velocity(data)[0][0])
