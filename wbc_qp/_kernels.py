@@ -527,8 +527,11 @@ def violation(
     ub: np.ndarray,
     x: np.ndarray,
 ) -> float:
-    """Return the largest constraint violation of ``x`` (0 when feasible)."""
+    """Return the largest constraint violation of ``x`` (inf if ``x`` is not finite)."""
     n = x.shape[0]
+    for j in range(n):
+        if not math.isfinite(x[j]):
+            return math.inf
     worst = 0.0
     for i in range(A.shape[0]):
         r = -b[i]
@@ -739,3 +742,48 @@ def finish_torques(
         i = act[t]
         x = tau[t] + damping[i] * v[i] + ff[t]
         tau[t] = min(max(x, -tau_max[i]), tau_max[i])
+
+
+@njit
+def all_finite2(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether every entry of the 1-D arrays ``a`` and ``b`` is finite."""
+    for i in range(a.shape[0]):
+        if not math.isfinite(a[i]):
+            return False
+    for i in range(b.shape[0]):
+        if not math.isfinite(b[i]):
+            return False
+    return True
+
+
+@njit
+def point_drift_z(
+    dJ: np.ndarray, Jw: np.ndarray, masks: np.ndarray, P: np.ndarray, v: np.ndarray, out: np.ndarray
+) -> None:
+    """World z acceleration at zero joint acceleration of the points ``P`` (k x 3).
+
+    Each point is fixed to a body that the velocity coordinates of its ``masks`` row
+    (k x nv, 0/1) move; ``Jw`` and ``dJ`` are the joint Jacobians and their time
+    derivative (6 x nv, world frame, at the origin). With the body's spatial velocity
+    ``(v_o, w)`` and acceleration ``(a_o, al)`` at the origin, the point accelerates at
+    ``a_o + al x p + w x (v_o + w x p)``.
+    """
+    nv = v.shape[0]
+    for f in range(P.shape[0]):
+        vo0 = vo1 = vo2 = w0 = w1 = w2 = ao2 = al0 = al1 = 0.0
+        for j in range(nv):
+            vj = masks[f, j] * v[j]
+            vo0 += Jw[0, j] * vj
+            vo1 += Jw[1, j] * vj
+            vo2 += Jw[2, j] * vj
+            w0 += Jw[3, j] * vj
+            w1 += Jw[4, j] * vj
+            w2 += Jw[5, j] * vj
+            ao2 += dJ[2, j] * vj
+            al0 += dJ[3, j] * vj
+            al1 += dJ[4, j] * vj
+        px, py, pz = P[f, 0], P[f, 1], P[f, 2]
+        # p_dot = v_o + w x p
+        pd0 = vo0 + w1 * pz - w2 * py
+        pd1 = vo1 + w2 * px - w0 * pz
+        out[f] = ao2 + (al0 * py - al1 * px) + (w0 * pd1 - w1 * pd0)

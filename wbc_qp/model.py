@@ -8,9 +8,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.exceptions import ConfigurationError
 
 _BIG = 1e300
+_FLOAT = np.dtype(np.float64)
 
 
 class RobotModel:
@@ -99,6 +101,8 @@ class RobotModel:
         self._drift: dict[int, np.ndarray] = {}
         self._com_drift: np.ndarray | None = None
         self._masks: dict[int, np.ndarray] = {}
+        self._dJ_tick = -1
+        self._q_shape, self._v_shape = (self.nq,), (self.nv,)
 
     @classmethod
     def from_urdf(
@@ -139,6 +143,17 @@ class RobotModel:
 
     def check_state(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Return (q, v) as float arrays, raising if sizes or values are wrong."""
+        if (
+            _compiled.ENABLED
+            and type(q) is np.ndarray
+            and type(v) is np.ndarray
+            and q.dtype == _FLOAT
+            and v.dtype == _FLOAT
+            and q.shape == self._q_shape
+            and v.shape == self._v_shape
+            and _kernels.all_finite2(q, v)
+        ):
+            return q, v  # the common case, checked in one kernel
         q = np.asarray(q, dtype=float)
         v = np.asarray(v, dtype=float)
         if q.shape != (self.nq,):
@@ -168,6 +183,21 @@ class RobotModel:
         self._jac.clear()
         self._drift.clear()
         self._com_drift = None
+        self._dJ_tick = -1
+
+    def joint_jacobian_rates(self) -> np.ndarray:
+        """Time derivative of the joint Jacobians (6 x nv), world frame, at ``(q, v)``.
+
+        Pinocchio's ``data.dJ``: with ``data.J`` (the joint Jacobians, world frame) a
+        point ``p`` on a body moving the support's columns accelerates at
+        ``dJ_lin v + (dJ_ang v) x p + w x p_dot`` when the joints do not. Computed on the
+        first call after each :meth:`update` (one ``computeJointJacobiansTimeVariation``
+        pass, ~2 us; it leaves the update's other quantities as they are).
+        """
+        if self._dJ_tick != self.tick:
+            pin.computeJointJacobiansTimeVariation(self.model, self.data, self.q, self.v)
+            self._dJ_tick = self.tick
+        return self.data.dJ
 
     def com(self) -> np.ndarray:
         """Centre-of-mass position (3,) in [m], world frame (after :meth:`update`)."""

@@ -1,6 +1,7 @@
 """The compiled kernels agree with the numpy reference path they replace."""
 
 import dataclasses
+from contextlib import nullcontext as _nullcontext
 
 import mujoco
 import numpy as np
@@ -150,6 +151,59 @@ def test_violation_kernel_matches_the_reference():
         with _compiled.reference_path():
             ref = p.violation(x)
         assert fast == pytest.approx(ref, abs=1e-12) and ref > 0
+    x[4] = np.nan  # a non-finite answer is never feasible, on either path
+    assert p.violation(x) == np.inf
+    with _compiled.reference_path():
+        assert p.violation(x) == np.inf
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_point_drifts_from_the_jacobian_rates_match_pinocchio(seed):
+    from wbc_qp.model import RobotModel
+
+    robot = RobotModel(b1z1.load_pinocchio(), actuated_joints=b1z1.ACTUATED_JOINTS)
+    rng = np.random.default_rng(seed)
+    q = pin.integrate(
+        robot.model, b1z1.stand_configuration(robot.model), rng.normal(size=robot.nv) * 0.3
+    )
+    robot.update(q, rng.normal(size=robot.nv))
+    names = ("FL_calf", "RR_thigh", "FR_foot", "gripperStator", "trunk")
+    fids = [robot.frame_id(f) for f in names]
+    ref = np.array([robot.frame_drift(f)[2] for f in fids])  # Pinocchio's, per frame
+    P = np.array([robot.frame_placement(f).translation for f in fids])
+    masks = np.array([robot.support_mask(f) for f in fids])
+    dJ = robot.joint_jacobian_rates()
+    assert np.shares_memory(robot.joint_jacobian_rates(), dJ)  # Pinocchio's buffer
+    out = np.empty(len(fids))
+    _kernels.point_drift_z(dJ, robot.data.J, masks, P, robot.v, out)
+    np.testing.assert_allclose(out, ref, rtol=1e-12, atol=1e-12)
+    assert np.abs(ref).max() > 0.1  # the state moves: the drifts are not trivially zero
+    # the extra pass leaves the update's accelerations (the drifts' source) as they were
+    np.testing.assert_array_equal(
+        pin.getFrameClassicalAcceleration(
+            robot.model, robot.data, fids[0], pin.LOCAL_WORLD_ALIGNED
+        ).vector[2],
+        ref[0],
+    )
+
+
+def test_state_check_fast_path_rejects_what_the_reference_rejects():
+    from wbc_qp.exceptions import ConfigurationError
+    from wbc_qp.model import RobotModel
+
+    robot = RobotModel(b1z1.load_pinocchio(), actuated_joints=b1z1.ACTUATED_JOINTS)
+    q, v = b1z1.stand_configuration(robot.model), np.zeros(robot.nv)
+    for flag in (True, False):
+        with _compiled.reference_path() if not flag else _nullcontext():
+            assert robot.check_state(q, v)[0] is q
+            bad_v = v.copy()
+            bad_v[3] = np.inf
+            with pytest.raises(ConfigurationError, match="finite"):
+                robot.check_state(q, bad_v)
+            with pytest.raises(ConfigurationError, match="q must have shape"):
+                robot.check_state(q[:-1], v)
+            q32, v_list = q.astype(np.float32), v.tolist()
+            assert robot.check_state(q32, v_list)[0].dtype == np.float64
 
 
 def test_the_switch_selects_the_path(monkeypatch):

@@ -99,7 +99,10 @@ class BaseBounds:
         dz = self._drift_z
         for i, (fid, _, _) in enumerate(self.height_ids):
             P[i] = oMf[fid].translation
-            dz[i] = robot.frame_drift(fid)[2]
+        if n:  # their drifts from the joint Jacobians' rates: one pass, not one per frame
+            _kernels.point_drift_z(
+                robot.joint_jacobian_rates(), robot.data.J, self._masks, P, robot.v, dz
+            )
         lo_b, hi_b = self._limits()
         _kernels.base_bound_rows(
             placement.rotation,

@@ -34,11 +34,13 @@ class QPProblem:
         return self.H.shape[0]
 
     def violation(self, x: np.ndarray) -> float:
-        """Return the largest constraint violation of ``x`` (0 when feasible)."""
+        """Return the largest constraint violation of ``x`` (inf if ``x`` is not finite)."""
         if _compiled.ENABLED:
             return float(
                 _kernels.violation(self.A, self.b, self.C, self.l, self.u, self.lb, self.ub, x)
             )
+        if not np.isfinite(x).all():
+            return float("inf")
         # ndarray methods rather than np.max(..., initial=...): this runs every tick
         worst = 0.0
         if self.A.shape[0]:

@@ -113,11 +113,12 @@ class DaqpSolver:
             primal_tol=self.primal_tol,
             iter_limit=self.iter_limit,
         )
-        status = _STATUS.get(int(flag), f"DAQP_{int(flag)}")
+        flag = int(flag)
+        status = _STATUS.get(flag) or f"DAQP_{flag}"
         iters = int(info["iterations"]) if isinstance(info, dict) else 0
-        if int(flag) != 1 or not np.isfinite(x).all():
+        if flag != 1:
             return QPSolution(None, False, status, iters, False, float("inf"))
-        viol = p.violation(x)
-        if viol > self.check_tolerance:
+        viol = p.violation(x)  # inf when x has a non-finite entry
+        if not viol <= self.check_tolerance:
             return QPSolution(None, False, "INACCURATE", iters, False, viol)
         return QPSolution(x, True, status, iters, False, viol)
