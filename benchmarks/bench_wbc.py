@@ -17,6 +17,12 @@ In one run it measures:
    with the ``daqp`` and ``proxqp`` backends: ``Configuration.update`` + ``solve_ik``.
 4. **Solvers on the recorded ID QPs**: the persistent warm-started ``ProxQPSolver``
    against a one-shot ``proxsuite.proxqp.dense.solve`` and ``qpsolvers`` + ``daqp``.
+5. **Fixed-base arms** (``ArmController.compute``, the arms of ``robots.arms``) tracking
+   a moving EE pose in MuJoCo under torque control: compute time and tracking error.
+
+Part 1 also runs the walking case on the pure-numpy reference path
+(``wbc_qp._compiled.reference_path``), so the compiled path's speed-up is measured in
+the same run.
 
 Results go to ``<out_dir>/wbc.json`` and ``<out_dir>/wbc.md``, written atomically.
 """
@@ -48,9 +54,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_sim's load hel
 from bench_sim import OtherLoad, wait_for_idle  # noqa: E402
 from machine import code_state, cpu_name, package_version  # noqa: E402
 
-from robots import b1z1  # noqa: E402
+from robots import arms, b1z1  # noqa: E402
 from robots.b1z1.wbc import B1Z1WholeBodyController  # noqa: E402
+from robots.bridge import StateBridge  # noqa: E402
+from wbc_qp import _compiled  # noqa: E402
 from wbc_qp.constraints.point_contact import PointContact  # noqa: E402
+from wbc_qp.controllers import ArmController  # noqa: E402
 from wbc_qp.controllers.legged_config import LeggedManipulatorConfig  # noqa: E402
 from wbc_qp.formulations import DifferentialIKQP  # noqa: E402
 from wbc_qp.formulations.qp_problem import QPProblem  # noqa: E402
@@ -77,6 +86,12 @@ except ImportError as exc:  # the pink rows are skipped
 TARGET_TICK_US = 150.0
 TARGET_COMPUTE_US = 200.0
 TARGET_REALTIME_FACTOR = 8.0
+#: Target: our differential IK's tick (DaqpSolver) over pink's (daqp), same run.
+TARGET_PINK_RATIO = 0.5
+#: Target: ``ArmController.compute`` median in [us], default solver, every arm.
+TARGET_ARM_US = 60.0
+#: The fixed-base arms of part 5 (``robots.arms``).
+ARMS = ("panda", "ur5", "z1")
 #: The controller's solvers, each timed in the closed loop.
 SOLVERS = ("proxqp", "daqp")
 EE_FRAME, BASE_FRAME = "gripperStator", "trunk"
@@ -390,7 +405,11 @@ def _ik_result(
 
 
 def ours_ik(targets: list[pin.SE3], dt: float, backend: str) -> dict:
-    """Our DifferentialIKQP over ``targets`` (``backend``: 'proxqp' or a qpsolvers name)."""
+    """Our DifferentialIKQP over ``targets``.
+
+    ``backend``: ``"daqp"`` (:class:`DaqpSolver`, the default), ``"proxqp"``
+    (:class:`ProxQPSolver`, warm-started) or ``"qpsolvers:<name>"``.
+    """
     robot = RobotModel(b1z1.load_pinocchio())
     q = b1z1.stand_configuration(robot.model)
     zero = np.zeros(robot.nv)
@@ -403,15 +422,20 @@ def ours_ik(targets: list[pin.SE3], dt: float, backend: str) -> dict:
     contacts = [PointContact(robot, f) for f in b1z1.FOOT_FRAMES]
     feet0 = [robot.frame_placement(c.frame_id).translation.copy() for c in contacts]
     ik = DifferentialIKQP(robot, [ee, base, posture], contacts, dt=dt, damping=IK_DAMPING)
-    solver = ProxQPSolver(eps_abs=1e-9) if backend == "proxqp" else QpsolversSolver(backend)
+    if backend == "daqp":
+        solver = DaqpSolver()
+    elif backend == "proxqp":
+        solver = ProxQPSolver(eps_abs=1e-9)
+    else:
+        solver = QpsolversSolver(backend.removeprefix("qpsolvers:"))
     times = {k: [] for k in ("update", "build", "solve", "total")}
     path, drift, violation = [], 0.0, 0.0
     for target in targets:
         ee.set_target(target)
         t0 = time.perf_counter_ns()
-        robot.update(q, zero)
+        robot.update_kinematics(q, zero)
         t1 = time.perf_counter_ns()
-        p = ik.build()
+        p = ik.build(copy=False)
         t2 = time.perf_counter_ns()
         sol = solver.solve(p)
         t3 = time.perf_counter_ns()
@@ -435,7 +459,9 @@ def ours_ik(targets: list[pin.SE3], dt: float, backend: str) -> dict:
                 for c, f0 in zip(contacts, feet0, strict=True)
             ),
         )
-    solver_name = "ProxQPSolver (warm)" if backend == "proxqp" else f"QpsolversSolver({backend})"
+    solver_name = {"daqp": "DaqpSolver", "proxqp": "ProxQPSolver (warm)"}.get(
+        backend, f"QpsolversSolver({backend.removeprefix('qpsolvers:')})"
+    )
     name = f"ours: DifferentialIKQP + {solver_name}"
     return _ik_result(name, times, path, drift, targets, violation)
 
@@ -531,9 +557,9 @@ def ik_benchmark(cfg: BenchConfig) -> dict:
     pin.framesForwardKinematics(model, data, b1z1.stand_configuration(model))
     ee0 = data.oMf[model.getFrameId(EE_FRAME, pin.FrameType.BODY)]
     targets = ik_targets(ee0.translation.copy(), ee0.rotation.copy(), cfg.ik_segment_ticks)
-    runs = [ours_ik(targets, cfg.ik_dt, "proxqp")]
+    runs = [ours_ik(targets, cfg.ik_dt, "daqp"), ours_ik(targets, cfg.ik_dt, "proxqp")]
     if "daqp" in qpsolvers.available_solvers:
-        runs.append(ours_ik(targets, cfg.ik_dt, "daqp"))
+        runs.append(ours_ik(targets, cfg.ik_dt, "qpsolvers:daqp"))
     notes = []
     if pink is None:
         notes.append(f"pink rows skipped: {PINK_ERROR}")
@@ -551,7 +577,81 @@ def ik_benchmark(cfg: BenchConfig) -> dict:
     for run in runs:
         path = run.pop("ee_path")
         run["max_ee_path_gap_to_ours_m"] = float(np.linalg.norm(path - ref_path, axis=1).max())
-    return {"ticks": len(targets), "dt": cfg.ik_dt, "runs": runs, "notes": notes}
+    pink_daqp = [r for r in runs if r["name"] == "pink.solve_ik(solver='daqp')"]
+    ratio = (
+        runs[0]["total"]["median_us"] / pink_daqp[0]["total"]["median_us"] if pink_daqp else None
+    )
+    return {
+        "ticks": len(targets),
+        "dt": cfg.ik_dt,
+        "runs": runs,
+        "notes": notes,
+        "pink_ratio": ratio,
+        "target_pink_ratio": TARGET_PINK_RATIO,
+    }
+
+
+# --------------------------------------------------------------------------- 5. arms
+def _arm_circle(t: float, center: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """EE target on a 5 cm Lissajous curve (0.25 Hz) around ``center``: p, dp, ddp."""
+    w, a = 2 * np.pi * 0.25, np.array([0.05, 0.05, 0.025])
+    s1, c1, s2, c2 = np.sin(w * t), np.cos(w * t), np.sin(2 * w * t), np.cos(2 * w * t)
+    p = center + a * np.array([s1, c1 - 1, s2])
+    dp = a * np.array([w * c1, -w * s1, 2 * w * c2])
+    ddp = a * np.array([-w * w * s1, -w * w * c1, -4 * w * w * s2])
+    return p, dp, ddp
+
+
+def arm_tick(name: str, solver: str, ticks: int = 2500, warmup: int = 500) -> dict:
+    """``ArmController.compute`` on arm ``name`` in MuJoCo, tracking :func:`_arm_circle`."""
+    info = arms.arm_info(name)
+    pin_model = arms.load_pinocchio(name)
+    model = arms.load_mujoco(name)
+    data = mujoco.MjData(model)
+    bridge = StateBridge(pin_model, model)
+    q0 = arms.ready_configuration(name)
+    bridge.to_mujoco(q0, qpos=data.qpos, qvel=data.qvel)
+    mujoco.mj_forward(model, data)
+    robot = RobotModel(pin_model)
+    # the Z1's simulated joint friction (1-2 N m) needs the integral term
+    ki = 5000.0 if name == "z1" else 0.0
+    ctl = ArmController(robot, info.ee_frame, q0, dt=model.opt.timestep, ee_ki=ki, solver=solver)
+    robot.update(q0, np.zeros(robot.nv))
+    start = robot.frame_placement(ctl.ee.frame_id).copy()
+    tau = np.zeros(robot.nv)
+    times, errors = [], []
+    for i in range(warmup + ticks):
+        p, dp, ddp = _arm_circle(i * model.opt.timestep, start.translation)
+        ctl.set_target(pin.SE3(start.rotation, p), np.r_[dp, 0, 0, 0], np.r_[ddp, 0, 0, 0])
+        q, v = bridge.to_pinocchio(data.qpos, data.qvel)
+        t0 = time.perf_counter_ns()
+        tau[robot.actuated_v] = ctl.compute(q, v)
+        dt = time.perf_counter_ns() - t0
+        bridge.ctrl_from_tau(tau, data.ctrl)
+        mujoco.mj_step(model, data)
+        if i >= warmup:
+            times.append(dt)
+            errors.append(float(np.linalg.norm(data.site(info.ee_frame).xpos - p)))
+    return {
+        "arm": name,
+        "dof": int(robot.nv),
+        "solver": solver,
+        "compute": stats(times),
+        "max_ee_error_m": max(errors),
+        "fallbacks": int(ctl.fallbacks),
+    }
+
+
+def arm_benchmark() -> dict:
+    """Part 5: every arm with the default solver (DAQP) and with ProxQP."""
+    rows = [arm_tick(name, solver) for name in ARMS for solver in ("daqp", "proxqp")]
+    worst = max(r["compute"]["median_us"] for r in rows if r["solver"] == "daqp")
+    return {
+        "rows": rows,
+        "target_us": TARGET_ARM_US,
+        "worst_default_us": worst,
+        "met": worst <= TARGET_ARM_US,
+    }
 
 
 # --------------------------------------------------------------------------- report
@@ -584,6 +684,12 @@ def _write_atomic(path: Path, text: str) -> None:
 
 def _us(s: dict) -> str:
     return f"{s['median_us']:,.1f} / {s['p99_us']:,.1f}"
+
+
+def _pink_verdict(ratio: float | None) -> str:
+    if ratio is None:
+        return "pink not measured."
+    return f"{ratio:.2f}x, **{'met' if ratio <= TARGET_PINK_RATIO else 'not met'}**."
 
 
 def markdown(r: dict) -> str:
@@ -631,6 +737,10 @@ def markdown(r: dict) -> str:
         f"closed-loop real-time factor >= {t['realtime_factor']:.0f}x "
         f"({t['walking_realtime_factor']:.1f}x): **{'met' if t['met'] else 'not met'}**.",
         "",
+        f"Compiled against the pure-numpy reference path, walking, same run: `compute` "
+        f"{t['walking_compute_us']:,.1f} us vs {t['reference_compute_us']:,.1f} us "
+        f"({t['reference_compute_us'] / t['walking_compute_us']:.2f}x faster).",
+        "",
         "## 2./3. Differential IK: ours vs pink (same robot, tasks and EE targets)",
         "",
     ]
@@ -638,11 +748,11 @@ def markdown(r: dict) -> str:
     lines += [
         f"{ik['ticks']} ticks, dt {ik['dt']} s, {len(IK_WAYPOINTS)} EE waypoints "
         "(target moves for half a segment, then holds). Per tick: kinematics update + "
-        "QP build + solve (ours: `RobotModel.update` + `build` + `solve`; pink: "
+        "QP build + solve (ours: `RobotModel.update_kinematics` + `build` + `solve`; pink: "
         "`Configuration.update` + `solve_ik`); integration untimed. Times in [us], "
         "median / p99.",
         "",
-        "| solver | total | update | build+solve | total vs ours (ProxQP) | final EE error [mm] "
+        "| solver | total | update | build+solve | total vs ours (DAQP) | final EE error [mm] "
         "| worst segment-end EE error [mm] | max EE path gap to ours [mm] | max foot drift [mm] "
         "| max joint-limit excess [rad] |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
@@ -667,9 +777,11 @@ def markdown(r: dict) -> str:
         "Tikhonov damping; the feet are hard equalities in both (pink `constraints=`, a "
         "FrameTask restricted to its 3 position rows, gain 0). Differences: pink's frame "
         "errors are body-frame SE(3) logs (ours: world-axes position + log3; the base task "
-        "in the heading frame), and pink's `Configuration.update` computes kinematics only "
-        "while our `RobotModel.update` also runs CRBA and nonlinear effects (needed by the "
-        "ID QP, unused by the IK). For ours, build+solve is the sum of the two medians.",
+        "in the heading frame). Both updates compute kinematics and Jacobians only. For "
+        "ours, build+solve is the sum of the two medians.",
+        "",
+        f"Target: ours (DaqpSolver) / pink (daqp) <= {TARGET_PINK_RATIO:.2f}x: "
+        + _pink_verdict(ik.get("pink_ratio")),
         *[f"- note: {n}" for n in ik["notes"]],
         "",
         "## 4. Solvers on the same inverse-dynamics QPs (recorded while walking)",
@@ -695,6 +807,26 @@ def markdown(r: dict) -> str:
             f"{row['qps_dx_over_1e_3']} | "
             f"{row['max_objective_excess']:.1e} | {row['max_violation']:.1e} | {row['failed']} |"
         )
+    arm = r["arms"]
+    lines += [
+        "",
+        "## 5. Fixed-base arms: `ArmController.compute` in MuJoCo",
+        "",
+        "A 5 cm Lissajous EE target at 0.25 Hz, torque control at 500 Hz; 2500 timed ticks "
+        "after 500. Times in [us], median / p99; EE error in [mm] (max over the timed ticks).",
+        "",
+        "| arm | dof | solver | compute | max EE error [mm] | fallbacks |",
+        "|---|---:|---|---:|---:|---:|",
+        *[
+            f"| {a['arm']} | {a['dof']} | {a['solver']} | {_us(a['compute'])} | "
+            f"{1e3 * a['max_ee_error_m']:.2f} | {a['fallbacks']} |"
+            for a in arm["rows"]
+        ],
+        "",
+        f"Target: `compute` <= {arm['target_us']:.0f} us with the default solver (daqp) on "
+        f"every arm (worst {arm['worst_default_us']:.1f}): "
+        f"**{'met' if arm['met'] else 'not met'}**.",
+    ]
     lines += [
         "",
         "Other processes' CPU load during each part (share of all CPUs, from /proc/stat): "
@@ -729,6 +861,12 @@ def main(cfg: BenchConfig) -> dict:
             )
         other[f"standing, {solver}"] = load.fraction
     default = LeggedManipulatorConfig.__dataclass_fields__["solver"].default
+    with OtherLoad() as load, _compiled.reference_path():
+        reference = id_tick(
+            _walk_command, cfg.walk_warmup, cfg.walk_ticks, options={"solver": default}
+        )
+    id_rows[f"walking (v_x 0.4, yaw 0.5 after 0.5 s), {default}, reference path"] = reference
+    other[f"walking, {default}, reference path"] = load.fraction
     walking = id_rows[f"walking (v_x 0.4, yaw 0.5 after 0.5 s), {default}"]
     standing = id_rows[f"standing (EE target held), {default}"]
     recorded = id_tick(
@@ -745,6 +883,9 @@ def main(cfg: BenchConfig) -> dict:
     with OtherLoad() as load:
         ik = ik_benchmark(cfg)
     other["differential IK"] = load.fraction
+    with OtherLoad() as load:
+        arm = arm_benchmark()
+    other["arms"] = load.fraction
     walk_us = walking["update_build_solve"]["median_us"]
     stand_us = standing["update_build_solve"]["median_us"]
     result = {
@@ -768,12 +909,14 @@ def main(cfg: BenchConfig) -> dict:
             "standing_us": stand_us,
             "walking_compute_us": walking["compute"]["median_us"],
             "standing_compute_us": standing["compute"]["median_us"],
+            "reference_compute_us": reference["compute"]["median_us"],
             "met": max(walk_us, stand_us) <= TARGET_TICK_US
             and walking["compute"]["median_us"] <= TARGET_COMPUTE_US
             and walking["realtime_factor"] >= TARGET_REALTIME_FACTOR,
         },
         "differential_ik": ik,
         "solver_replay": replay,
+        "arms": arm,
     }
     report = markdown(result)
     print(report)

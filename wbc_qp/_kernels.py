@@ -611,8 +611,9 @@ def arm_friction(
     damping: float,
     out: np.ndarray,
     out_idx: np.ndarray,
+    scale: float = 0.02,
 ) -> None:
-    """``out[out_idx] = friction * tanh(v_ref / 0.02)``, ``v_ref = J^T (J J^T + d I)^-1 v*``.
+    """``out[out_idx] = friction * tanh(v_ref / scale)``, ``v_ref = J^T (J J^T + d I)^-1 v*``.
 
     ``J`` = the columns ``cols`` of the 6-row Jacobian ``Jf``; the 6 x 6 system is solved
     by Cholesky (it is symmetric positive definite for ``d > 0``).
@@ -653,7 +654,7 @@ def arm_friction(
         s = 0.0
         for i in range(6):
             s += Jf[i, c] * y[i]
-        out[out_idx[k]] = friction[k] * math.tanh(s / 0.02)
+        out[out_idx[k]] = friction[k] * math.tanh(s / scale)
 
 
 @njit
@@ -787,3 +788,33 @@ def point_drift_z(
         pd0 = vo0 + w1 * pz - w2 * py
         pd1 = vo1 + w2 * px - w0 * pz
         out[f] = ao2 + (al0 * py - al1 * px) + (w0 * pd1 - w1 * pd0)
+
+
+@njit
+def ik_bounds(
+    q: np.ndarray,
+    vmax: np.ndarray,
+    iv: np.ndarray,
+    iq: np.ndarray,
+    q_lo: np.ndarray,
+    q_hi: np.ndarray,
+    gain: float,
+    dt: float,
+    lb: np.ndarray,
+    ub: np.ndarray,
+) -> None:
+    """Differential-IK velocity box: ``+-vmax`` and the joint limits.
+
+    The limited joints ``iv`` (positions ``q[iq]``) may cover ``gain`` of the distance
+    to a limit in one step ``dt``, never less than zero (a joint past its limit stays).
+    """
+    for j in range(vmax.shape[0]):
+        lb[j] = -vmax[j]
+        ub[j] = vmax[j]
+    for k in range(iv.shape[0]):
+        j = iv[k]
+        qj = q[iq[k]]
+        low = min(gain * (q_lo[k] - qj) / dt, 0.0)
+        high = max(gain * (q_hi[k] - qj) / dt, 0.0)
+        lb[j] = max(low, -vmax[j])
+        ub[j] = min(high, vmax[j])

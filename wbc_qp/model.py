@@ -103,6 +103,8 @@ class RobotModel:
         self._masks: dict[int, np.ndarray] = {}
         self._dJ_tick = -1
         self._q_shape, self._v_shape = (self.nq,), (self.nv,)
+        self._v_zero = np.zeros(self.nv)
+        self._kinematics_only = False
 
     @classmethod
     def from_urdf(
@@ -184,6 +186,27 @@ class RobotModel:
         self._drift.clear()
         self._com_drift = None
         self._dJ_tick = -1
+        self._kinematics_only = False
+
+    def update_kinematics(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Compute frame placements and Jacobians only, at ``q`` (for differential IK).
+
+        One ``computeJointJacobians`` pass and the frame placements, ~3x cheaper than
+        :meth:`update`; ``M``, ``nle``, the CoM and the frame drifts are *not* updated
+        (they keep the last :meth:`update`'s values). ``v`` (zeros if None) is stored.
+        """
+        if v is None:
+            v = self._v_zero
+        q, v = self.check_state(q, v)
+        self.q, self.v = q, v
+        m, d = self.model, self.data
+        pin.computeJointJacobians(m, d, q)  # also the forward kinematics
+        pin.updateFramePlacements(m, d)
+        self.tick += 1
+        self._jac.clear()
+        self._drift.clear()
+        self._com_drift = None
+        self._kinematics_only = True
 
     def joint_jacobian_rates(self) -> np.ndarray:
         """Time derivative of the joint Jacobians (6 x nv), world frame, at ``(q, v)``.
@@ -218,6 +241,10 @@ class RobotModel:
         cached until the next :meth:`update`.
         """
         if self._com_drift is None:
+            if self._kinematics_only:
+                raise ConfigurationError(
+                    "com_drift needs update(q, v): the last update was update_kinematics"
+                )
             pin.centerOfMass(self.model, self.data, pin.KinematicLevel.ACCELERATION, False)
             self._com_drift = self.data.acom[0].copy()
         return self._com_drift
@@ -273,6 +300,10 @@ class RobotModel:
         """
         a = self._drift.get(fid)
         if a is None:
+            if self._kinematics_only:
+                raise ConfigurationError(
+                    "frame_drift needs update(q, v): the last update was update_kinematics"
+                )
             a = pin.getFrameClassicalAcceleration(
                 self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED
             ).vector

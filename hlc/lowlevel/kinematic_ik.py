@@ -43,20 +43,6 @@ from wbc_qp.solvers import DaqpSolver
 SOLVERS = {"daqp": DaqpSolver, "proxqp": ProxQPSolver}
 
 
-class KinematicsModel(RobotModel):
-    """RobotModel whose update computes kinematics and Jacobians only (no dynamics)."""
-
-    def update(self, q: np.ndarray, v: np.ndarray) -> None:
-        """Compute frame placements and Jacobians at ``q`` (``v`` is stored)."""
-        self.q, self.v = q, v
-        m, d = self.model, self.data
-        pin.computeJointJacobians(m, d, q)  # also the forward kinematics (oMi)
-        pin.updateFramePlacements(m, d)
-        self.tick += 1
-        self._jac.clear()
-        self._drift.clear()
-
-
 class BaseBand:
     """Velocity rows bounding the base's height above the ground and its pitch.
 
@@ -113,10 +99,10 @@ class KinematicIK:
         self.cfg = cfg
         gain = cfg.ik_correction / cfg.ik_dt
         pin_model = load_pinocchio()
-        robot = KinematicsModel(pin_model, actuated_joints=c.ACTUATED_JOINTS)
+        robot = RobotModel(pin_model, actuated_joints=c.ACTUATED_JOINTS)
         self.robot = robot
         self.q_stand = stand_configuration(pin_model)
-        robot.update(self.q_stand, np.zeros(robot.nv))
+        robot.update_kinematics(self.q_stand)
         self.ee = FrameTask(
             robot, c.GRIPPER_STATOR_FRAME, cfg.ee_weight[:3], cfg.ee_weight[3:], ik_gain=gain
         )
@@ -164,7 +150,7 @@ class KinematicIK:
     def reset(self, q: np.ndarray) -> None:
         """Stand at configuration ``q``: posture target ``q``, feet in stance."""
         self.posture.set_target(q)
-        self.robot.update(q, self._v0)
+        self.robot.update_kinematics(q, self._v0)
         self.set_walking(False)
 
     def set_walking(self, walking: bool) -> None:
@@ -194,7 +180,7 @@ class KinematicIK:
         when the solver fails.
         """
         cfg, robot = self.cfg, self.robot
-        robot.update(q, self._v0)
+        robot.update_kinematics(q, self._v0)
         w = yaw_rate
         heading = frame.heading()  # rz(frame.yaw)
         cy, sy = heading[0, 0], heading[1, 0]  # its cos and sin of the yaw

@@ -285,3 +285,17 @@ def test_every_error_is_a_wbc_error_and_a_value_error():
         ctl.compute(q0[:-1], np.zeros(7))
     with pytest.raises(ValueError):
         ctl.set_target(_start_pose(ctl, q0), np.full(6, NAN))
+
+
+def test_arm_controller_solver_is_checked_and_both_solvers_agree():
+    with pytest.raises(ConfigurationError, match="solver must be 'daqp' or 'proxqp'; got 'osqp'"):
+        _arm(solver="osqp")
+    taus = []
+    for solver in ("daqp", "proxqp"):
+        ctl, q0 = _arm(solver=solver)
+        target = _start_pose(ctl, q0)
+        target.translation[2] += 0.05
+        ctl.set_target(target)
+        taus.append(ctl.compute(q0, np.zeros(len(q0))))
+        assert ctl.status == "ok"
+    np.testing.assert_allclose(taus[0], taus[1], atol=1e-4)

@@ -229,3 +229,72 @@ def test_support_polygon_fill_rows_needs_three_feet():
     assert sp.num_rows(robot) == 0
     sp.set_stance(robot, ["FL_foot", "FR_foot", "RR_foot"])
     assert sp.num_rows(robot) == 3
+
+
+def _ik_problem(robot, q):
+    from wbc_qp.constraints.point_contact import PointContact
+    from wbc_qp.formulations import DifferentialIKQP
+    from wbc_qp.tasks import BaseTask, FrameTask, PostureTask
+
+    ee = FrameTask(robot, "gripperStator", 1.0, 0.1, ik_gain=5.0)
+    ee.set_target(pin.SE3(pin.rpy.rpyToMatrix(0.2, -0.3, 0.4), np.array([0.8, 0.1, 0.3])))
+    ee.target_velocity = np.array([0.1, -0.2, 0.05, 0.0, 0.3, -0.1])
+    base = BaseTask(robot, "trunk", [1, 1, 0.05, 0.5, 0.05, 1])
+    base.set_target(pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, 0.3), np.array([0.1, 0.0, 0.5])))
+    base.target_velocity = np.array([0.3, 0.0, 0.0, 0.0, 0.0, 0.2])
+    posture = PostureTask(robot, 1e-3)
+    posture.set_target(q)
+    contacts = [PointContact(robot, f) for f in b1z1.FOOT_FRAMES[:2]]
+    return DifferentialIKQP(robot, [ee, base, posture], contacts, dt=0.01)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_differential_ik_build_matches_the_reference_path(seed):
+    """Velocity references, objective and joint-limit box: compiled equals numpy."""
+    from wbc_qp.model import RobotModel
+
+    robot = RobotModel(b1z1.load_pinocchio(), actuated_joints=b1z1.ACTUATED_JOINTS)
+    rng = np.random.default_rng(seed)
+    q0 = b1z1.stand_configuration(robot.model)
+    q = pin.integrate(robot.model, q0, rng.normal(size=robot.nv) * 0.4)  # some past limits
+    robot.update_kinematics(q)
+    ik = _ik_problem(robot, q0)
+    fast = ik.build()
+    with _compiled.reference_path():
+        ref = ik.build()
+    for f in dataclasses.fields(fast):
+        if f.name != "key":
+            np.testing.assert_allclose(
+                getattr(fast, f.name), getattr(ref, f.name), rtol=1e-12, atol=1e-12
+            )
+    assert np.abs(fast.g).max() > 1e-3 and np.any(fast.lb > -fast.ub)  # a real problem
+
+
+def test_update_kinematics_gives_update_jacobians_and_refuses_drifts():
+    from wbc_qp.exceptions import ConfigurationError
+    from wbc_qp.model import RobotModel
+
+    full = RobotModel(b1z1.load_pinocchio(), actuated_joints=b1z1.ACTUATED_JOINTS)
+    kin = RobotModel(b1z1.load_pinocchio(), actuated_joints=b1z1.ACTUATED_JOINTS)
+    rng = np.random.default_rng(4)
+    q = pin.integrate(
+        full.model, b1z1.stand_configuration(full.model), rng.normal(size=full.nv) * 0.3
+    )
+    full.update(q, rng.normal(size=full.nv))
+    kin.update_kinematics(q)
+    assert not kin.v.any()
+    for name in ("FL_foot", "gripperStator", "trunk"):
+        fid = full.frame_id(name)
+        np.testing.assert_allclose(kin.frame_jacobian(fid), full.frame_jacobian(fid), atol=1e-12)
+        np.testing.assert_allclose(
+            kin.frame_placement(fid).homogeneous, full.frame_placement(fid).homogeneous, atol=1e-12
+        )
+        with pytest.raises(ConfigurationError, match="frame_drift needs update"):
+            kin.frame_drift(fid)
+    with pytest.raises(ConfigurationError, match="com_drift needs update"):
+        kin.com_drift()
+    kin.update(q, full.v)  # a full update makes the drifts available again
+    fid = full.frame_id("FL_foot")
+    np.testing.assert_allclose(kin.frame_drift(fid), full.frame_drift(fid), atol=1e-12)
+    with pytest.raises(ConfigurationError, match="finite"):
+        kin.update_kinematics(np.full(kin.nq, np.nan))

@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.constraints.joint_limits import JointLimits
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.formulations.inverse_dynamics import InverseDynamicsQP, InverseDynamicsResult
 from wbc_qp.model import RobotModel
+from wbc_qp.solvers.daqp_solver import DaqpSolver
 from wbc_qp.solvers.proxqp_solver import ProxQPSolver
 from wbc_qp.tasks.frame_task import FrameTask
 from wbc_qp.tasks.posture_task import PostureTask
@@ -72,12 +74,15 @@ class ArmController:
             velocity (damped pseudo-inverse). Built from the *reference*, not the
             measured velocity, it cannot chatter or destabilize the loop.
         friction_velocity: smoothing velocity of the friction feed-forward in [rad/s].
-        qp_max_iter: ProxQP outer-iteration limit per solve (a tick's QP converges in a
-            few).
+        qp_max_iter: (``solver="proxqp"``) ProxQP outer-iteration limit per solve (a
+            tick's QP converges in a few).
         qp_max_iter_in: ProxQP inner iterations per outer one: with ``qp_max_iter`` it
             bounds the time a failing solve can take (random states of
             ``benchmarks/fuzz_wbc.py``: up to 0.96 s at ProxQP's defaults of 1000 x 1500,
             8 ms at 50 x 50, with the same fallbacks).
+        solver: ``"daqp"`` (:class:`~wbc_qp.solvers.DaqpSolver`, exact, cold, the
+            default) or ``"proxqp"`` (:class:`~wbc_qp.solvers.ProxQPSolver`,
+            warm-started, bounded by ``qp_max_iter`` x ``qp_max_iter_in``).
 
     Bad input raises :class:`~wbc_qp.exceptions.ConfigurationError`, naming what was
     wrong, and leaves the controller as it was: an unknown ``ee_frame`` (at
@@ -113,6 +118,7 @@ class ArmController:
         friction_velocity: float = 0.02,
         qp_max_iter: int = 50,
         qp_max_iter_in: int = 50,
+        solver: str = "daqp",
     ) -> None:
         if robot.floating_base:
             raise ConfigurationError("ArmController needs a fixed-base robot")
@@ -123,7 +129,12 @@ class ArmController:
         self.qp = InverseDynamicsQP(
             robot, [self.ee, self.posture], joint_limits=JointLimits(robot, dt=dt)
         )
-        self.solver = ProxQPSolver(max_iter=qp_max_iter, max_iter_in=qp_max_iter_in)
+        if solver == "daqp":
+            self.solver: DaqpSolver | ProxQPSolver = DaqpSolver()
+        elif solver == "proxqp":
+            self.solver = ProxQPSolver(max_iter=qp_max_iter, max_iter_in=qp_max_iter_in)
+        else:
+            raise ConfigurationError(f"solver must be 'daqp' or 'proxqp'; got {solver!r}")
         self.compensate_damping = compensate_damping
         if not (np.isfinite(ee_ki) and 0 <= ee_ki < ee_kp * ee_kd):
             raise ConfigurationError(f"ee_ki must be in [0, ee_kp * ee_kd); got {ee_ki}")
@@ -132,6 +143,10 @@ class ArmController:
         self.friction_feedforward = friction_feedforward
         self.friction_velocity = float(friction_velocity)
         self._feedforward = np.zeros(6)
+        self._all_v = np.arange(robot.nv)
+        self._tau_max = robot.tau_max[robot.actuated_v].copy()
+        self._friction = np.array(robot.model.friction, dtype=float)
+        self._friction_tau = np.zeros(robot.nv)
         self.last: InverseDynamicsResult | None = None
         self.status = "ok"
         self.fallbacks = 0
@@ -188,11 +203,10 @@ class ArmController:
         q, v = self.robot.q, self.robot.v
         if self.ee_ki > 0:
             e = self.ee.compute_error(self.robot)
-            self.integral = np.clip(
-                self.integral + e * self.dt, -self.integral_limit, self.integral_limit
-            )
+            lim = self.integral_limit
+            self.integral = np.minimum(np.maximum(self.integral + e * self.dt, -lim), lim)
         self.ee.target_acceleration = self._feedforward + self.ee_ki * self.integral
-        sol = self.solver.solve(self.qp.build())
+        sol = self.solver.solve(self.qp.build(copy=False))
         idx = self.robot.actuated_v
         self.cold_retry = bool(sol.cold_retry)
         if not sol.ok:
@@ -203,13 +217,26 @@ class ArmController:
                 pin.computeGeneralizedGravity(self.robot.model, self.robot.data, q)[idx]
                 - FALLBACK_DAMPING * v[idx]
             )
-            return np.clip(tau, -self.robot.tau_max[idx], self.robot.tau_max[idx])
+            return np.minimum(np.maximum(tau, -self._tau_max), self._tau_max)
         self.status = "ok"
         self.last = self.qp.recover(sol.x)
         tau = self.last.tau
         if self.compensate_damping:
             tau = tau + self.robot.model.damping[idx] * v[idx]
-        if self.friction_feedforward:
+        if self.friction_feedforward and _compiled.ENABLED:
+            ff = self._friction_tau
+            _kernels.arm_friction(
+                self.ee.compute_jacobian(self.robot),
+                self._all_v,
+                self.ee.target_velocity,
+                self._friction,
+                1e-4,
+                ff,
+                self._all_v,
+                self.friction_velocity,
+            )
+            tau = tau + ff[idx]
+        elif self.friction_feedforward:
             J = self.ee.compute_jacobian(self.robot)
             v_ref = J.T @ np.linalg.solve(
                 J @ J.T + 1e-4 * np.eye(J.shape[0]), self.ee.target_velocity
@@ -217,4 +244,5 @@ class ArmController:
             tau = tau + self.robot.model.friction[idx] * np.tanh(
                 v_ref[idx] / self.friction_velocity
             )
-        return np.clip(tau, -self.robot.tau_max[idx], self.robot.tau_max[idx])
+        # np.minimum/maximum: the same numbers as np.clip at a third of its cost
+        return np.minimum(np.maximum(tau, -self._tau_max), self._tau_max)

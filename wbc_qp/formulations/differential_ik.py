@@ -18,6 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.constraints.point_contact import PointContact
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.formulations.qp_problem import QPProblem
@@ -167,15 +168,16 @@ class DifferentialIKQP:
         if tasks:
             J, ref, w = ws.J, ws.ref, ws.w
             for t, s in zip(tasks, ws.task_rows, strict=True):
-                J_t, ref_t = t.velocity_reference(robot)
-                J[s] = J_t
-                ref[s] = ref_t
+                t.fill_velocity_reference(robot, J, ref, s.start)
                 w[s] = t.weight
-            WJ = np.multiply(w[:, None], J, out=ws.WJ)
-            np.matmul(J.T, WJ, out=H)
-            np.matmul(WJ.T, ref, out=g)
-            np.negative(g, out=g)
-            ws.H_diag += self.damping
+            if _compiled.ENABLED:
+                _kernels.objective(J, ref, w, self.damping, H, g)
+            else:
+                WJ = np.multiply(w[:, None], J, out=ws.WJ)
+                np.matmul(J.T, WJ, out=H)
+                np.matmul(WJ.T, ref, out=g)
+                np.negative(g, out=g)
+                ws.H_diag += self.damping
         else:
             H.fill(0.0)
             g.fill(0.0)
@@ -194,13 +196,27 @@ class DifferentialIKQP:
         # box: velocity limits, and position limits reached at limit_gain per step
         # (never tighter than zero: a joint past its limit may stay, not run on)
         gain, dt = self.limit_gain, self.dt
-        q = robot.q[self._limit_q]
-        lb[:] = self._vmin
-        ub[:] = self._vmax
-        low = np.minimum(gain * (self._limit_lo - q) / dt, 0.0)
-        high = np.maximum(gain * (self._limit_hi - q) / dt, 0.0)
-        lb[self._limit_v] = np.maximum(low, -self._limit_vmax)
-        ub[self._limit_v] = np.minimum(high, self._limit_vmax)
+        if _compiled.ENABLED:
+            _kernels.ik_bounds(
+                robot.q,
+                self._vmax,
+                self._limit_v,
+                self._limit_q,
+                self._limit_lo,
+                self._limit_hi,
+                gain,
+                dt,
+                lb,
+                ub,
+            )
+        else:
+            q = robot.q[self._limit_q]
+            lb[:] = self._vmin
+            ub[:] = self._vmax
+            low = np.minimum(gain * (self._limit_lo - q) / dt, 0.0)
+            high = np.maximum(gain * (self._limit_hi - q) / dt, 0.0)
+            lb[self._limit_v] = np.maximum(low, -self._limit_vmax)
+            ub[self._limit_v] = np.minimum(high, self._limit_vmax)
         if copy:
             return QPProblem(*(x.copy() for x in ws.arrays), key=ws.key)
         return ws.problem

@@ -136,3 +136,35 @@ class BaseTask(Task):
             vt,
         )
         self.target_velocity = vt
+
+    def fill_velocity_reference(
+        self, robot: RobotModel, J: np.ndarray, ref: np.ndarray, row: int
+    ) -> None:
+        """:meth:`velocity_reference` into ``J``/``ref`` rows ``row .. row + 6``."""
+        if not _compiled.ENABLED:
+            super().fill_velocity_reference(robot, J, ref, row)
+            return
+        fid, target = self.frame_id, self.target
+        current = robot.frame_placement(fid)
+        gain, zero, zero6 = self._ik_rows()
+        vt = np.empty(6)
+        # the acceleration kernel with kp = ik_gain, kd = 0, drift = 0; its feed-forward
+        # is vt itself, which the kernel fills (heading frame) before reading it
+        _kernels.base_reference(
+            robot.frame_jacobian(fid),
+            zero6,
+            robot.v,
+            target.translation,
+            target.rotation,
+            current.translation,
+            current.rotation,
+            gain,
+            zero,
+            self.target_velocity_world,
+            vt,
+            J,
+            ref,
+            row,
+            vt,
+        )
+        self.target_velocity = vt

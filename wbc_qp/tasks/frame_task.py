@@ -109,6 +109,36 @@ class FrameTask(Task):
             row,
         )
 
+    def fill_velocity_reference(
+        self, robot: RobotModel, J: np.ndarray, ref: np.ndarray, row: int
+    ) -> None:
+        """:meth:`Task.fill_velocity_reference` in one kernel (error, Jacobian rows)."""
+        if not _compiled.ENABLED:
+            super().fill_velocity_reference(robot, J, ref, row)
+            return
+        fid, target = self.frame_id, self.target
+        current = robot.frame_placement(fid)
+        gain, zero, zero6 = self._ik_rows()
+        # the acceleration kernel with kp = ik_gain, kd = 0, drift = 0 and the target
+        # velocity as feed-forward: ref = v* + ik_gain e
+        _kernels.frame_reference(
+            robot.frame_jacobian(fid),
+            zero6,
+            robot.v,
+            target.translation,
+            target.rotation,
+            current.translation,
+            current.rotation,
+            gain,
+            zero,
+            zero,
+            self.target_velocity,
+            self.rows.start,
+            J,
+            ref,
+            row,
+        )
+
 
 class FramePositionTask(FrameTask):
     """Position-only task on a frame (rows ``x, y, z``, world axes)."""

@@ -74,3 +74,24 @@ class PostureTask(Task):
             ref,
             row,
         )
+
+    def fill_velocity_reference(
+        self, robot: RobotModel, J: np.ndarray, ref: np.ndarray, row: int
+    ) -> None:
+        """:meth:`Task.fill_velocity_reference` in one kernel (the joint selection rows)."""
+        if not _compiled.ENABLED:
+            super().fill_velocity_reference(robot, J, ref, row)
+            return
+        gain, zero, _ = self._ik_rows()
+        _kernels.posture_reference(
+            self.compute_error(robot),
+            robot.v,
+            self._n_base,
+            gain,
+            zero,
+            zero,
+            self.target_velocity,
+            J,
+            ref,
+            row,
+        )

@@ -132,7 +132,44 @@ class Task(ABC):
         ref[row : row + self.dim] = ref_t
 
     def velocity_reference(self, robot: RobotModel) -> tuple[np.ndarray, np.ndarray]:
-        """Return ``(J, ref)`` for the differential-IK objective ``|J v - ref|^2_W``."""
-        return self.compute_jacobian(
-            robot
-        ), self.target_velocity + self.ik_gain * self.compute_error(robot)
+        """Return ``(J, ref)`` for the differential-IK objective ``|J v - ref|^2_W``.
+
+        ``ref = v* + ik_gain e``; the error is computed first, so a task that derives
+        ``target_velocity`` in :meth:`compute_error` (the base task's heading frame) feeds
+        this tick's target velocity forward.
+        """
+        J = self.compute_jacobian(robot)
+        e = self.compute_error(robot)
+        return J, self.target_velocity + self.ik_gain * e
+
+    def fill_velocity_reference(
+        self, robot: RobotModel, J: np.ndarray, ref: np.ndarray, row: int
+    ) -> None:
+        """Write :meth:`velocity_reference` into ``J[row:row + dim]``, ``ref[row:...]``.
+
+        What :class:`~wbc_qp.DifferentialIKQP` calls; like
+        :meth:`fill_acceleration_reference`, the library's tasks override it with a
+        compiled kernel.
+        """
+        J_t, ref_t = self.velocity_reference(robot)
+        J[row : row + self.dim] = J_t
+        ref[row : row + self.dim] = ref_t
+
+    #: ``_ik_rows``' gain and its arrays: the gain per row, zeros per row, zeros (6,)
+    _ik_rows_of: float | None = None
+    _ik_rows_value: tuple[np.ndarray, np.ndarray, np.ndarray] = ()
+
+    def _ik_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return ``(ik_gain per row, zeros(dim), zeros(6))``, cached per gain.
+
+        The acceleration kernels' gains, damping and drift that turn their reference
+        into the velocity reference ``v* + ik_gain e``.
+        """
+        if self._ik_rows_of != self.ik_gain:
+            self._ik_rows_value = (
+                np.full(self.dim, self.ik_gain),
+                np.zeros(self.dim),
+                np.zeros(6),
+            )
+            self._ik_rows_of = self.ik_gain
+        return self._ik_rows_value
