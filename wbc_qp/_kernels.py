@@ -527,8 +527,11 @@ def violation(
     ub: np.ndarray,
     x: np.ndarray,
 ) -> float:
-    """Return the largest constraint violation of ``x`` (0 when feasible)."""
+    """Return the largest constraint violation of ``x`` (inf if ``x`` is not finite)."""
     n = x.shape[0]
+    for j in range(n):
+        if not math.isfinite(x[j]):
+            return math.inf
     worst = 0.0
     for i in range(A.shape[0]):
         r = -b[i]
@@ -608,8 +611,9 @@ def arm_friction(
     damping: float,
     out: np.ndarray,
     out_idx: np.ndarray,
+    scale: float = 0.02,
 ) -> None:
-    """``out[out_idx] = friction * tanh(v_ref / 0.02)``, ``v_ref = J^T (J J^T + d I)^-1 v*``.
+    """``out[out_idx] = friction * tanh(v_ref / scale)``, ``v_ref = J^T (J J^T + d I)^-1 v*``.
 
     ``J`` = the columns ``cols`` of the 6-row Jacobian ``Jf``; the 6 x 6 system is solved
     by Cholesky (it is symmetric positive definite for ``d > 0``).
@@ -650,7 +654,7 @@ def arm_friction(
         s = 0.0
         for i in range(6):
             s += Jf[i, c] * y[i]
-        out[out_idx[k]] = friction[k] * math.tanh(s / 0.02)
+        out[out_idx[k]] = friction[k] * math.tanh(s / scale)
 
 
 @njit
@@ -739,3 +743,78 @@ def finish_torques(
         i = act[t]
         x = tau[t] + damping[i] * v[i] + ff[t]
         tau[t] = min(max(x, -tau_max[i]), tau_max[i])
+
+
+@njit
+def all_finite2(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether every entry of the 1-D arrays ``a`` and ``b`` is finite."""
+    for i in range(a.shape[0]):
+        if not math.isfinite(a[i]):
+            return False
+    for i in range(b.shape[0]):
+        if not math.isfinite(b[i]):
+            return False
+    return True
+
+
+@njit
+def point_drift_z(
+    dJ: np.ndarray, Jw: np.ndarray, masks: np.ndarray, P: np.ndarray, v: np.ndarray, out: np.ndarray
+) -> None:
+    """World z acceleration at zero joint acceleration of the points ``P`` (k x 3).
+
+    Each point is fixed to a body that the velocity coordinates of its ``masks`` row
+    (k x nv, 0/1) move; ``Jw`` and ``dJ`` are the joint Jacobians and their time
+    derivative (6 x nv, world frame, at the origin). With the body's spatial velocity
+    ``(v_o, w)`` and acceleration ``(a_o, al)`` at the origin, the point accelerates at
+    ``a_o + al x p + w x (v_o + w x p)``.
+    """
+    nv = v.shape[0]
+    for f in range(P.shape[0]):
+        vo0 = vo1 = vo2 = w0 = w1 = w2 = ao2 = al0 = al1 = 0.0
+        for j in range(nv):
+            vj = masks[f, j] * v[j]
+            vo0 += Jw[0, j] * vj
+            vo1 += Jw[1, j] * vj
+            vo2 += Jw[2, j] * vj
+            w0 += Jw[3, j] * vj
+            w1 += Jw[4, j] * vj
+            w2 += Jw[5, j] * vj
+            ao2 += dJ[2, j] * vj
+            al0 += dJ[3, j] * vj
+            al1 += dJ[4, j] * vj
+        px, py, pz = P[f, 0], P[f, 1], P[f, 2]
+        # p_dot = v_o + w x p
+        pd0 = vo0 + w1 * pz - w2 * py
+        pd1 = vo1 + w2 * px - w0 * pz
+        out[f] = ao2 + (al0 * py - al1 * px) + (w0 * pd1 - w1 * pd0)
+
+
+@njit
+def ik_bounds(
+    q: np.ndarray,
+    vmax: np.ndarray,
+    iv: np.ndarray,
+    iq: np.ndarray,
+    q_lo: np.ndarray,
+    q_hi: np.ndarray,
+    gain: float,
+    dt: float,
+    lb: np.ndarray,
+    ub: np.ndarray,
+) -> None:
+    """Differential-IK velocity box: ``+-vmax`` and the joint limits.
+
+    The limited joints ``iv`` (positions ``q[iq]``) may cover ``gain`` of the distance
+    to a limit in one step ``dt``, never less than zero (a joint past its limit stays).
+    """
+    for j in range(vmax.shape[0]):
+        lb[j] = -vmax[j]
+        ub[j] = vmax[j]
+    for k in range(iv.shape[0]):
+        j = iv[k]
+        qj = q[iq[k]]
+        low = min(gain * (q_lo[k] - qj) / dt, 0.0)
+        high = max(gain * (q_hi[k] - qj) / dt, 0.0)
+        lb[j] = max(low, -vmax[j])
+        ub[j] = min(high, vmax[j])
