@@ -15,9 +15,41 @@ bridge only reads and writes the robot's entries.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 import pinocchio as pin
+
+from wbc_qp import _compiled
+
+
+@_compiled.njit
+def _mujoco_to_pinocchio(qpos, qvel, free_q, free_v, q_pin, q_mj, c_pin, c_mj, v_pin, v_mj, q, v):
+    """:meth:`StateBridge.to_pinocchio` into ``q``, ``v`` (free_q < 0: no free joint)."""
+    if free_q >= 0:
+        a, b = free_q, free_v
+        w, x, y, z = qpos[a + 3], qpos[a + 4], qpos[a + 5], qpos[a + 6]
+        q[0], q[1], q[2] = qpos[a], qpos[a + 1], qpos[a + 2]
+        q[3], q[4], q[5], q[6] = x, y, z, w
+        # R^T (R as mju_quat2Mat forms it from wxyz) applied to the world velocity
+        ww, xx, yy, zz = w * w, x * x, y * y, z * z
+        r00, r01, r02 = ww + xx - yy - zz, 2 * (x * y - w * z), 2 * (x * z + w * y)
+        r10, r11, r12 = 2 * (x * y + w * z), ww - xx + yy - zz, 2 * (y * z - w * x)
+        r20, r21, r22 = 2 * (x * z - w * y), 2 * (y * z + w * x), ww - xx - yy + zz
+        u0, u1, u2 = qvel[b], qvel[b + 1], qvel[b + 2]
+        v[0] = r00 * u0 + r10 * u1 + r20 * u2
+        v[1] = r01 * u0 + r11 * u1 + r21 * u2
+        v[2] = r02 * u0 + r12 * u1 + r22 * u2
+        v[3], v[4], v[5] = qvel[b + 3], qvel[b + 4], qvel[b + 5]
+    for i in range(q_pin.shape[0]):
+        q[q_pin[i]] = qpos[q_mj[i]]
+    for i in range(c_pin.shape[0]):
+        angle = qpos[c_mj[i]]
+        q[c_pin[i]] = math.cos(angle)
+        q[c_pin[i] + 1] = math.sin(angle)
+    for i in range(v_pin.shape[0]):
+        v[v_pin[i]] = qvel[v_mj[i]]
 
 
 class StateBridge:
@@ -77,6 +109,8 @@ class StateBridge:
             if mj_model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT:
                 dof = int(mj_model.jnt_dofadr[mj_model.actuator_trnid[a, 0]])
                 self.actuator_pin_v[a] = pin_v_of_mj_dof.get(dof, -1)
+        self._ctrl_mask = self.actuator_pin_v >= 0
+        self._ctrl_v = self.actuator_pin_v[self._ctrl_mask]
 
     def _check(self, name: str, arr: np.ndarray, size: int) -> np.ndarray:
         arr = np.asarray(arr, dtype=float)
@@ -117,7 +151,33 @@ class StateBridge:
         return v
 
     def to_pinocchio(self, qpos: np.ndarray, qvel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return Pinocchio ``(q, v)`` for MuJoCo ``(qpos, qvel)``."""
+        """Return Pinocchio ``(q, v)`` for MuJoCo ``(qpos, qvel)`` (new arrays)."""
+        if (
+            _compiled.ENABLED
+            and type(qpos) is np.ndarray
+            and type(qvel) is np.ndarray
+            and qpos.shape == (self.nq_mj,)
+            and qvel.shape == (self.nv_mj,)
+            and qpos.dtype == np.float64
+            and qvel.dtype == np.float64
+        ):  # the common case in one kernel; anything else takes the checked numpy path
+            q, v = np.zeros(self.pin_model.nq), np.zeros(self.pin_model.nv)
+            free = -1 if self.free_q is None else self.free_q
+            _mujoco_to_pinocchio(
+                qpos,
+                qvel,
+                free,
+                -1 if self.free_v is None else self.free_v,
+                self._q_pin,
+                self._q_mj,
+                self._c_pin,
+                self._c_mj,
+                self._v_pin,
+                self._v_mj,
+                q,
+                v,
+            )
+            return q, v
         return self.q_from_mujoco(qpos), self.v_from_mujoco(qpos, qvel)
 
     def to_mujoco(
@@ -172,8 +232,7 @@ class StateBridge:
         """
         tau = self._check("tau", tau, self.pin_model.nv)
         ctrl = np.zeros(self.mj_model.nu) if ctrl is None else ctrl
-        mask = self.actuator_pin_v >= 0
-        ctrl[mask] = tau[self.actuator_pin_v[mask]]
+        ctrl[self._ctrl_mask] = tau[self._ctrl_v]
         return ctrl
 
     def velocity_map(self, qpos: np.ndarray) -> np.ndarray:

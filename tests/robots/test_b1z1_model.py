@@ -122,3 +122,22 @@ def test_foot_geom_ids_name_the_four_feet_and_report_a_missing_one(b1z1_robot_mo
     assert ids[c.LEGS.index("RL")] == -1 and (np.delete(ids, c.LEGS.index("RL")) >= 0).all()
     with pytest.raises(ValueError, match="RL_foot_0"):
         b1z1.foot_geom_ids(footless, required=True)
+
+
+def test_bridge_kernel_matches_the_reference_path(b1z1_robot_model):
+    from wbc_qp import _compiled
+
+    bridge = StateBridge(b1z1.load_pinocchio(), b1z1_robot_model)
+    rng = np.random.default_rng(7)
+    for scale in (1.0, 1.3):  # a unit quaternion and one MuJoCo has not normalized yet
+        qpos = rng.normal(size=bridge.nq_mj)
+        qpos[3:7] *= scale / np.linalg.norm(qpos[3:7])
+        qvel = rng.normal(size=bridge.nv_mj)
+        fast = bridge.to_pinocchio(qpos, qvel)
+        with _compiled.reference_path():
+            ref = bridge.to_pinocchio(qpos, qvel)
+        for a, b in zip(fast, ref, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14)
+    assert fast[0] is not bridge.to_pinocchio(qpos, qvel)[0]  # new arrays every call
+    with pytest.raises(ValueError, match="qvel must have shape"):
+        bridge.to_pinocchio(qpos, qvel[:-1])  # a wrong size takes the checked path

@@ -298,3 +298,37 @@ def test_update_kinematics_gives_update_jacobians_and_refuses_drifts():
     np.testing.assert_allclose(kin.frame_drift(fid), full.frame_drift(fid), atol=1e-12)
     with pytest.raises(ConfigurationError, match="finite"):
         kin.update_kinematics(np.full(kin.nq, np.nan))
+
+
+def test_recorded_walking_qps_have_one_answer_whatever_the_solver_history():
+    """The ID QP is strictly convex: its answer does not depend on who solved what before.
+
+    Two ProxQP instances, one warm-started through every tick and one through every
+    third (another history, other warm starts and cold retries), and the history-free
+    DAQP agree on each recorded QP of a stand-trot-stand walk.
+    """
+    from wbc_qp.solvers import DaqpSolver, ProxQPSolver
+
+    model, data = _scene()
+    wbc = B1Z1WholeBodyController(model)
+    problems: dict = {}
+    _recording(wbc.controller, problems, "walk")
+    for i in range(700):
+        _walk(wbc, i * model.opt.timestep)
+        wbc.step(data)
+        mujoco.mj_step(model, data)
+    names = [f.name for f in dataclasses.fields(QPProblem) if f.name != "key"]
+    recorded = [QPProblem(**dict(zip(names, arrays, strict=True))) for arrays in problems["walk"]]
+    # at eps_abs 1e-9 they differ by up to 8e-6 (tolerance over H's smallest eigenvalue, 1e-4)
+    every, sparse = ProxQPSolver(eps_abs=1e-11), ProxQPSolver(eps_abs=1e-11)
+    exact = DaqpSolver()
+    worst = 0.0
+    for i, p in enumerate(recorded):
+        a = every.solve(p)
+        if i % 3:
+            continue
+        b, c = sparse.solve(p), exact.solve(p)
+        assert a.ok and b.ok and c.ok
+        worst = max(worst, np.abs(a.x - b.x).max(), np.abs(a.x - c.x).max())
+    assert worst < 1e-6
+    assert {len(p.b) for p in recorded} >= {6 + 12, 6 + 6}  # four and two feet down

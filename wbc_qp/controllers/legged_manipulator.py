@@ -75,7 +75,9 @@ from wbc_qp.tasks.frame_task import FramePositionTask, FrameTask
 from wbc_qp.tasks.posture_task import PostureTask
 
 
-def _finite(name: str, value, shape=()) -> np.ndarray:
+def _finite(name: str, value, shape=()) -> np.ndarray | float:
+    if shape == () and type(value) is float and math.isfinite(value):
+        return value  # the common case without numpy's per-call overhead
     arr = np.asarray(value, dtype=float)
     if arr.shape != shape:
         raise ConfigurationError(f"{name} must have shape {shape}; got {arr.shape}")
@@ -238,6 +240,7 @@ class LeggedManipulatorController:
             [int(np.flatnonzero(robot.actuated_v == i)[0]) for i in self._arm_v], dtype=int
         )
         self._arm_friction = robot.model.friction[self._arm_v].copy()
+        self._friction_out = np.zeros(robot.na)
         self._ee_buf = np.zeros(30)
         self._frame_buf = np.zeros(4)
         self._grip_q = [
@@ -564,9 +567,8 @@ class LeggedManipulatorController:
                 # (20 m/s^2) in a stale direction
                 self.ee_integral[:] = 0.0
             else:
-                self.ee_integral = np.clip(
-                    self.ee_integral + e * cfg.dt, -cfg.ee_integral_limit, cfg.ee_integral_limit
-                )
+                lim = cfg.ee_integral_limit  # np.minimum/maximum: np.clip's numbers, faster
+                self.ee_integral = np.minimum(np.maximum(self.ee_integral + e * cfg.dt, -lim), lim)
             self.ee.target_acceleration[:3] = cfg.ee_ki * self.ee_integral
         if cfg.gripper_joints:
             grip = cfg.gripper_closed if self.gripper_closed else cfg.gripper_open
@@ -611,11 +613,11 @@ class LeggedManipulatorController:
         away from its simulated dry friction (1-2 N m on the Z1) when the target moves.
         """
         robot = self.robot
-        out = np.zeros(robot.na)
-        if not np.any(self.ee.target_velocity):
-            return out
         cols = self._arm_v
         if _compiled.ENABLED:
+            # a zero reference velocity gives tanh(0) = 0 exactly: no early return needed;
+            # the entries off the arm are never written and stay zero
+            out = self._friction_out
             _kernels.arm_friction(
                 robot.frame_jacobian(self.ee.frame_id),
                 cols,
@@ -625,6 +627,9 @@ class LeggedManipulatorController:
                 out,
                 self._arm_a,
             )
+            return out
+        out = np.zeros(robot.na)
+        if not np.any(self.ee.target_velocity):
             return out
         J = robot.frame_jacobian(self.ee.frame_id)[:, cols]
         v_ref = J.T @ np.linalg.solve(J @ J.T + 1e-3 * np.eye(6), self.ee.target_velocity)

@@ -222,8 +222,16 @@ class InverseDynamicsQP:
         if force:
             wf = self.force_task.weight
             ws.H_diag[nv:] = self.regularization + wf
+            ft = self.force_task
+            share = ft.total_mass * ft.gravity / max(nc, 1)  # the default reference's z
             for i, c in enumerate(contacts):
-                g[nv + 3 * i : nv + 3 * i + 3] = -(wf * self.force_task.reference(c.name, nc))
+                k = nv + 3 * i
+                custom = ft.references.get(c.name)
+                if custom is None:  # scalar writes: the same numbers, no numpy temporaries
+                    g[k] = g[k + 1] = -0.0  # -(wf * 0.0)
+                    g[k + 2] = -(wf * share)
+                else:
+                    g[k : k + 3] = -(wf * custom)
         elif nc:
             ws.H_diag[nv:] = self.regularization
             g[nv:] = 0.0

@@ -23,7 +23,7 @@ from wbc_qp.locomotion import _checks
 
 def rz(yaw: float) -> np.ndarray:
     """Return the rotation matrix (3, 3) about z by ``yaw`` [rad]."""
-    c, s = np.cos(yaw), np.sin(yaw)
+    c, s = math.cos(yaw), math.sin(yaw)  # math: scalar speed, numpy's per-call overhead
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
@@ -115,11 +115,11 @@ class CommandFrame:
         """Move along the arc of speed ``v_x`` [m/s] and ``yaw_rate`` [rad/s] for ``dt`` [s]."""
         w, v, yaw = yaw_rate, v_x, self.yaw
         if abs(w) > 1e-9:
-            dx = v / w * (np.sin(yaw + w * dt) - np.sin(yaw))
-            dy = -v / w * (np.cos(yaw + w * dt) - np.cos(yaw))
+            dx = v / w * (math.sin(yaw + w * dt) - math.sin(yaw))
+            dy = -v / w * (math.cos(yaw + w * dt) - math.cos(yaw))
         else:
-            dx, dy = v * dt * np.cos(yaw), v * dt * np.sin(yaw)
-        self.xy = self.xy + np.array([dx, dy])
+            dx, dy = v * dt * math.cos(yaw), v * dt * math.sin(yaw)
+        self.xy = np.array([self.xy[0] + dx, self.xy[1] + dy])
         self.yaw = yaw + w * dt
 
     def hold_near(self, xy: np.ndarray, yaw: float, max_distance: float, max_yaw: float) -> None:

@@ -127,7 +127,8 @@ class SwingTrajectory:
         t = min(1.0, max(0.0, _checks.finite("phase", phase))) * self._duration
         pxy, vxy, axy = self._horizontal.evaluate(t)
         pz, vz, az = self._vertical.evaluate(t)
-        return SwingState(np.array(pxy + pz), np.array(vxy + vz), np.array(axy + az))
+        rows = np.array((pxy + pz, vxy + vz, axy + az))  # one array, three row views
+        return SwingState(rows[0], rows[1], rows[2])
 
     def retarget(self, target: np.ndarray, phase: float) -> None:
         """Move the foothold to ``target``, re-planning the swing from ``phase`` on.
