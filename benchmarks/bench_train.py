@@ -10,9 +10,13 @@ Rows (each measured in this one run, side by side):
   group, with the QP every physics step (the reference) and every 4th
   (``--env.qp-decimation 4``);
 - end to end (rollout + PPO update + L_rec, ``hlc train``'s loop) with the default
-  training config: the default mix and the teacher group alone from a fresh policy, and
-  the default mix from the shipped policy (late in training); with the share of the wall
-  time spent in the update.
+  training config: ``kinematic``, the default mix and the teacher group alone from a
+  fresh policy, and the default mix from the shipped policy (late in training); ``qp``,
+  the teacher group with the QP every 4th physics step; with the share of the wall time
+  spent in the update.
+
+With more than one worker the parent's policy runs on one torch thread while the workers
+step, as in ``hlc train``.
 
 Usage: ``python benchmarks/bench_train.py [--quick]``; writes
 ``benchmarks/results/train_throughput.json`` and ``.md``. Targets (issue 4): kinematic
@@ -70,13 +74,21 @@ def _rollout(env_cfg: EnvConfig, steps: int, checkpoint: Path | None = None) -> 
     env = make_env(env_cfg)
     runner = training_runner(env, checkpoint)
     obs = env.get_observations()
-    with torch.inference_mode():
-        for _ in range(3):  # warm-up
-            obs, *_ = env.step(runner.alg.act(obs))
-        c0, t0 = _cpu_time(env), time.perf_counter()
-        for _ in range(steps):
-            obs, *_ = env.step(runner.alg.act(obs))
-        dt, cpu = time.perf_counter() - t0, _cpu_time(env) - c0
+    threads = torch.get_num_threads()
+    if env_cfg.workers > 1:
+        # as HlcRunner.learn does while the workers step: the policy on one thread (more
+        # only spin against the workers; the qp rows ran at half speed with two)
+        torch.set_num_threads(1)
+    try:
+        with torch.inference_mode():
+            for _ in range(3):  # warm-up
+                obs, *_ = env.step(runner.alg.act(obs))
+            c0, t0 = _cpu_time(env), time.perf_counter()
+            for _ in range(steps):
+                obs, *_ = env.step(runner.alg.act(obs))
+            dt, cpu = time.perf_counter() - t0, _cpu_time(env) - c0
+    finally:
+        torch.set_num_threads(threads)
     if hasattr(env, "close"):
         env.close()
     return env_cfg.num_envs * steps / dt, env_cfg.num_envs * steps / cpu
@@ -167,15 +179,19 @@ def main() -> None:
         )
         print(f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s {cps:8.0f} per CPU-s")
     its = 3 if args.quick else 6
+    qp4 = dataclasses.replace(
+        base, backend="qp", qp_decimation=4, num_envs=4, workers=min(w, 4), teacher_fraction=1.0
+    )
     for name, cfg, checkpoint in (
-        ("default mix", base, None),
-        ("teacher group only", teachers, None),
-        ("default mix, from the shipped policy", base, SHIPPED),
+        ("kinematic, default mix", base, None),
+        ("kinematic, teacher group only", teachers, None),
+        ("kinematic, default mix, from the shipped policy", base, SHIPPED),
+        ("qp, teacher group only, QP every 4th physics step", qp4, None),
     ):
         sps, cps, dt, share = _train(cfg, its, checkpoint)
         rows.append(
             {
-                "row": f"end to end: kinematic, {name}, PPO + L_rec",
+                "row": f"end to end: {name}, PPO + L_rec",
                 "env_steps_per_s": sps,
                 "env_steps_per_cpu_s": cps,
                 "num_envs": cfg.num_envs,

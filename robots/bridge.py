@@ -109,8 +109,8 @@ class StateBridge:
             if mj_model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT:
                 dof = int(mj_model.jnt_dofadr[mj_model.actuator_trnid[a, 0]])
                 self.actuator_pin_v[a] = pin_v_of_mj_dof.get(dof, -1)
-        self._ctrl_mask = self.actuator_pin_v >= 0
-        self._ctrl_v = self.actuator_pin_v[self._ctrl_mask]
+        self._ctrl_a = np.flatnonzero(self.actuator_pin_v >= 0)  # actuators on robot joints
+        self._ctrl_v = self.actuator_pin_v[self._ctrl_a]
 
     def _check(self, name: str, arr: np.ndarray, size: int) -> np.ndarray:
         arr = np.asarray(arr, dtype=float)
@@ -230,9 +230,10 @@ class StateBridge:
         Each joint motor takes the entry of its joint (gear 1); actuators not on a robot
         joint are left as they are (zero in a new array).
         """
-        tau = self._check("tau", tau, self.pin_model.nv)
+        if type(tau) is not np.ndarray or tau.shape != (self.pin_model.nv,):
+            tau = self._check("tau", tau, self.pin_model.nv)
         ctrl = np.zeros(self.mj_model.nu) if ctrl is None else ctrl
-        ctrl[self._ctrl_mask] = tau[self._ctrl_v]
+        ctrl[self._ctrl_a] = tau[self._ctrl_v]
         return ctrl
 
     def velocity_map(self, qpos: np.ndarray) -> np.ndarray:

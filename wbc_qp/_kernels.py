@@ -673,10 +673,11 @@ def ee_track(
 ) -> None:
     """Step the EE reference toward the goal under rate limits, in the command frame.
 
-    ``frame`` = (x, y, yaw, ground) is the command frame. ``out`` (30,) receives the new
+    ``frame`` = (x, y, yaw, ground) is the command frame. ``out`` (42,) receives the new
     reference in the command frame (position 0:3, rotation 3:12 row-major), in the world
     (12:15, 15:24) and its world velocity (24:30: linear, angular), which adds the
-    frame's commanded twist (forward ``v_x``, yaw rate ``wz``) to the reference's own.
+    frame's commanded twist (forward ``v_x``, yaw rate ``wz``) to the reference's own;
+    and the goal in the world (30:33, 33:42).
     """
     step_p = np.empty(3)
     dist2 = 0.0
@@ -727,6 +728,14 @@ def ee_track(
     out[27] = c * rx - s * ry
     out[28] = s * rx + c * ry
     out[29] = step_r[2] / dt + wz
+    out[30] = c * goal_p[0] - s * goal_p[1] + frame[0]
+    out[31] = s * goal_p[0] + c * goal_p[1] + frame[1]
+    out[32] = goal_p[2] + frame[3]
+    for j in range(3):
+        a, b = goal_R[0, j], goal_R[1, j]
+        out[33 + j] = c * a - s * b
+        out[36 + j] = s * a + c * b
+        out[39 + j] = goal_R[2, j]
 
 
 @njit

@@ -72,6 +72,10 @@ def test_controller_agrees_with_the_reference_path_in_closed_loop(command, ticks
         assert out.status == out_ref.status == "ok"
         stances.add(len(out.stance))
         worst_tau = max(worst_tau, float(np.abs(out.tau - out_ref.tau).max()))
+        np.testing.assert_allclose(
+            out.ee_target.homogeneous, out_ref.ee_target.homogeneous, atol=1e-9
+        )
+        assert out.projected == out_ref.projected
         for x, y in zip(problems["fast"][-1], problems["ref"][-1], strict=True):
             finite = np.isfinite(y)
             np.testing.assert_array_equal(np.isfinite(x), finite)

@@ -124,3 +124,23 @@ def test_copied_build_is_independent_of_later_builds():
     wbc.step(data)
     form.build()
     np.testing.assert_array_equal(first.H, saved)
+
+
+def test_torques_are_recovers_tau_on_both_paths():
+    from wbc_qp import _compiled
+    from wbc_qp.solvers import DaqpSolver
+
+    model = b1z1.build_scene("plane", 0.0, None, seed=0).model
+    data = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data, model.key("stand").id)
+    mujoco.mj_forward(model, data)
+    wbc = B1Z1WholeBodyController(model)
+    wbc.step(data)  # one update at the standing state
+    form = wbc.controller.qp
+    sol = DaqpSolver().solve(form.build(("FL", "RR")))
+    assert sol.ok
+    tau = form.recover(sol.x).tau
+    np.testing.assert_allclose(form.torques(sol.x), tau, rtol=1e-12, atol=1e-9)
+    with _compiled.reference_path():
+        np.testing.assert_allclose(form.torques(sol.x), tau, rtol=1e-12, atol=1e-9)
+    assert np.abs(tau).max() > 1.0  # holding the robot up takes torque

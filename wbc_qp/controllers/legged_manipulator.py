@@ -241,7 +241,7 @@ class LeggedManipulatorController:
         )
         self._arm_friction = robot.model.friction[self._arm_v].copy()
         self._friction_out = np.zeros(robot.na)
-        self._ee_buf = np.zeros(30)
+        self._ee_buf = np.zeros(42)
         self._frame_buf = np.zeros(4)
         self._grip_q = [
             robot.model.joints[robot.model.getJointId(name)].idx_q for name in cfg.gripper_joints
@@ -403,8 +403,8 @@ class LeggedManipulatorController:
         cfg = self.cfg
         r_lo, r_hi = cfg.reach_radius_locked if self.non_full_body else cfg.reach_radius
         z_lo, z_hi = cfg.reach_height_locked if self.non_full_body else cfg.reach_height
-        t = rel.translation
-        p = t.tolist()
+        t = rel.translation.tolist()
+        p = list(t)
         p[2] = min(max(p[2], z_lo), z_hi)
         s0, s1, s2 = self._shoulder
         d = (p[0] - s0, p[1] - s1, p[2] - s2)
@@ -413,8 +413,10 @@ class LeggedManipulatorController:
             k = min(max(dist, r_lo), r_hi) / max(dist, 1e-9)
             p = [s0 + d[0] * k, s1 + d[1] * k, min(max(s2 + d[2] * k, z_lo), z_hi)]
         # np.allclose(p, t, atol=1e-9) without its overhead (both finite)
-        projected = any(
-            abs(a - b) > 1e-9 + 1e-5 * abs(b) for a, b in zip(p, t.tolist(), strict=True)
+        projected = (
+            abs(p[0] - t[0]) > 1e-9 + 1e-5 * abs(t[0])
+            or abs(p[1] - t[1]) > 1e-9 + 1e-5 * abs(t[1])
+            or abs(p[2] - t[2]) > 1e-9 + 1e-5 * abs(t[2])
         )
         if not projected:
             return rel, False
@@ -557,8 +559,12 @@ class LeggedManipulatorController:
                 task.set_weight(cfg.swing.weight)
         # end effector and gripper
         target_rel, projected = self._project(self.frame.ee_rel)
-        ee_world = self.frame.placement() * target_rel
         self._track_ee(target_rel)
+        if _compiled.ENABLED:  # the kernel of _track_ee put the goal in the world too
+            buf = self._ee_buf
+            ee_world = pin.SE3(buf[33:42].reshape(3, 3), buf[30:33])
+        else:
+            ee_world = self.frame.placement() * target_rel
         if cfg.ee_ki > 0:
             e = self.ee.target.translation - robot.frame_placement(self.ee.frame_id).translation
             if float(e @ e) > 0.08**2:
@@ -589,7 +595,7 @@ class LeggedManipulatorController:
             return ControlOutput(
                 self.safe_torques(), "qp_failed", stance, ee_world, projected, True, relaxed
             )
-        tau = self.qp.recover(sol.x).tau
+        tau = self.qp.torques(sol.x)
         idx = robot.actuated_v
         if _compiled.ENABLED:
             # + simulated viscous joint damping + arm friction feed-forward, clipped

@@ -289,6 +289,18 @@ class InverseDynamicsQP:
             return QPProblem(*(x.copy() for x in ws.arrays), key=ws.key)
         return ws.problem
 
+    def torques(self, x: np.ndarray) -> np.ndarray:
+        """Return only :meth:`recover`'s ``tau`` (na,) for the solution ``x``: no copies."""
+        robot = self.robot
+        Jc = self._last[1]
+        idx = robot.actuated_v
+        if _compiled.ENABLED:
+            tau = np.empty(idx.shape[0])
+            _kernels.id_torques(robot.M, robot.nle, Jc, x, idx, tau)
+            return tau
+        nv = robot.nv
+        return robot.M[idx] @ x[:nv] + robot.nle[idx] - Jc[:, idx].T @ x[nv:]
+
     def recover(self, x: np.ndarray) -> InverseDynamicsResult:
         """Decode the solution ``x`` of the last built QP into ``(a, forces, tau)``."""
         robot = self.robot

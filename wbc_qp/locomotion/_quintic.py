@@ -9,6 +9,32 @@ from __future__ import annotations
 import numpy as np
 
 
+def _floats(x) -> list[float]:
+    return x.tolist() if type(x) is np.ndarray else [float(e) for e in x]
+
+
+def quintic_columns(
+    start: tuple[np.ndarray, np.ndarray, np.ndarray],
+    end: tuple[np.ndarray, np.ndarray, np.ndarray],
+    duration: float,
+) -> tuple[tuple[float, ...], ...]:
+    """:func:`quintic`'s coefficients per column, as :func:`columns` returns them.
+
+    In Python floats: ~30 numpy calls on (k,) arrays cost ~10x the arithmetic here.
+    """
+    t = float(duration)
+    t2 = t * t
+    d3, d4, d5 = 2.0 * t2 * t, 2.0 * t2 * t2, 2.0 * t2 * t2 * t
+    cols = []
+    for p0, v0, a0, p1, v1, a1 in zip(*map(_floats, (*start, *end)), strict=True):
+        h = p1 - p0
+        c3 = (20.0 * h - (8.0 * v1 + 12.0 * v0) * t - (3.0 * a0 - a1) * t2) / d3
+        c4 = (-30.0 * h + (14.0 * v1 + 16.0 * v0) * t + (3.0 * a0 - 2.0 * a1) * t2) / d4
+        c5 = (12.0 * h - 6.0 * (v1 + v0) * t + (a1 - a0) * t2) / d5
+        cols.append((p0, v0, 0.5 * a0, c3, c4, c5))
+    return tuple(cols)
+
+
 def quintic(
     start: tuple[np.ndarray, np.ndarray, np.ndarray],
     end: tuple[np.ndarray, np.ndarray, np.ndarray],
@@ -24,14 +50,7 @@ def quintic(
     Returns:
         ``c`` of shape (6, k) with ``p(tau) = sum_i c[i] tau**i``.
     """
-    p0, v0, a0 = (np.asarray(x, dtype=float) for x in start)
-    p1, v1, a1 = (np.asarray(x, dtype=float) for x in end)
-    t = duration
-    h = p1 - p0
-    c3 = (20.0 * h - (8.0 * v1 + 12.0 * v0) * t - (3.0 * a0 - a1) * t * t) / (2.0 * t**3)
-    c4 = (-30.0 * h + (14.0 * v1 + 16.0 * v0) * t + (3.0 * a0 - 2.0 * a1) * t * t) / (2.0 * t**4)
-    c5 = (12.0 * h - 6.0 * (v1 + v0) * t + (a1 - a0) * t * t) / (2.0 * t**5)
-    return np.stack([p0, v0, 0.5 * a0, c3, c4, c5])
+    return np.array(quintic_columns(start, end, duration), dtype=float).reshape(-1, 6).T
 
 
 def columns(coefficients: np.ndarray) -> tuple[tuple[float, ...], ...]:

@@ -10,7 +10,7 @@ import numpy as np
 
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.locomotion import _checks
-from wbc_qp.locomotion._planar import integrate_twist, rotation
+from wbc_qp.locomotion._planar import integrate_twist_xy
 
 GroundHeight = Callable[[float, float], float]
 """Ground height in [m] at a world point ``(x, y)`` in [m]."""
@@ -85,6 +85,7 @@ class FootholdPlanner:
             leg: _checks.vector(f"hip_offsets[{leg!r}]", offset, (2, 3))[:2]
             for leg, offset in hip_offsets.items()
         }
+        self._hip_xy = {leg: (float(h[0]), float(h[1])) for leg, h in self._hips.items()}
         self._k_v = _checks.non_negative("k_v", k_v)
         self._max_step = _checks.positive("max_step", max_step)
         if callable(ground_height):
@@ -161,17 +162,29 @@ class FootholdPlanner:
         t_td = _checks.non_negative("time_to_touchdown", time_to_touchdown)
         t_st = _checks.non_negative("stance_duration", stance_duration)
 
-        def hip(t: float) -> np.ndarray:
-            yaw_t = yaw + w_cmd * t
-            return p + integrate_twist(yaw, v_cmd, w_cmd, t) + rotation(yaw_t) @ self._hips[leg]
+        # in Python floats: the same sums as the (2,) array expressions, without numpy's
+        # per-call overhead (a plan costs ~5 us instead of ~25)
+        px, py = float(p[0]), float(p[1])
+        cx, cy = float(v_cmd[0]), float(v_cmd[1])
+        ox, oy = self._hip_xy[leg]
 
-        hip_td = hip(t_td)
-        step = hip(t_td + 0.5 * t_st) - hip_td + self._k_v * (v - rotation(yaw) @ v_cmd)
-        length = math.hypot(float(step[0]), float(step[1]))
+        def hip(t: float) -> tuple[float, float]:
+            dx, dy = integrate_twist_xy(yaw, cx, cy, w_cmd, t)
+            c, s = math.cos(yaw + w_cmd * t), math.sin(yaw + w_cmd * t)
+            return px + dx + (c * ox - s * oy), py + dy + (s * ox + c * oy)
+
+        hx, hy = hip(t_td)
+        mx, my = hip(t_td + 0.5 * t_st)
+        c, s = math.cos(yaw), math.sin(yaw)
+        k = self._k_v
+        sx = mx - hx + k * (float(v[0]) - (c * cx - s * cy))
+        sy = my - hy + k * (float(v[1]) - (s * cx + c * cy))
+        length = math.hypot(sx, sy)
         clamped = length > self._max_step
         if clamped:
-            step *= self._max_step / length
-        xy = hip_td + step
+            sx, sy = sx * (self._max_step / length), sy * (self._max_step / length)
+        xy = np.array((hx + sx, hy + sy))
+        hip_td = np.array((hx, hy))
         return Foothold(
             position=np.append(xy, self._height(xy) + self._foot_height),
             hip=np.append(hip_td, self._height(hip_td)),

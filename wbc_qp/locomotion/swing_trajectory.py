@@ -31,12 +31,13 @@ class _Piecewise:
         self.starts: list[float] = []
         self.pieces: list[tuple[tuple[float, ...], ...]] = []
 
-    def add(self, start: float, coefficients: np.ndarray) -> None:
+    def add(self, start: float, columns: tuple[tuple[float, ...], ...]) -> None:
+        """Add a piece from ``start`` on: per column, the quintic's six coefficients."""
         while self.starts and self.starts[-1] >= start:  # a re-plan replaces later pieces
             self.starts.pop()
             self.pieces.pop()
         self.starts.append(start)
-        self.pieces.append(_quintic.columns(coefficients))
+        self.pieces.append(columns)
 
     def evaluate(self, t: float) -> tuple[list[float], list[float], list[float]]:
         starts = self.starts
@@ -152,8 +153,8 @@ class SwingTrajectory:
         if np.array_equal(target, self._target):
             return
         t = phase * self._duration
-        pxy, vxy, axy = (np.array(x) for x in self._horizontal.evaluate(t))
-        pz, vz, az = (np.array(x) for x in self._vertical.evaluate(t))
+        pxy, vxy, axy = self._horizontal.evaluate(t)  # lists of floats
+        pz, vz, az = self._vertical.evaluate(t)
         same_height = target[2] == self._target[2]
         self._target = target
         self._plan(t, (pxy, vxy, axy), None if same_height else (pz, vz, az))
@@ -165,7 +166,7 @@ class SwingTrajectory:
         """
         end = self._duration
         self._horizontal.add(
-            t, _quintic.quintic(horizontal, (self._target[:2], _ZERO2, _ZERO2), end - t)
+            t, _quintic.quintic_columns(horizontal, (self._target[:2], _ZERO2, _ZERO2), end - t)
         )
         if vertical is None:
             return
@@ -173,7 +174,7 @@ class SwingTrajectory:
         touchdown = (self._target[2:], _ZERO1, _ZERO1)
         if t < mid - 1e-6 * end:
             apex = (np.array([self.apex]), _ZERO1, _ZERO1)
-            self._vertical.add(t, _quintic.quintic(vertical, apex, mid - t))
-            self._vertical.add(mid, _quintic.quintic(apex, touchdown, end - mid))
+            self._vertical.add(t, _quintic.quintic_columns(vertical, apex, mid - t))
+            self._vertical.add(mid, _quintic.quintic_columns(apex, touchdown, end - mid))
         else:
-            self._vertical.add(t, _quintic.quintic(vertical, touchdown, end - t))
+            self._vertical.add(t, _quintic.quintic_columns(vertical, touchdown, end - t))
