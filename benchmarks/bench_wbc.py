@@ -22,7 +22,9 @@ In one run it measures:
 
 Part 1 also runs the walking case on the pure-numpy reference path
 (``wbc_qp._compiled.reference_path``), so the compiled path's speed-up is measured in
-the same run.
+the same run; with ``--baseline REV`` also another commit's walking tick (its own
+``bench_wbc.id_tick`` at its defaults, from a temporary worktree, in a subprocess), for
+the speed-up over that commit on this machine.
 
 Results go to ``<out_dir>/wbc.json`` and ``<out_dir>/wbc.md``, written atomically.
 """
@@ -36,6 +38,7 @@ import logging
 import os
 import platform
 import shlex
+import subprocess
 import sys
 import tempfile
 import time
@@ -53,6 +56,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench_sim's load hel
 
 from bench_sim import OtherLoad, wait_for_idle  # noqa: E402
 from machine import code_state, cpu_name, package_version  # noqa: E402
+from worktrees import checkouts, resolve  # noqa: E402
 
 from robots import arms, b1z1  # noqa: E402
 from robots.b1z1.wbc import B1Z1WholeBodyController  # noqa: E402
@@ -126,6 +130,9 @@ class BenchConfig:
     """Wait up to this many seconds for other processes to leave the CPUs (< 10 % load)."""
     out_dir: Path = Path(__file__).resolve().parent / "results"
     """Where wbc.json and wbc.md go."""
+    baseline: str | None = None
+    """A commit (hash, tag, branch) whose walking tick to time in the same run, e.g. the
+    code before a speed-up; its ``benchmarks/bench_wbc.py`` must have ``id_tick``."""
 
 
 # --------------------------------------------------------------------------- helpers
@@ -277,6 +284,43 @@ def id_tick(
         "relaxed_ticks": int(relaxed),
         "final_base_xy": [float(x) for x in data.qpos[:2]],
     }
+
+
+_BASELINE_SCRIPT = """
+import json, sys
+sys.path.insert(0, "benchmarks")
+import bench_wbc as b
+r = b.id_tick(b._walk_command, {warmup}, {ticks})
+keys = ("update", "build", "solve", "compute", "step")
+print("BASELINE " + json.dumps({{k: r[k]["median_us"] for k in keys}}))
+"""
+
+
+def baseline_tick(rev: str, warmup: int, ticks: int, repeats: int = 2) -> dict:
+    """Time commit ``rev``'s walking tick (its ``id_tick``, its defaults) in subprocesses.
+
+    Returns the medians [us] of its parts, each the lowest of ``repeats`` runs.
+    """
+    commit = resolve(rev, "baseline")
+    runs = []
+    with checkouts({"baseline": commit}, "bench_wbc_") as trees:
+        script = _BASELINE_SCRIPT.format(warmup=warmup, ticks=ticks)
+        env = {**os.environ, "PYTHONPATH": str(trees["baseline"])}
+        for _ in range(repeats):
+            done = subprocess.run(
+                [sys.executable, "-c", script],
+                cwd=trees["baseline"],
+                env=env,
+                capture_output=True,
+                text=True,
+                check=False,
+            )
+            lines = [x for x in done.stdout.splitlines() if x.startswith("BASELINE ")]
+            if done.returncode or not lines:
+                raise RuntimeError(f"baseline {rev} failed: {done.stderr[-2000:]}")
+            runs.append(json.loads(lines[-1].split(" ", 1)[1]))
+    best = {k: min(r[k] for r in runs) for k in runs[0]}
+    return {"rev": rev, "commit": commit, "repeats": repeats, "median_us": best}
 
 
 # --------------------------------------------------------------------------- 4. solvers
@@ -692,6 +736,27 @@ def _pink_verdict(ratio: float | None) -> str:
     return f"{ratio:.2f}x, **{'met' if ratio <= TARGET_PINK_RATIO else 'not met'}**."
 
 
+def _baseline_lines(r: dict) -> list[str]:
+    """Return the lines on the speed-up over ``--baseline``'s walking tick (none without)."""
+    base = r.get("baseline")
+    if not base:
+        return []
+    walking = r["inverse_dynamics"][
+        f"walking (v_x 0.4, yaw 0.5 after 0.5 s), {r['target']['default_solver']}"
+    ]
+    b = base["median_us"]
+    ubs = b["update"] + b["build"] + b["solve"]
+    now = walking["compute"]["median_us"]
+    now_ubs = walking["update_build_solve"]["median_us"]
+    return [
+        f"Against `{base['rev']}` (commit {base['commit'][:10]}), walking at its defaults, "
+        f"same run (lowest of {base['repeats']} medians): `compute` {now:,.1f} us vs "
+        f"{b['compute']:,.1f} us ({b['compute'] / now:.2f}x faster); update + build + solve "
+        f"{now_ubs:,.1f} vs {ubs:,.1f} us ({ubs / now_ubs:.2f}x).",
+        "",
+    ]
+
+
 def markdown(r: dict) -> str:
     """Render the results as a markdown report."""
     m = r["machine"]
@@ -741,6 +806,7 @@ def markdown(r: dict) -> str:
         f"{t['walking_compute_us']:,.1f} us vs {t['reference_compute_us']:,.1f} us "
         f"({t['reference_compute_us'] / t['walking_compute_us']:.2f}x faster).",
         "",
+        *_baseline_lines(r),
         "## 2./3. Differential IK: ours vs pink (same robot, tasks and EE targets)",
         "",
     ]
@@ -886,6 +952,9 @@ def main(cfg: BenchConfig) -> dict:
     with OtherLoad() as load:
         arm = arm_benchmark()
     other["arms"] = load.fraction
+    base = None
+    if cfg.baseline is not None:  # (no OtherLoad: its subprocess is the load)
+        base = baseline_tick(cfg.baseline, cfg.walk_warmup, cfg.walk_ticks)
     walk_us = walking["update_build_solve"]["median_us"]
     stand_us = standing["update_build_solve"]["median_us"]
     result = {
@@ -914,6 +983,7 @@ def main(cfg: BenchConfig) -> dict:
             and walking["compute"]["median_us"] <= TARGET_COMPUTE_US
             and walking["realtime_factor"] >= TARGET_REALTIME_FACTOR,
         },
+        "baseline": base,
         "differential_ik": ik,
         "solver_replay": replay,
         "arms": arm,
