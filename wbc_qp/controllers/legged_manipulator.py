@@ -483,7 +483,8 @@ class LeggedManipulatorController:
         self.gait_switch.update(self.v_x, self.yaw_rate, cfg.dt)
         gait = self._scheduler
         base_pl = robot.frame_placement(self.base.frame_id)
-        yaw = float(np.arctan2(base_pl.rotation[1, 0], base_pl.rotation[0, 0]))
+        R_base = base_pl.rotation
+        yaw = math.atan2(R_base[1, 0], R_base[0, 0])
         ref = self.base_ref.update(
             cfg.dt,
             v_x=self.v_x,
@@ -511,9 +512,12 @@ class LeggedManipulatorController:
             self.frame.hold_near(self.ref_xy, self.ref_yaw, *cfg.command_frame_max_error)
             self._apply_base_weights(True)
         height = cfg.base_height + self.ground
-        self.base.set_target(
-            pin.SE3(_rz(self.ref_yaw), np.array([self.ref_xy[0], self.ref_xy[1], height])),
-            np.array([ref.velocity[0], ref.velocity[1], 0.0, 0.0, 0.0, ref.yaw_rate]),
+        # set_target's own copies are not needed: both values are new every tick
+        self.base.target = pin.SE3(
+            _rz(self.ref_yaw), np.array([self.ref_xy[0], self.ref_xy[1], height])
+        )
+        self.base.target_velocity_world = np.array(
+            [ref.velocity[0], ref.velocity[1], 0.0, 0.0, 0.0, ref.yaw_rate]
         )
         # feet
         stance = gait.stance_legs()
@@ -566,16 +570,24 @@ class LeggedManipulatorController:
         else:
             ee_world = self.frame.placement() * target_rel
         if cfg.ee_ki > 0:
-            e = self.ee.target.translation - robot.frame_placement(self.ee.frame_id).translation
-            if float(e @ e) > 0.08**2:
+            # in floats (np.clip's numbers): a handful of (3,) numpy calls cost ~10 us here
+            tx, ty, tz = self.ee.target.translation.tolist()
+            px, py, pz = robot.frame_placement(self.ee.frame_id).translation.tolist()
+            ex, ey, ez = tx - px, ty - py, tz - pz
+            acc = self.ee.target_acceleration
+            if ex * ex + ey * ey + ez * ez > 0.08**2:
                 # integrate only near the target; far from it forget it: an integral
                 # wound up and left on is a constant push of up to ki * limit
                 # (20 m/s^2) in a stale direction
                 self.ee_integral[:] = 0.0
+                acc[0] = acc[1] = acc[2] = cfg.ee_ki * 0.0
             else:
-                lim = cfg.ee_integral_limit  # np.minimum/maximum: np.clip's numbers, faster
-                self.ee_integral = np.minimum(np.maximum(self.ee_integral + e * cfg.dt, -lim), lim)
-            self.ee.target_acceleration[:3] = cfg.ee_ki * self.ee_integral
+                lim, dt, ki = cfg.ee_integral_limit, cfg.dt, cfg.ee_ki
+                integral = self.ee_integral
+                for i, e in enumerate((ex, ey, ez)):
+                    x = min(max(float(integral[i]) + e * dt, -lim), lim)
+                    integral[i] = x
+                    acc[i] = ki * x
         if cfg.gripper_joints:
             grip = cfg.gripper_closed if self.gripper_closed else cfg.gripper_open
             qt = self.posture.target

@@ -12,6 +12,8 @@ from wbc_qp.exceptions import ConfigurationError
 
 def finite(name: str, value: Any) -> float:
     """Return ``value`` as a float if it is a finite real number, else raise."""
+    if type(value) is float and math.isfinite(value):
+        return value  # the common case
     try:
         x = float(value)
     except (TypeError, ValueError) as exc:
@@ -57,6 +59,19 @@ def vector(name: str, value: Any, sizes: tuple[int, ...]) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise ConfigurationError(f"{name} must be finite; got {arr.tolist()}")
     return arr
+
+
+def xy(name: str, value: Any) -> tuple[float, float]:
+    """Return the first two entries of a finite (2,) or (3,) vector as floats, else raise."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape in _XY_SHAPES:
+        vals = value.tolist()  # the common case without numpy's per-call overhead
+        if all(map(math.isfinite, vals)):
+            return vals[0], vals[1]
+    arr = vector(name, value, (2, 3))
+    return float(arr[0]), float(arr[1])
+
+
+_XY_SHAPES = ((2,), (3,))
 
 
 def interval(name: str, value: Any) -> tuple[float, float]:

@@ -205,13 +205,12 @@ class BaseReference:
         """
         dt = _checks.positive("dt", dt)
         vx, vy, wz = self.clip_command(v_x, yaw_rate, v_y)
-        measured = _checks.vector("measured_position", measured_position, (2, 3))[:2]
+        mx, my = _checks.xy("measured_position", measured_position)
         measured_yaw = _checks.finite("measured_yaw", measured_yaw)
         if self._target is None:
-            self.reset(measured, measured_yaw)
+            self.reset(np.array((mx, my)), measured_yaw)
         previous: BaseTarget = self._target  # type: ignore[assignment]
         # scalar arithmetic: a tick's few numbers cost more as numpy arrays
-        mx, my = float(measured[0]), float(measured[1])
         dx, dy = integrate_twist_xy(previous.yaw, vx, vy, wz, dt)
         x, y = float(previous.position[0]) + dx, float(previous.position[1]) + dy
         yaw = previous.yaw + wz * dt
