@@ -101,6 +101,10 @@ def _train(
     env = make_env(env_cfg)
     algo = TeacherStudentConfig()
     runner = training_runner(env, checkpoint)
+    with torch.inference_mode():  # warm-up, untimed: the workers' first steps load caches
+        zero = torch.zeros(env_cfg.num_envs, env.num_actions)
+        for _ in range(3):
+            env.step(zero)
     update, in_update = runner.alg.update, [0.0]
 
     def timed_update(*args, **kwargs):

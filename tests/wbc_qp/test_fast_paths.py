@@ -85,12 +85,17 @@ def _assert_same(p: QPProblem, ref: QPProblem) -> None:
         np.testing.assert_allclose(x[finite], y[finite], rtol=1e-12, atol=1e-10, err_msg=name)
 
 
-def test_in_place_build_matches_plain_assembly_while_walking_and_standing():
+def _standing():
+    """The plane scene at its standing keyframe and a controller for it."""
     model = b1z1.build_scene("plane", 0.0, None, seed=0).model
     data = mujoco.MjData(model)
     mujoco.mj_resetDataKeyframe(model, data, model.key("stand").id)
     mujoco.mj_forward(model, data)
-    wbc = B1Z1WholeBodyController(model)
+    return model, data, B1Z1WholeBodyController(model)
+
+
+def test_in_place_build_matches_plain_assembly_while_walking_and_standing():
+    model, data, wbc = _standing()
     ctrl = wbc.controller
     form = ctrl.qp
     build = form.build
@@ -111,11 +116,7 @@ def test_in_place_build_matches_plain_assembly_while_walking_and_standing():
 
 
 def test_copied_build_is_independent_of_later_builds():
-    model = b1z1.build_scene("plane", 0.0, None, seed=0).model
-    data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, model.key("stand").id)
-    mujoco.mj_forward(model, data)
-    wbc = B1Z1WholeBodyController(model)
+    model, data, wbc = _standing()
     form = wbc.controller.qp
     first = form.build()
     saved = first.H.copy()
@@ -130,11 +131,7 @@ def test_torques_are_recovers_tau_on_both_paths():
     from wbc_qp import _compiled
     from wbc_qp.solvers import DaqpSolver
 
-    model = b1z1.build_scene("plane", 0.0, None, seed=0).model
-    data = mujoco.MjData(model)
-    mujoco.mj_resetDataKeyframe(model, data, model.key("stand").id)
-    mujoco.mj_forward(model, data)
-    wbc = B1Z1WholeBodyController(model)
+    model, data, wbc = _standing()
     wbc.step(data)  # one update at the standing state
     form = wbc.controller.qp
     sol = DaqpSolver().solve(form.build(("FL", "RR")))

@@ -115,27 +115,8 @@ class BaseTask(Task):
         if not _compiled.ENABLED:
             super().fill_acceleration_reference(robot, J, ref, row)
             return
-        fid, target = self.frame_id, self.target
-        current = robot.frame_placement(fid)
-        vt = np.empty(6)
-        _kernels.base_reference(
-            robot.frame_jacobian(fid),
-            robot.frame_drift(fid),
-            robot.v,
-            target.translation,
-            target.rotation,
-            current.translation,
-            current.rotation,
-            self.kp,
-            self.kd,
-            self.target_velocity_world,
-            self.target_acceleration,
-            J,
-            ref,
-            row,
-            vt,
-        )
-        self.target_velocity = vt
+        drift = robot.frame_drift(self.frame_id)
+        self._fill(robot, J, ref, row, drift, self.kp, self.kd, self.target_acceleration)
 
     def fill_velocity_reference(
         self, robot: RobotModel, J: np.ndarray, ref: np.ndarray, row: int
@@ -144,24 +125,38 @@ class BaseTask(Task):
         if not _compiled.ENABLED:
             super().fill_velocity_reference(robot, J, ref, row)
             return
+        gain, zero, zero6 = self._ik_rows()
+        # the acceleration kernel with kp = ik_gain, kd = 0, drift = 0; its feed-forward
+        # is the heading-frame target velocity itself, which the kernel fills first
+        self._fill(robot, J, ref, row, zero6, gain, zero, None)
+
+    def _fill(
+        self,
+        robot: RobotModel,
+        J: np.ndarray,
+        ref: np.ndarray,
+        row: int,
+        drift: np.ndarray,
+        kp: np.ndarray,
+        kd: np.ndarray,
+        acceleration: np.ndarray | None,
+    ) -> None:
+        """Fill the heading-frame reference in one kernel (``acceleration`` None: ``v*``)."""
         fid, target = self.frame_id, self.target
         current = robot.frame_placement(fid)
-        gain, zero, zero6 = self._ik_rows()
         vt = np.empty(6)
-        # the acceleration kernel with kp = ik_gain, kd = 0, drift = 0; its feed-forward
-        # is vt itself, which the kernel fills (heading frame) before reading it
         _kernels.base_reference(
             robot.frame_jacobian(fid),
-            zero6,
+            drift,
             robot.v,
             target.translation,
             target.rotation,
             current.translation,
             current.rotation,
-            gain,
-            zero,
+            kp,
+            kd,
             self.target_velocity_world,
-            vt,
+            vt if acceleration is None else acceleration,
             J,
             ref,
             row,

@@ -89,25 +89,9 @@ class FrameTask(Task):
         if not _compiled.ENABLED:
             super().fill_acceleration_reference(robot, J, ref, row)
             return
-        fid, target = self.frame_id, self.target
-        current = robot.frame_placement(fid)
-        _kernels.frame_reference(
-            robot.frame_jacobian(fid),
-            robot.frame_drift(fid),
-            robot.v,
-            target.translation,
-            target.rotation,
-            current.translation,
-            current.rotation,
-            self.kp,
-            self.kd,
-            self.target_velocity,
-            self.target_acceleration,
-            self.rows.start,
-            J,
-            ref,
-            row,
-        )
+        drift = robot.frame_drift(self.frame_id)
+        v_ff, a_ff = self.target_velocity, self.target_acceleration
+        self._fill(robot, J, ref, row, drift, self.kp, self.kd, v_ff, a_ff)
 
     def fill_velocity_reference(
         self, robot: RobotModel, J: np.ndarray, ref: np.ndarray, row: int
@@ -116,23 +100,38 @@ class FrameTask(Task):
         if not _compiled.ENABLED:
             super().fill_velocity_reference(robot, J, ref, row)
             return
-        fid, target = self.frame_id, self.target
-        current = robot.frame_placement(fid)
         gain, zero, zero6 = self._ik_rows()
         # the acceleration kernel with kp = ik_gain, kd = 0, drift = 0 and the target
         # velocity as feed-forward: ref = v* + ik_gain e
+        self._fill(robot, J, ref, row, zero6, gain, zero, zero, self.target_velocity)
+
+    def _fill(
+        self,
+        robot: RobotModel,
+        J: np.ndarray,
+        ref: np.ndarray,
+        row: int,
+        drift: np.ndarray,
+        kp: np.ndarray,
+        kd: np.ndarray,
+        velocity: np.ndarray,
+        acceleration: np.ndarray,
+    ) -> None:
+        """``ref = acceleration + kp e + kd (velocity - J v) - drift`` in one kernel."""
+        fid, target = self.frame_id, self.target
+        current = robot.frame_placement(fid)
         _kernels.frame_reference(
             robot.frame_jacobian(fid),
-            zero6,
+            drift,
             robot.v,
             target.translation,
             target.rotation,
             current.translation,
             current.rotation,
-            gain,
-            zero,
-            zero,
-            self.target_velocity,
+            kp,
+            kd,
+            velocity,
+            acceleration,
             self.rows.start,
             J,
             ref,

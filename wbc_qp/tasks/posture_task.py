@@ -62,18 +62,8 @@ class PostureTask(Task):
         if not _compiled.ENABLED:
             super().fill_acceleration_reference(robot, J, ref, row)
             return
-        _kernels.posture_reference(
-            self.compute_error(robot),
-            robot.v,
-            self._n_base,
-            self.kp,
-            self.kd,
-            self.target_velocity,
-            self.target_acceleration,
-            J,
-            ref,
-            row,
-        )
+        v_ff, a_ff = self.target_velocity, self.target_acceleration
+        self._fill(robot, J, ref, row, self.kp, self.kd, v_ff, a_ff)
 
     def fill_velocity_reference(
         self, robot: RobotModel, J: np.ndarray, ref: np.ndarray, row: int
@@ -83,14 +73,28 @@ class PostureTask(Task):
             super().fill_velocity_reference(robot, J, ref, row)
             return
         gain, zero, _ = self._ik_rows()
+        self._fill(robot, J, ref, row, gain, zero, zero, self.target_velocity)
+
+    def _fill(
+        self,
+        robot: RobotModel,
+        J: np.ndarray,
+        ref: np.ndarray,
+        row: int,
+        kp: np.ndarray,
+        kd: np.ndarray,
+        velocity: np.ndarray,
+        acceleration: np.ndarray,
+    ) -> None:
+        """``ref = acceleration + kp e + kd (velocity - v)`` on the joint rows, one kernel."""
         _kernels.posture_reference(
             self.compute_error(robot),
             robot.v,
             self._n_base,
-            gain,
-            zero,
-            zero,
-            self.target_velocity,
+            kp,
+            kd,
+            velocity,
+            acceleration,
             J,
             ref,
             row,
