@@ -286,6 +286,162 @@ def id_tick(
     }
 
 
+#: Parts of a walking tick, in compute's order: (label, what is timed).
+BREAKDOWN_PARTS = (
+    ("Pinocchio update", "RobotModel.update: computeAllTerms, frame placements"),
+    (
+        "gait schedule",
+        "GaitSwitch.update, the scheduler's stance/phase/force-ramp queries, "
+        "the contacts' force scales",
+    ),
+    (
+        "base reference and command frame",
+        "BaseReference.update/anchor, CommandFrame "
+        "integrate/hold_near/move_to, the base task's weights",
+    ),
+    (
+        "footholds and swing curves",
+        "FootholdPlanner, SwingTrajectory, the foot tasks' targets and weights",
+    ),
+    ("EE target", "the reach projection and the EE rate limit (_project, _track_ee)"),
+    ("support polygon", "SupportPolygon.set_stance"),
+    (
+        "task references",
+        "each enabled task's fill_acceleration_reference (Jacobians, drifts, errors, gains)",
+    ),
+    (
+        "constraint rows",
+        "contact rows and force bounds, BaseBounds and SupportPolygon rows, joint-limit bounds",
+    ),
+    (
+        "rest of build",
+        "H, g from the stacked tasks, force references, dynamics rows, workspace lookup",
+    ),
+    ("solve", "the solver, its checks included"),
+    ("torques", "recovery from the QP answer, damping, arm friction feed-forward, clip"),
+    ("compute's own glue", "compute's remaining lines"),
+    ("bridge", "MuJoCo state to Pinocchio's and torques to ctrl (step less compute)"),
+)
+
+
+def breakdown_tick(warmup: int, ticks: int) -> dict:
+    """Time a walking tick's parts (:data:`BREAKDOWN_PARTS`) with per-call timers.
+
+    A separate run from :func:`id_tick`: each timed call adds ~0.3 us of timer, so the
+    parts' sum exceeds the untimed tick. A call made inside another timed call counts
+    in the outer one's part (build's task and constraint fills are split out of build).
+    Returns per-part mean and median [us] per tick and calls per tick.
+    """
+    from wbc_qp.controllers import legged_manipulator as lm
+
+    model, data = _scene()
+    wbc = B1Z1WholeBodyController(model)
+    ctl = wbc.controller
+    names = [p[0] for p in BREAKDOWN_PARTS]
+    acc = dict.fromkeys(names, 0)
+    calls = dict.fromkeys(names, 0)
+    depth = [0]
+    restore: list[tuple[object, str, object, bool]] = []
+
+    def timed(obj: object, attr: str, part: str, nested: bool = False) -> None:
+        fn = getattr(obj, attr)
+        own = attr in vars(obj) if not isinstance(obj, type) else False
+
+        def wrapper(*args, **kwargs):
+            if depth[0] and not nested:
+                return fn(*args, **kwargs)
+            depth[0] += not nested
+            t0 = time.perf_counter_ns()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                acc[part] += time.perf_counter_ns() - t0
+                calls[part] += 1
+                depth[0] -= not nested
+
+        if isinstance(obj, type):
+            restore.append((obj, attr, vars(obj)[attr], True))
+            setattr(obj, attr, lambda self, *a, _w=wrapper, **k: _w(self, *a, **k))
+        else:
+            restore.append((obj, attr, fn, own))
+            setattr(obj, attr, wrapper)
+
+    qp, sched = ctl.qp, ctl.gait_switch.scheduler
+    timed(ctl.robot, "update", "Pinocchio update")
+    timed(ctl.gait_switch, "update", "gait schedule")
+    for attr in ("stance_legs", "force_scale", "swing_phase", "time_to_touchdown"):
+        timed(sched, attr, "gait schedule")
+    for c in qp.contacts.values():
+        timed(c, "set_force_scale", "gait schedule")
+    for attr in ("update", "anchor"):
+        timed(ctl.base_ref, attr, "base reference and command frame")
+    for attr in ("integrate", "hold_near", "move_to"):
+        timed(ctl.frame, attr, "base reference and command frame")
+    timed(ctl, "_apply_base_weights", "base reference and command frame")
+    for attr in ("plan", "target", "reset"):
+        timed(ctl.planner, attr, "footholds and swing curves")
+    for attr in ("evaluate", "retarget", "__init__"):
+        timed(lm.SwingTrajectory, attr, "footholds and swing curves")
+    for task in ctl.feet.values():
+        for attr in ("set_target_position", "set_weight"):
+            timed(task, attr, "footholds and swing curves")
+    for attr in ("_project", "_track_ee"):
+        timed(ctl, attr, "EE target")
+    timed(ctl.support, "set_stance", "support polygon")
+    for task in qp.tasks:
+        timed(task, "fill_acceleration_reference", "task references", nested=True)
+    for c in qp.contacts.values():
+        for attr in ("fill_acceleration_rows", "normal_force_bounds"):
+            timed(c, attr, "constraint rows", nested=True)
+    for con in qp.inequalities:
+        timed(con, "fill_rows", "constraint rows", nested=True)
+    timed(qp.joint_limits, "fill_bounds", "constraint rows", nested=True)
+    timed(qp, "build", "rest of build")
+    timed(ctl.solver, "solve", "solve")
+    timed(qp, "torques", "torques")
+    timed(ctl, "_arm_friction_feedforward", "torques")
+    timed(lm._kernels, "finish_torques", "torques")
+    timed(ctl, "compute", "compute's own glue", nested=True)
+    per_tick: dict[str, list[int]] = {k: [] for k in names}
+    counts = dict.fromkeys(names, 0)
+    try:
+        for i in range(warmup + ticks):
+            for k in names:
+                acc[k] = calls[k] = 0
+            _walk_command(wbc, i * model.opt.timestep)
+            t0 = time.perf_counter_ns()
+            wbc.step(data)
+            step = time.perf_counter_ns() - t0
+            mujoco.mj_step(model, data)
+            if i < warmup:
+                continue
+            compute = acc["compute's own glue"]
+            acc["bridge"], calls["bridge"] = step - compute, 1
+            acc["rest of build"] -= acc["task references"] + acc["constraint rows"]
+            inner = sum(acc[k] for k in names if k not in ("compute's own glue", "bridge"))
+            acc["compute's own glue"] = compute - inner
+            for k in names:
+                per_tick[k].append(acc[k])
+                counts[k] += calls[k]
+    finally:
+        for obj, attr, fn, own in reversed(restore):
+            if own:
+                setattr(obj, attr, fn)
+            else:
+                delattr(obj, attr)
+    rows = {}
+    for label, what in BREAKDOWN_PARTS:
+        s = stats(per_tick[label])
+        rows[label] = {
+            "what": what,
+            "mean_us": s["mean_us"],
+            "median_us": s["median_us"],
+            "calls_per_tick": counts[label] / ticks,
+        }
+    total = np.sum([per_tick[k] for k in names], axis=0)
+    return {"ticks": ticks, "parts": rows, "step_with_timers": stats(total)}
+
+
 _BASELINE_SCRIPT = """
 import json, sys
 sys.path.insert(0, "benchmarks")
@@ -757,6 +913,28 @@ def _baseline_lines(r: dict) -> list[str]:
     ]
 
 
+def _breakdown_lines(b: dict | None) -> list[str]:
+    """Render the walking tick's parts (``b``: :func:`breakdown_tick`'s) as a table."""
+    if not b:
+        return []
+    lines = [
+        "### Where a walking tick goes (default solver)",
+        "",
+        f"{b['ticks']} ticks, a separate run with a timer around each part's calls (~0.3 us "
+        f"each): their sum per tick, {b['step_with_timers']['mean_us']:,.1f} us mean, "
+        "exceeds the untimed step above. Per tick in [us].",
+        "",
+        "| part | what | mean | median | calls per tick |",
+        "|---|---|---:|---:|---:|",
+    ]
+    for label, row in b["parts"].items():
+        lines.append(
+            f"| {label} | {row['what']} | {row['mean_us']:,.1f} | {row['median_us']:,.1f} | "
+            f"{row['calls_per_tick']:.1f} |"
+        )
+    return [*lines, ""]
+
+
 def markdown(r: dict) -> str:
     """Render the results as a markdown report."""
     m = r["machine"]
@@ -807,6 +985,7 @@ def markdown(r: dict) -> str:
         f"({t['reference_compute_us'] / t['walking_compute_us']:.2f}x faster).",
         "",
         *_baseline_lines(r),
+        *_breakdown_lines(r.get("breakdown")),
         "## 2./3. Differential IK: ours vs pink (same robot, tasks and EE targets)",
         "",
     ]
@@ -933,6 +1112,9 @@ def main(cfg: BenchConfig) -> dict:
         )
     id_rows[f"walking (v_x 0.4, yaw 0.5 after 0.5 s), {default}, reference path"] = reference
     other[f"walking, {default}, reference path"] = load.fraction
+    with OtherLoad() as load:
+        breakdown = breakdown_tick(cfg.walk_warmup, cfg.walk_ticks)
+    other["walking, breakdown"] = load.fraction
     walking = id_rows[f"walking (v_x 0.4, yaw 0.5 after 0.5 s), {default}"]
     standing = id_rows[f"standing (EE target held), {default}"]
     recorded = id_tick(
@@ -983,6 +1165,7 @@ def main(cfg: BenchConfig) -> dict:
             and walking["compute"]["median_us"] <= TARGET_COMPUTE_US
             and walking["realtime_factor"] >= TARGET_REALTIME_FACTOR,
         },
+        "breakdown": breakdown,
         "baseline": base,
         "differential_ik": ik,
         "solver_replay": replay,
