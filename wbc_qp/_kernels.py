@@ -827,3 +827,108 @@ def ik_bounds(
         high = max(gain * (q_hi[k] - qj) / dt, 0.0)
         lb[j] = max(low, -vmax[j])
         ub[j] = min(high, vmax[j])
+
+
+@njit
+def base_bounds_from_poses(
+    poses: np.ndarray,
+    fid: int,
+    fids: np.ndarray,
+    Jf: np.ndarray,
+    drift: np.ndarray,
+    Jw: np.ndarray,
+    dJ: np.ndarray,
+    masks: np.ndarray,
+    v: np.ndarray,
+    h: float,
+    lo_b: np.ndarray,
+    hi_b: np.ndarray,
+    P: np.ndarray,
+    dz: np.ndarray,
+    C: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    r0: int,
+) -> None:
+    """:func:`base_bound_rows` with the placements read from the (nframes, 12) ``poses``.
+
+    ``fid`` is the base frame, ``fids`` the height frames (their positions go to ``P``,
+    their z drifts, by :func:`point_drift_z` from ``dJ``, to ``dz``).
+    """
+    R = np.empty((3, 3))
+    for c in range(3):
+        for r in range(3):
+            R[r, c] = poses[fid, 3 * c + r]
+    for f in range(fids.shape[0]):
+        for i in range(3):
+            P[f, i] = poses[fids[f], 9 + i]
+    if fids.shape[0]:
+        point_drift_z(dJ, Jw, masks, P, v, dz)
+    base_bound_rows(R, poses[fid, 11], Jf, drift, P, Jw, masks, dz, v, h, lo_b, hi_b, C, lo, hi, r0)
+
+
+@njit
+def gather_xy(poses: np.ndarray, fids: np.ndarray, out: np.ndarray) -> None:
+    """``out[i] = (x, y)`` of frame ``fids[i]``'s position, from the (nframes, 12) poses."""
+    for i in range(fids.shape[0]):
+        out[i, 0] = poses[fids[i], 9]
+        out[i, 1] = poses[fids[i], 10]
+
+
+@njit
+def pose_of(poses: np.ndarray, fid: int, p: np.ndarray, R: np.ndarray) -> None:
+    """Frame ``fid``'s position into ``p`` (3,) and rotation into ``R`` (3, 3)."""
+    for c in range(3):
+        p[c] = poses[fid, 9 + c]
+        for r in range(3):
+            R[r, c] = poses[fid, 3 * c + r]
+
+
+@njit
+def frame_reference_pose(
+    Jf: np.ndarray,
+    drift: np.ndarray,
+    v: np.ndarray,
+    p_t: np.ndarray,
+    R_t: np.ndarray,
+    poses: np.ndarray,
+    fid: int,
+    kp: np.ndarray,
+    kd: np.ndarray,
+    vt: np.ndarray,
+    aff: np.ndarray,
+    r0: int,
+    J: np.ndarray,
+    ref: np.ndarray,
+    m: int,
+) -> None:
+    """:func:`frame_reference` with the current placement read from ``poses[fid]``."""
+    p = np.empty(3)
+    R = np.empty((3, 3))
+    pose_of(poses, fid, p, R)
+    frame_reference(Jf, drift, v, p_t, R_t, p, R, kp, kd, vt, aff, r0, J, ref, m)
+
+
+@njit
+def base_reference_pose(
+    Jf: np.ndarray,
+    drift: np.ndarray,
+    v: np.ndarray,
+    p_t: np.ndarray,
+    R_t: np.ndarray,
+    poses: np.ndarray,
+    fid: int,
+    kp: np.ndarray,
+    kd: np.ndarray,
+    vw: np.ndarray,
+    aff: np.ndarray,
+    J: np.ndarray,
+    ref: np.ndarray,
+    m: int,
+    vt: np.ndarray,
+) -> None:
+    """:func:`base_reference` with the current placement read from ``poses[fid]``."""
+    p = np.empty(3)
+    R = np.empty((3, 3))
+    pose_of(poses, fid, p, R)
+    base_reference(Jf, drift, v, p_t, R_t, p, R, kp, kd, vw, aff, J, ref, m, vt)

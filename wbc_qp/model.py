@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ctypes
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -105,6 +106,8 @@ class RobotModel:
         self._q_shape, self._v_shape = (self.nq,), (self.nv,)
         self._v_zero = np.zeros(self.nv)
         self._kinematics_only = False
+        #: every frame's world placement as one (nframes, 12) array, see :meth:`frame_poses`
+        self._poses = _pose_view(self.data)
 
     @classmethod
     def from_urdf(
@@ -282,6 +285,18 @@ class RobotModel:
         """World placement of frame ``fid`` (after :meth:`update`)."""
         return self.data.oMf[fid]
 
+    def frame_poses(self) -> np.ndarray | None:
+        """Every frame's world placement as one (nframes, 12) array, or ``None``.
+
+        Row ``fid`` holds the rotation column by column (``R[r, c]`` at ``3 c + r``), then
+        the translation (at 9..11). It is a read-only view of Pinocchio's own
+        ``data.oMf`` (no copy), current after every :meth:`update`: the compiled kernels
+        read placements from it instead of one ``data.oMf[fid]`` lookup (~2 us) each.
+        ``None`` where that storage is not one contiguous run of 12 doubles per frame
+        (then use :meth:`frame_placement`).
+        """
+        return self._poses
+
     def frame_jacobian(self, fid: int) -> np.ndarray:
         """6 x nv Jacobian of frame ``fid``, LOCAL_WORLD_ALIGNED (world-axes velocity).
 
@@ -313,3 +328,45 @@ class RobotModel:
     def frame_velocity(self, fid: int) -> np.ndarray:
         """Spatial velocity (linear, angular) of frame ``fid`` in world axes (6,)."""
         return pin.getFrameVelocity(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED).vector
+
+
+def _address(a: np.ndarray) -> int:
+    return a.__array_interface__["data"][0]
+
+
+def _pose_view(data: pin.Data) -> np.ndarray | None:
+    """Return a read-only (nframes, 12) view of ``data.oMf`` (frame placements), or None.
+
+    Pinocchio keeps ``data.oMf`` as one array of ``SE3`` values: a column-major 3x3
+    rotation then the translation, 12 doubles, back to back. The view is checked against
+    every element's own rotation and translation arrays (their addresses and strides);
+    any other layout gives ``None``. The view keeps ``data`` alive.
+    """
+    placements = data.oMf
+    n = len(placements)
+    if n == 0:
+        return None
+    base = _address(placements[0].rotation)
+    for i in range(n):
+        el = placements[i]
+        R, t = el.rotation, el.translation
+        if (
+            _address(R) != base + 96 * i
+            or _address(t) != base + 96 * i + 72
+            or R.strides != (8, 24)
+            or t.strides != (8,)
+        ):
+            return None
+    buffer = (ctypes.c_double * (12 * n)).from_address(base)
+    buffer.owner = data  # the memory is data's: the view must not outlive it
+    view = np.frombuffer(buffer, dtype=float)
+    view = view.reshape(n, 12)
+    view.flags.writeable = False
+    for i in range(n):
+        el = placements[i]
+        if not (
+            np.array_equal(view[i, :9].reshape(3, 3, order="F"), el.rotation)
+            and np.array_equal(view[i, 9:], el.translation)
+        ):
+            return None
+    return view

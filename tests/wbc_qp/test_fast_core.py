@@ -52,6 +52,33 @@ def test_update_matches_separate_pinocchio_calls(robot, seed):
     np.testing.assert_allclose(robot.frame_drift(fid), a, atol=1e-10)
 
 
+def test_frame_poses_is_a_live_read_only_view_of_every_frame_placement(robot):
+    poses = robot.frame_poses()
+    assert poses is not None and poses.shape == (robot.model.nframes, 12)
+    for seed in (0, 1):  # one view, current after each update
+        _update(robot, seed)
+        for fid in range(robot.model.nframes):
+            placement = robot.frame_placement(fid)
+            rotation = poses[fid, :9].reshape(3, 3, order="F")
+            np.testing.assert_array_equal(rotation, placement.rotation)
+            np.testing.assert_array_equal(poses[fid, 9:], placement.translation)
+    assert robot.frame_poses() is poses
+    with pytest.raises(ValueError):
+        poses[0, 0] = 1.0
+
+
+def test_frame_poses_keeps_pinocchio_data_alive():
+    robot = RobotModel(b1z1.load_pinocchio(), actuated_joints=b1z1.ACTUATED_JOINTS)
+    _update(robot, 3)
+    expected = robot.frame_placement(5).translation.copy()
+    poses = robot.frame_poses()
+    del robot
+    import gc
+
+    gc.collect()
+    np.testing.assert_array_equal(poses[5, 9:], expected)
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_base_task_fused_reference_equals_the_generic_one(robot, seed):
     _update(robot, seed)

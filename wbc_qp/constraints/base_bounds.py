@@ -67,6 +67,9 @@ class BaseBounds:
         self._masks = np.array([robot.support_mask(f) for f in fids]).reshape(len(fids), robot.nv)
         self._positions = np.empty((0, 3))
         self._drift_z = np.empty(0)
+        #: the height frames' ids, positions and z drifts for the one-kernel path
+        self._fids = np.array(fids, dtype=np.int64)
+        self._P, self._dz = np.empty((len(fids), 3)), np.empty(len(fids))
 
     def _limits(self) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper bounds per row, rebuilt only when the attributes change."""
@@ -88,6 +91,30 @@ class BaseBounds:
         if not _compiled.ENABLED:
             k = self.num_rows(robot)
             C[row : row + k, : robot.nv], lo[row : row + k], hi[row : row + k] = self.rows(robot)
+            return
+        poses = robot.frame_poses()
+        if poses is not None:  # one kernel, placements read from the poses array
+            lo_b, hi_b = self._limits()
+            _kernels.base_bounds_from_poses(
+                poses,
+                self.frame_id,
+                self._fids,
+                robot.frame_jacobian(self.frame_id),
+                robot.frame_drift(self.frame_id),
+                robot.data.J,
+                robot.joint_jacobian_rates(),
+                self._masks,
+                robot.v,
+                self.horizon,
+                lo_b,
+                hi_b,
+                self._P,
+                self._dz,
+                C,
+                lo,
+                hi,
+                row,
+            )
             return
         placement = robot.frame_placement(self.frame_id)
         oMf = robot.data.oMf

@@ -143,8 +143,29 @@ class BaseTask(Task):
     ) -> None:
         """Fill the heading-frame reference in one kernel (``acceleration`` None: ``v*``)."""
         fid, target = self.frame_id, self.target
-        current = robot.frame_placement(fid)
         vt = np.empty(6)
+        poses = robot.frame_poses()
+        if poses is not None:  # the placement read in the kernel: no SE3 lookups
+            _kernels.base_reference_pose(
+                robot.frame_jacobian(fid),
+                drift,
+                robot.v,
+                target.translation,
+                target.rotation,
+                poses,
+                fid,
+                kp,
+                kd,
+                self.target_velocity_world,
+                vt if acceleration is None else acceleration,
+                J,
+                ref,
+                row,
+                vt,
+            )
+            self.target_velocity = vt
+            return
+        current = robot.frame_placement(fid)
         _kernels.base_reference(
             robot.frame_jacobian(fid),
             drift,

@@ -119,6 +119,26 @@ class FrameTask(Task):
     ) -> None:
         """``ref = acceleration + kp e + kd (velocity - J v) - drift`` in one kernel."""
         fid, target = self.frame_id, self.target
+        poses = robot.frame_poses()
+        if poses is not None:  # the placement read in the kernel: no SE3 lookups
+            _kernels.frame_reference_pose(
+                robot.frame_jacobian(fid),
+                drift,
+                robot.v,
+                target.translation,
+                target.rotation,
+                poses,
+                fid,
+                kp,
+                kd,
+                velocity,
+                acceleration,
+                self.rows.start,
+                J,
+                ref,
+                row,
+            )
+            return
         current = robot.frame_placement(fid)
         _kernels.frame_reference(
             robot.frame_jacobian(fid),
