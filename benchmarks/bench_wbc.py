@@ -303,7 +303,7 @@ BREAKDOWN_PARTS = (
         "footholds and swing curves",
         "FootholdPlanner, SwingTrajectory, the foot tasks' targets and weights",
     ),
-    ("EE target", "the reach projection and the EE rate limit (_project, _track_ee)"),
+    ("EE target", "the reach projection, the EE rate limit and its integral (_ee_tick)"),
     ("support polygon", "SupportPolygon.set_stance"),
     (
         "task references",
@@ -385,8 +385,7 @@ def breakdown_tick(warmup: int, ticks: int) -> dict:
     for task in ctl.feet.values():
         for attr in ("set_target_position", "set_weight"):
             timed(task, attr, "footholds and swing curves")
-    for attr in ("_project", "_track_ee"):
-        timed(ctl, attr, "EE target")
+    timed(ctl, "_ee_tick", "EE target")
     timed(ctl.support, "set_stance", "support polygon")
     for task in qp.tasks:
         timed(task, "fill_acceleration_reference", "task references", nested=True)

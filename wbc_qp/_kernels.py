@@ -932,3 +932,87 @@ def base_reference_pose(
     R = np.empty((3, 3))
     pose_of(poses, fid, p, R)
     base_reference(Jf, drift, v, p_t, R_t, p, R, kp, kd, vw, aff, J, ref, m, vt)
+
+
+@njit
+def ee_step(
+    rel_p: np.ndarray,
+    rel_R: np.ndarray,
+    reach: np.ndarray,
+    ref_p: np.ndarray,
+    ref_R: np.ndarray,
+    frame: np.ndarray,
+    dt: float,
+    max_p: float,
+    max_r: float,
+    v_x: float,
+    wz: float,
+    poses: np.ndarray,
+    fid: int,
+    ki: float,
+    integral_limit: float,
+    integral: np.ndarray,
+    target_p: np.ndarray,
+    target_R: np.ndarray,
+    target_v: np.ndarray,
+    target_a: np.ndarray,
+    goal: np.ndarray,
+) -> bool:
+    """One tick of the EE target: reach projection, rate limit, integral; True if projected.
+
+    ``rel_p``, ``rel_R``: the commanded target in the command frame; ``reach`` = (shoulder
+    x, y, z, r_lo, r_hi, z_lo, z_hi): the reach set it is projected onto (a point within
+    1e-9 + 1e-5 |t| of the target counts as not moved); then :func:`ee_track` steps the
+    rate-limited reference ``ref_p``, ``ref_R`` (in the frame, updated in place) and writes
+    the world reference into ``target_p``, ``target_R``, its velocity into ``target_v``
+    and the world goal into ``goal`` (12: position, rotation row-major). With ``ki`` > 0
+    the integral (3,) of the world position error against frame ``fid``'s position in
+    ``poses`` is kept within ``integral_limit`` near the target (0.08 m) and reset
+    farther off, and ``target_a[:3] = ki * integral``.
+    """
+    s0, s1, s2 = reach[0], reach[1], reach[2]
+    r_lo, r_hi, z_lo, z_hi = reach[3], reach[4], reach[5], reach[6]
+    t0, t1, t2 = rel_p[0], rel_p[1], rel_p[2]
+    p0, p1, p2 = t0, t1, min(max(t2, z_lo), z_hi)
+    d0, d1, d2 = p0 - s0, p1 - s1, p2 - s2
+    dist = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+    if dist > r_hi or dist < r_lo:
+        k = min(max(dist, r_lo), r_hi) / max(dist, 1e-9)
+        p0, p1, p2 = s0 + d0 * k, s1 + d1 * k, min(max(s2 + d2 * k, z_lo), z_hi)
+    projected = (
+        abs(p0 - t0) > 1e-9 + 1e-5 * abs(t0)
+        or abs(p1 - t1) > 1e-9 + 1e-5 * abs(t1)
+        or abs(p2 - t2) > 1e-9 + 1e-5 * abs(t2)
+    )
+    g = np.empty(3)
+    if projected:
+        g[0], g[1], g[2] = p0, p1, p2
+    else:
+        g[0], g[1], g[2] = t0, t1, t2
+    out = np.empty(42)
+    ee_track(g, rel_R, ref_p, ref_R, frame, dt, max_p, max_r, v_x, wz, out)
+    for i in range(3):
+        ref_p[i] = out[i]
+        target_p[i] = out[12 + i]
+        for j in range(3):
+            ref_R[i, j] = out[3 + 3 * i + j]
+            target_R[i, j] = out[15 + 3 * i + j]
+    for i in range(6):
+        target_v[i] = out[24 + i]
+    for i in range(12):
+        goal[i] = out[30 + i]
+    if ki > 0:
+        e0 = out[12] - poses[fid, 9]
+        e1 = out[13] - poses[fid, 10]
+        e2 = out[14] - poses[fid, 11]
+        if e0 * e0 + e1 * e1 + e2 * e2 > 0.08**2:
+            for i in range(3):
+                integral[i] = 0.0
+                target_a[i] = ki * 0.0
+        else:
+            e = (e0, e1, e2)
+            for i in range(3):
+                x = min(max(integral[i] + e[i] * dt, -integral_limit), integral_limit)
+                integral[i] = x
+                target_a[i] = ki * x
+    return projected

@@ -232,7 +232,17 @@ class LeggedManipulatorController:
         self.v_x = self.yaw_rate = 0.0
         self.gripper_closed = False
         self.ee_integral = np.zeros(3)
-        self.ee_ref = robot.frame_placement(self.ee.frame_id).copy()
+        # The EE reference lives in arrays the compiled tick writes in place: the
+        # reference in the command frame (ee_ref_rel), the world reference (ee_ref),
+        # held by one SE3 that becomes the EE task's target (its translation and
+        # rotation are views of its own storage), its velocity and the world goal.
+        self._ref_p, self._ref_R = np.zeros(3), np.eye(3)
+        self._ee_target = pin.SE3.Identity()
+        self._target_p, self._target_R = self._ee_target.translation, self._ee_target.rotation
+        self._target_p[0] = 1.0  # are they views? (else the tick takes the numpy path)
+        self._ee_views = bool(self._ee_target.translation[0] == 1.0)
+        self._target_v, self._goal = np.zeros(6), np.zeros(12)
+        self.ee_ref = robot.frame_placement(self.ee.frame_id)
         self._arm_v = np.array(
             [robot.model.joints[robot.model.getJointId(j)].idx_v for j in cfg.arm_joints], dtype=int
         )
@@ -241,7 +251,6 @@ class LeggedManipulatorController:
         )
         self._arm_friction = robot.model.friction[self._arm_v].copy()
         self._friction_out = np.zeros(robot.na)
-        self._ee_buf = np.zeros(42)
         self._frame_buf = np.zeros(4)
         self._grip_q = [
             robot.model.joints[robot.model.getJointId(name)].idx_q for name in cfg.gripper_joints
@@ -262,8 +271,7 @@ class LeggedManipulatorController:
             self.ground,
             robot.frame_placement(self.ee.frame_id),
         )
-        #: the rate-limited EE reference, in the command frame (it walks with the robot)
-        self.ee_ref_rel = self.frame.ee_rel.copy()
+        self.ee_ref_rel = self.frame.ee_rel
         self.set_mode(self.non_full_body)
 
     # ----------------------------------------------------------------- state
@@ -276,6 +284,26 @@ class LeggedManipulatorController:
     def ee_rel(self) -> pin.SE3:
         """The commanded EE target in the command frame (:attr:`frame`'s ``ee_rel``)."""
         return self.frame.ee_rel
+
+    @property
+    def ee_ref(self) -> pin.SE3:
+        """The rate-limited EE reference in the world (the EE task's target), a copy."""
+        return pin.SE3(self._target_R, self._target_p)
+
+    @ee_ref.setter
+    def ee_ref(self, value: pin.SE3) -> None:
+        self._target_p[:] = value.translation
+        self._target_R[:] = value.rotation
+
+    @property
+    def ee_ref_rel(self) -> pin.SE3:
+        """The rate-limited EE reference in the command frame (it walks with it), a copy."""
+        return pin.SE3(self._ref_R, self._ref_p)
+
+    @ee_ref_rel.setter
+    def ee_ref_rel(self, value: pin.SE3) -> None:
+        self._ref_p[:] = value.translation
+        self._ref_R[:] = value.rotation
 
     @property
     def base_offset(self) -> np.ndarray:
@@ -300,7 +328,7 @@ class LeggedManipulatorController:
             ConfigurationError: if ``ee_world`` is not a ``pinocchio.SE3``.
         """
         self.frame.set_ee_target(ee_world)
-        self.ee_ref_rel = self.frame.ee_rel.copy()
+        self.ee_ref_rel = self.frame.ee_rel
 
     # ----------------------------------------------------------------- commands
     def _posture_weights(self) -> np.ndarray:
@@ -341,6 +369,10 @@ class LeggedManipulatorController:
         self._stand_weights = w
         self._walking = None
         self._apply_base_weights(False)
+        r_lo, r_hi = cfg.reach_radius_locked if self.non_full_body else cfg.reach_radius
+        z_lo, z_hi = cfg.reach_height_locked if self.non_full_body else cfg.reach_height
+        #: the reach set for the compiled tick: shoulder (3), radii (2), heights (2)
+        self._reach_buf = np.array([*self._shoulder, r_lo, r_hi, z_lo, z_hi], dtype=float)
 
     def _apply_base_weights(self, walking: bool) -> None:
         """Standing: ``base`` gains, low height/pitch weights in full-body mode.
@@ -430,29 +462,6 @@ class LeggedManipulatorController:
         reference's world velocity adds the frame's commanded twist.
         """
         cfg, ref = self.cfg, self.ee_ref_rel
-        if _compiled.ENABLED:
-            buf = self._ee_buf
-            frame = self._frame_buf
-            cmd = self.frame
-            frame[0], frame[1], frame[2], frame[3] = cmd.xy[0], cmd.xy[1], cmd.yaw, cmd.ground
-            _kernels.ee_track(
-                goal_rel.translation,
-                goal_rel.rotation,
-                ref.translation,
-                ref.rotation,
-                frame,
-                cfg.dt,
-                cfg.ee_max_speed * cfg.dt,
-                cfg.ee_max_angular_speed * cfg.dt,
-                self.v_x,
-                self.yaw_rate,
-                buf,
-            )
-            self.ee_ref_rel = pin.SE3(buf[3:12].reshape(3, 3), buf[0:3])
-            self.ee_ref = pin.SE3(buf[15:24].reshape(3, 3), buf[12:15])
-            self.ee.target = self.ee_ref.copy()
-            self.ee.target_velocity = buf[24:30].copy()
-            return
         dp = goal_rel.translation - ref.translation
         dist = math.sqrt(float(dp @ dp))
         max_p = cfg.ee_max_speed * cfg.dt
@@ -474,6 +483,71 @@ class LeggedManipulatorController:
         ang[2] += wz
         self.ee.set_target(self.ee_ref)
         self.ee.target_velocity = np.concatenate((lin, ang))
+
+    def _ee_tick(self, robot: RobotModel) -> tuple[pin.SE3, bool]:
+        """Step the EE reference, its velocity and integral; return (world goal, projected).
+
+        The commanded target (:attr:`frame`'s ``ee_rel``) is projected onto the reach set,
+        the rate-limited reference steps toward it (:meth:`_track_ee`) and, with
+        ``ee_ki`` > 0, the integral of the world position error feeds the EE task's
+        acceleration. Compiled: one kernel writing into the EE task's target in place.
+        """
+        cfg = self.cfg
+        poses = robot.frame_poses()
+        if _compiled.ENABLED and self._ee_views and poses is not None:
+            cmd, ee, fb = self.frame, self.ee, self._frame_buf
+            rel = cmd.ee_rel
+            fb[0], fb[1], fb[2], fb[3] = cmd.xy[0], cmd.xy[1], cmd.yaw, cmd.ground
+            projected = _kernels.ee_step(
+                rel.translation,
+                rel.rotation,
+                self._reach_buf,
+                self._ref_p,
+                self._ref_R,
+                fb,
+                cfg.dt,
+                cfg.ee_max_speed * cfg.dt,
+                cfg.ee_max_angular_speed * cfg.dt,
+                self.v_x,
+                self.yaw_rate,
+                poses,
+                ee.frame_id,
+                cfg.ee_ki,
+                cfg.ee_integral_limit,
+                self.ee_integral,
+                self._target_p,
+                self._target_R,
+                self._target_v,
+                ee.target_acceleration,
+                self._goal,
+            )
+            ee.target = self._ee_target
+            ee.target_velocity = self._target_v
+            goal = self._goal
+            return pin.SE3(goal[3:12].reshape(3, 3), goal[0:3]), projected
+        target_rel, projected = self._project(self.frame.ee_rel)
+        self._track_ee(target_rel)
+        ee_world = self.frame.placement() * target_rel
+        if cfg.ee_ki > 0:
+            # in floats (np.clip's numbers): a handful of (3,) numpy calls cost ~10 us here
+            tx, ty, tz = self.ee.target.translation.tolist()
+            px, py, pz = robot.frame_placement(self.ee.frame_id).translation.tolist()
+            ex, ey, ez = tx - px, ty - py, tz - pz
+            acc = self.ee.target_acceleration
+            if ex * ex + ey * ey + ez * ez > 0.08**2:
+                # integrate only near the target; far from it forget it: an integral
+                # wound up and left on is a constant push of up to ki * limit
+                # (20 m/s^2) in a stale direction
+                self.ee_integral[:] = 0.0
+                acc[0] = acc[1] = acc[2] = cfg.ee_ki * 0.0
+            else:
+                lim, dt, ki = cfg.ee_integral_limit, cfg.dt, cfg.ee_ki
+                integral = self.ee_integral
+                for i, e in enumerate((ex, ey, ez)):
+                    x = min(max(float(integral[i]) + e * dt, -lim), lim)
+                    integral[i] = x
+                    acc[i] = ki * x
+        return ee_world, projected
 
     # ----------------------------------------------------------------- tick
     def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
@@ -562,32 +636,7 @@ class LeggedManipulatorController:
             if not task.enabled:
                 task.set_weight(cfg.swing.weight)
         # end effector and gripper
-        target_rel, projected = self._project(self.frame.ee_rel)
-        self._track_ee(target_rel)
-        if _compiled.ENABLED:  # the kernel of _track_ee put the goal in the world too
-            buf = self._ee_buf
-            ee_world = pin.SE3(buf[33:42].reshape(3, 3), buf[30:33])
-        else:
-            ee_world = self.frame.placement() * target_rel
-        if cfg.ee_ki > 0:
-            # in floats (np.clip's numbers): a handful of (3,) numpy calls cost ~10 us here
-            tx, ty, tz = self.ee.target.translation.tolist()
-            px, py, pz = robot.frame_placement(self.ee.frame_id).translation.tolist()
-            ex, ey, ez = tx - px, ty - py, tz - pz
-            acc = self.ee.target_acceleration
-            if ex * ex + ey * ey + ez * ez > 0.08**2:
-                # integrate only near the target; far from it forget it: an integral
-                # wound up and left on is a constant push of up to ki * limit
-                # (20 m/s^2) in a stale direction
-                self.ee_integral[:] = 0.0
-                acc[0] = acc[1] = acc[2] = cfg.ee_ki * 0.0
-            else:
-                lim, dt, ki = cfg.ee_integral_limit, cfg.dt, cfg.ee_ki
-                integral = self.ee_integral
-                for i, e in enumerate((ex, ey, ez)):
-                    x = min(max(float(integral[i]) + e * dt, -lim), lim)
-                    integral[i] = x
-                    acc[i] = ki * x
+        ee_world, projected = self._ee_tick(robot)
         if cfg.gripper_joints:
             grip = cfg.gripper_closed if self.gripper_closed else cfg.gripper_open
             qt = self.posture.target
