@@ -242,6 +242,10 @@ class LeggedManipulatorController:
         self._target_p[0] = 1.0  # are they views? (else the tick takes the numpy path)
         self._ee_views = bool(self._ee_target.translation[0] == 1.0)
         self._target_v, self._goal = np.zeros(6), np.zeros(12)
+        # the base task's target, written in place the same way
+        self._base_target = pin.SE3.Identity()
+        self._base_p, self._base_R = self._base_target.translation, self._base_target.rotation
+        self._base_v = np.zeros(6)
         self.ee_ref = robot.frame_placement(self.ee.frame_id)
         self._arm_v = np.array(
             [robot.model.joints[robot.model.getJointId(j)].idx_v for j in cfg.arm_joints], dtype=int
@@ -586,13 +590,24 @@ class LeggedManipulatorController:
             self.frame.hold_near(self.ref_xy, self.ref_yaw, *cfg.command_frame_max_error)
             self._apply_base_weights(True)
         height = cfg.base_height + self.ground
-        # set_target's own copies are not needed: both values are new every tick
-        self.base.target = pin.SE3(
-            _rz(self.ref_yaw), np.array([self.ref_xy[0], self.ref_xy[1], height])
-        )
-        self.base.target_velocity_world = np.array(
-            [ref.velocity[0], ref.velocity[1], 0.0, 0.0, 0.0, ref.yaw_rate]
-        )
+        if self._ee_views:
+            # written in place into the controller's own target (a few scalar writes
+            # against ~15 us for a new SE3 and its arrays)
+            c, s = math.cos(self.ref_yaw), math.sin(self.ref_yaw)
+            R, p, vel = self._base_R, self._base_p, self._base_v
+            R[0, 0], R[0, 1], R[1, 0], R[1, 1] = c, -s, s, c
+            p[0], p[1], p[2] = self.ref_xy[0], self.ref_xy[1], height
+            vel[0], vel[1], vel[5] = ref.velocity[0], ref.velocity[1], ref.yaw_rate
+            self.base.target = self._base_target
+            self.base.target_velocity_world = vel
+        else:
+            # set_target's own copies are not needed: both values are new every tick
+            self.base.target = pin.SE3(
+                _rz(self.ref_yaw), np.array([self.ref_xy[0], self.ref_xy[1], height])
+            )
+            self.base.target_velocity_world = np.array(
+                [ref.velocity[0], ref.velocity[1], 0.0, 0.0, 0.0, ref.yaw_rate]
+            )
         # feet
         stance = gait.stance_legs()
         swing_T = gait.gait.swing_duration

@@ -107,6 +107,8 @@ class GaitScheduler:
         self._cutoff = math.inf
         #: in_contact's answers since the last change of time, gait or request
         self._contact: dict[str, bool] = {}
+        #: the legs' phases since the last change of time or gait (cleared with _contact)
+        self._phase: dict[str, float] = {}
         self._enter(initial)
 
     # ----------------------------------------------------------------------- state
@@ -174,6 +176,7 @@ class GaitScheduler:
         before = {leg: self.in_contact(leg) for leg in self._legs}
         self._time += dt
         self._contact.clear()
+        self._phase.clear()
         for leg in self._legs:
             if not self.in_contact(leg):
                 self._contact_start[leg] = None
@@ -196,6 +199,7 @@ class GaitScheduler:
             self._cutoff = self._time + self._ramp
         self._pending = gait
         self._contact.clear()
+        self._phase.clear()
         self._switch_if_ready()
 
     def state(self) -> GaitSchedulerState:
@@ -244,6 +248,7 @@ class GaitScheduler:
         self._contact_start = {leg: state.contact_start[leg] for leg in self._legs}
         self._first_liftoff = {leg: state.first_liftoff[leg] for leg in self._legs}
         self._contact.clear()
+        self._phase.clear()
 
     # --------------------------------------------------------------------- queries
     def in_contact(self, leg: str) -> bool:
@@ -349,7 +354,10 @@ class GaitScheduler:
         return self._entry_phase + (self._time - self._entry_time) / self._gait.period
 
     def _leg_phase(self, leg: str) -> float:
-        return self._gait.leg_phase(leg, self._clock())
+        phase = self._phase.get(leg)
+        if phase is None:  # asked 2-3 times per leg and tick
+            phase = self._phase[leg] = self._gait.leg_phase(leg, self._clock())
+        return phase
 
     def _suppressed(self, swing_start: float) -> bool:
         return self._pending is not None and swing_start >= self._cutoff - _EPS
@@ -380,6 +388,7 @@ class GaitScheduler:
         """Start ``gait`` now (every leg in contact), by rule 3 of the class doc."""
         self._gait, self._entry_time = gait, self._time
         self._contact.clear()
+        self._phase.clear()
         self._entry_phase = _entry_phase(gait, self._ramp)
         self._first_liftoff = {}
         for leg in self._legs:
