@@ -1016,3 +1016,78 @@ def ee_step(
                 integral[i] = x
                 target_a[i] = ki * x
     return projected
+
+
+@njit
+def frame_jacobians(
+    Jw: np.ndarray, poses: np.ndarray, fids: np.ndarray, masks: np.ndarray, out: np.ndarray
+) -> None:
+    """LOCAL_WORLD_ALIGNED Jacobians (k, 6, nv) of frames ``fids`` from the joint Jacobians.
+
+    ``Jw`` (6 x nv) holds every joint's motion in the world frame at the origin; frame
+    ``f`` at ``p`` moves with the columns of its support (``masks[f]``, 0/1) as
+    ``(v_o + w x p, w)``.
+    """
+    nv = Jw.shape[1]
+    for f in range(fids.shape[0]):
+        px, py, pz = poses[fids[f], 9], poses[fids[f], 10], poses[fids[f], 11]
+        for j in range(nv):
+            if masks[f, j] == 0.0:
+                for r in range(6):
+                    out[f, r, j] = 0.0
+                continue
+            w0, w1, w2 = Jw[3, j], Jw[4, j], Jw[5, j]
+            out[f, 0, j] = Jw[0, j] + (w1 * pz - w2 * py)
+            out[f, 1, j] = Jw[1, j] + (w2 * px - w0 * pz)
+            out[f, 2, j] = Jw[2, j] + (w0 * py - w1 * px)
+            out[f, 3, j] = w0
+            out[f, 4, j] = w1
+            out[f, 5, j] = w2
+
+
+@njit
+def frame_drifts(
+    Jw: np.ndarray,
+    dJ: np.ndarray,
+    poses: np.ndarray,
+    fids: np.ndarray,
+    masks: np.ndarray,
+    v: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """Classical accelerations (k, 6) at zero joint acceleration of frames ``fids``.
+
+    World axes, LOCAL_WORLD_ALIGNED like Pinocchio's ``getFrameClassicalAcceleration``:
+    with the support's spatial velocity ``(v_o, w) = J v`` and acceleration
+    ``(a_o, al) = dJ v`` at the origin, the frame origin ``p`` accelerates at
+    ``a_o + al x p + w x (v_o + w x p)`` and turns at ``al``.
+    """
+    nv = v.shape[0]
+    for f in range(fids.shape[0]):
+        vo0 = vo1 = vo2 = w0 = w1 = w2 = ao0 = ao1 = ao2 = al0 = al1 = al2 = 0.0
+        for j in range(nv):
+            if masks[f, j] == 0.0:
+                continue
+            vj = v[j]
+            vo0 += Jw[0, j] * vj
+            vo1 += Jw[1, j] * vj
+            vo2 += Jw[2, j] * vj
+            w0 += Jw[3, j] * vj
+            w1 += Jw[4, j] * vj
+            w2 += Jw[5, j] * vj
+            ao0 += dJ[0, j] * vj
+            ao1 += dJ[1, j] * vj
+            ao2 += dJ[2, j] * vj
+            al0 += dJ[3, j] * vj
+            al1 += dJ[4, j] * vj
+            al2 += dJ[5, j] * vj
+        px, py, pz = poses[fids[f], 9], poses[fids[f], 10], poses[fids[f], 11]
+        pd0 = vo0 + (w1 * pz - w2 * py)
+        pd1 = vo1 + (w2 * px - w0 * pz)
+        pd2 = vo2 + (w0 * py - w1 * px)
+        out[f, 0] = ao0 + (al1 * pz - al2 * py) + (w1 * pd2 - w2 * pd1)
+        out[f, 1] = ao1 + (al2 * px - al0 * pz) + (w2 * pd0 - w0 * pd2)
+        out[f, 2] = ao2 + (al0 * py - al1 * px) + (w0 * pd1 - w1 * pd0)
+        out[f, 3] = al0
+        out[f, 4] = al1
+        out[f, 5] = al2

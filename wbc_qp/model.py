@@ -108,6 +108,10 @@ class RobotModel:
         self._kinematics_only = False
         #: every frame's world placement as one (nframes, 12) array, see :meth:`frame_poses`
         self._poses = _pose_view(self.data)
+        # Frames asked for their Jacobian (drift) get it computed with every other such
+        # frame's in one kernel at each update: their ids, supports and the buffers
+        self._batch_jac = _FrameBatch(self.nv, jacobians=True)
+        self._batch_drift = _FrameBatch(self.nv, jacobians=False)
 
     @classmethod
     def from_urdf(
@@ -185,11 +189,10 @@ class RobotModel:
         self.M = d.M
         self.nle = d.nle
         self.tick += 1
-        self._jac.clear()
-        self._drift.clear()
         self._com_drift = None
         self._dJ_tick = -1
         self._kinematics_only = False
+        self._batch(drifts=True)
 
     def update_kinematics(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
         """Compute frame placements and Jacobians only, at ``q`` (for differential IK).
@@ -206,10 +209,44 @@ class RobotModel:
         pin.computeJointJacobians(m, d, q)  # also the forward kinematics
         pin.updateFramePlacements(m, d)
         self.tick += 1
-        self._jac.clear()
-        self._drift.clear()
         self._com_drift = None
         self._kinematics_only = True
+        self._batch(drifts=False)
+
+    def _batch(self, drifts: bool) -> None:
+        """Reset the per-tick caches; compute the batched frames' Jacobians (and drifts).
+
+        Compiled only: one kernel each from Pinocchio's joint Jacobians (and their time
+        derivative) for every frame asked for before, instead of one Pinocchio call per
+        frame and tick; a frame asked for the first time is computed by Pinocchio and
+        joins the batch from the next update on.
+        """
+        jac, drift = self._batch_jac, self._batch_drift
+        if not (_compiled.ENABLED and self._poses is not None):
+            self._jac.clear()
+            self._drift.clear()
+            return
+        if jac.pending:
+            jac.grow(self)
+        if jac.size:
+            _kernels.frame_jacobians(self.data.J, self._poses, jac.fids, jac.masks, jac.values)
+        self._jac = jac.views.copy()
+        if not drifts:
+            self._drift.clear()
+            return
+        if drift.pending:
+            drift.grow(self)
+        if drift.size:
+            _kernels.frame_drifts(
+                self.data.J,
+                self.joint_jacobian_rates(),
+                self._poses,
+                drift.fids,
+                drift.masks,
+                self.v,
+                drift.values,
+            )
+        self._drift = drift.views.copy()
 
     def joint_jacobian_rates(self) -> np.ndarray:
         """Time derivative of the joint Jacobians (6 x nv), world frame, at ``(q, v)``.
@@ -306,6 +343,7 @@ class RobotModel:
         if J is None:
             J = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
             self._jac[fid] = J
+            self._batch_jac.pending.add(fid)
         return J
 
     def frame_drift(self, fid: int) -> np.ndarray:
@@ -323,11 +361,44 @@ class RobotModel:
                 self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED
             ).vector
             self._drift[fid] = a
+            self._batch_drift.pending.add(fid)
         return a
 
     def frame_velocity(self, fid: int) -> np.ndarray:
         """Spatial velocity (linear, angular) of frame ``fid`` in world axes (6,)."""
         return pin.getFrameVelocity(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED).vector
+
+
+class _FrameBatch:
+    """Frames whose per-tick Jacobian (or drift) one kernel computes, and its buffers.
+
+    ``values`` is (k, 6, nv) for Jacobians, (k, 6) for drifts; ``views`` maps each frame
+    id to its row of ``values`` (the arrays :meth:`RobotModel.frame_jacobian` returns,
+    overwritten by the next update). ``pending`` holds frames to add at the next update.
+    """
+
+    def __init__(self, nv: int, jacobians: bool) -> None:
+        self.nv, self.jacobians = nv, jacobians
+        self.fids = np.zeros(0, dtype=np.int64)
+        self.masks = np.zeros((0, nv))
+        self.values = np.zeros((0, 6, nv) if jacobians else (0, 6))
+        self.views: dict[int, np.ndarray] = {}
+        self.pending: set[int] = set()
+
+    @property
+    def size(self) -> int:
+        """Number of frames in the batch."""
+        return self.fids.shape[0]
+
+    def grow(self, robot: RobotModel) -> None:
+        """Add the pending frames (new buffers: arrays handed out before stay valid)."""
+        fids = [*self.fids.tolist(), *sorted(self.pending - set(self.fids.tolist()))]
+        self.pending.clear()
+        self.fids = np.array(fids, dtype=np.int64)
+        self.masks = np.array([robot.support_mask(f) for f in fids]).reshape(len(fids), self.nv)
+        shape = (len(fids), 6, self.nv) if self.jacobians else (len(fids), 6)
+        self.values = np.zeros(shape)
+        self.views = {f: self.values[i] for i, f in enumerate(fids)}
 
 
 def _address(a: np.ndarray) -> int:

@@ -7,6 +7,7 @@ import pytest
 from robots import b1z1
 from wbc_qp.constraints.base_bounds import BaseBounds
 from wbc_qp.constraints.support_polygon import SupportPolygon
+from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.formulations.qp_problem import QPProblem
 from wbc_qp.locomotion import SwingTrajectory, _quintic
 from wbc_qp.model import RobotModel
@@ -65,6 +66,30 @@ def test_frame_poses_is_a_live_read_only_view_of_every_frame_placement(robot):
     assert robot.frame_poses() is poses
     with pytest.raises(ValueError):
         poses[0, 0] = 1.0
+
+
+def test_batched_frame_jacobians_and_drifts_equal_pinocchio_at_every_update():
+    robot = RobotModel(b1z1.load_pinocchio(), actuated_joints=b1z1.ACTUATED_JOINTS)
+    frames = [robot.frame_id(f) for f in ("trunk", "FL_foot", "RR_foot", "gripperStator")]
+    frames.append(0)  # the universe frame: moved by no joint
+    m, d = robot.model, robot.model.createData()
+    for seed in range(4):  # the first update asks Pinocchio, the later ones the batch
+        q, v = _update(robot, seed)
+        pin.computeAllTerms(m, d, q, v)
+        pin.updateFramePlacements(m, d)
+        for fid in frames:
+            J = pin.getFrameJacobian(m, d, fid, pin.LOCAL_WORLD_ALIGNED)
+            a = pin.getFrameClassicalAcceleration(m, d, fid, pin.LOCAL_WORLD_ALIGNED).vector
+            np.testing.assert_allclose(robot.frame_jacobian(fid), J, atol=1e-12)
+            np.testing.assert_allclose(robot.frame_drift(fid), a, atol=1e-9)
+    assert sorted(robot._batch_jac.fids.tolist()) == sorted(frames)
+    robot.update_kinematics(q)  # Jacobians only: the drifts are refused, not stale
+    pin.computeJointJacobians(m, d, q)
+    pin.updateFramePlacements(m, d)
+    J = pin.getFrameJacobian(m, d, frames[3], pin.LOCAL_WORLD_ALIGNED)
+    np.testing.assert_allclose(robot.frame_jacobian(frames[3]), J, atol=1e-12)
+    with pytest.raises(ConfigurationError):
+        robot.frame_drift(frames[3])
 
 
 def test_frame_poses_keeps_pinocchio_data_alive():
