@@ -1091,3 +1091,48 @@ def frame_drifts(
         out[f, 3] = al0
         out[f, 4] = al1
         out[f, 5] = al2
+
+
+@njit
+def _piece_eval(starts: np.ndarray, coefs: np.ndarray, t: float, out: np.ndarray, c0: int) -> None:
+    """Evaluate the piecewise quintic columns ``coefs`` (k, cols, 6) at ``t`` into ``out``.
+
+    The piece is the last one starting at or before ``t`` (the first one before them
+    all); column ``c`` goes to ``out[:, c0 + c]`` (position, velocity, acceleration), in
+    the same Horner forms as ``_quintic.evaluate_columns``.
+    """
+    k = starts.shape[0] - 1
+    while k > 0 and starts[k] > t:
+        k -= 1
+    tau = t - starts[k]
+    for c in range(coefs.shape[1]):
+        a0, a1, a2, a3, a4, a5 = (
+            coefs[k, c, 0],
+            coefs[k, c, 1],
+            coefs[k, c, 2],
+            coefs[k, c, 3],
+            coefs[k, c, 4],
+            coefs[k, c, 5],
+        )
+        out[0, c0 + c] = a0 + tau * (a1 + tau * (a2 + tau * (a3 + tau * (a4 + tau * a5))))
+        out[1, c0 + c] = a1 + tau * (
+            2.0 * a2 + tau * (3.0 * a3 + tau * (4.0 * a4 + tau * 5.0 * a5))
+        )
+        out[2, c0 + c] = 2.0 * a2 + tau * (6.0 * a3 + tau * (12.0 * a4 + tau * 20.0 * a5))
+
+
+@njit
+def swing_eval(
+    h_starts: np.ndarray,
+    h_coefs: np.ndarray,
+    v_starts: np.ndarray,
+    v_coefs: np.ndarray,
+    t: float,
+    out: np.ndarray,
+) -> None:
+    """Write a swing's position, velocity and acceleration rows (3, 3) at ``t`` [s].
+
+    Horizontal (x, y) from the pieces ``h_*``, vertical (z) from ``v_*``.
+    """
+    _piece_eval(h_starts, h_coefs, t, out, 0)
+    _piece_eval(v_starts, v_coefs, t, out, 2)

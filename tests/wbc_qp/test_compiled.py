@@ -336,3 +336,18 @@ def test_recorded_walking_qps_have_one_answer_whatever_the_solver_history():
         worst = max(worst, np.abs(a.x - b.x).max(), np.abs(a.x - c.x).max())
     assert worst < 1e-6
     assert {len(p.b) for p in recorded} >= {6 + 12, 6 + 6}  # four and two feet down
+
+
+def test_swing_evaluation_kernel_matches_the_reference_through_retargets():
+    from wbc_qp.locomotion import SwingTrajectory
+
+    swing = SwingTrajectory(np.array([0.3, 0.1, 0.02]), np.array([0.45, 0.12, 0.02]), 0.2)
+    targets = [np.array([0.47, 0.1, 0.02]), np.array([0.5, 0.15, 0.05]), np.array([0.5, 0.1, 0.0])]
+    for k, phase in enumerate((0.2, 0.45, 0.7)):  # before and after the apex
+        swing.retarget(targets[k], phase)
+    for phase in np.linspace(-0.1, 1.1, 61):
+        fast = swing.evaluate(phase)
+        with _compiled.reference_path():
+            ref = swing.evaluate(phase)
+        for a, b in zip(fast, ref, strict=True):
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)

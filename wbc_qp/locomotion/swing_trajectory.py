@@ -6,6 +6,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from wbc_qp import _compiled, _kernels
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.locomotion import _checks, _quintic
 
@@ -30,6 +31,10 @@ class _Piecewise:
     def __init__(self) -> None:
         self.starts: list[float] = []
         self.pieces: list[tuple[tuple[float, ...], ...]] = []
+        #: the same as arrays for the compiled evaluation: starts (k,), coefficients
+        #: (k, columns, 6)
+        self.start_array = np.zeros(0)
+        self.coefficient_array = np.zeros((0, 0, 6))
 
     def add(self, start: float, columns: tuple[tuple[float, ...], ...]) -> None:
         """Add a piece from ``start`` on: per column, the quintic's six coefficients."""
@@ -38,6 +43,10 @@ class _Piecewise:
             self.pieces.pop()
         self.starts.append(start)
         self.pieces.append(columns)
+        self.start_array = np.array(self.starts, dtype=float)
+        self.coefficient_array = np.array(self.pieces, dtype=float).reshape(
+            len(self.pieces), len(columns), 6
+        )
 
     def evaluate(self, t: float) -> tuple[list[float], list[float], list[float]]:
         starts = self.starts
@@ -126,6 +135,13 @@ class SwingTrajectory:
             ConfigurationError: if ``phase`` is not finite.
         """
         t = min(1.0, max(0.0, _checks.finite("phase", phase))) * self._duration
+        if _compiled.ENABLED:
+            h, z = self._horizontal, self._vertical
+            rows = np.empty((3, 3))
+            _kernels.swing_eval(
+                h.start_array, h.coefficient_array, z.start_array, z.coefficient_array, t, rows
+            )
+            return SwingState(rows[0], rows[1], rows[2])
         pxy, vxy, axy = self._horizontal.evaluate(t)
         pz, vz, az = self._vertical.evaluate(t)
         rows = np.array((pxy + pz, vxy + vz, axy + az))  # one array, three row views
