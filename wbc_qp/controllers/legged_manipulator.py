@@ -260,6 +260,7 @@ class LeggedManipulatorController:
             robot.model.joints[robot.model.getJointId(name)].idx_q for name in cfg.gripper_joints
         ]
         self._foot_ids = [robot.frame_id(f) for f in cfg.feet.values()]
+        self._foot_rows = np.array(self._foot_ids, dtype=np.int64)
         #: the arm's shoulder in the command frame [m] (the reach set's centre)
         self.shoulder_rel = np.zeros(3)
         if cfg.arm_base_frame:
@@ -576,7 +577,11 @@ class LeggedManipulatorController:
             # Standing: anchor the base over the feet. The walking reference follows the
             # measured base (anti-windup), which would let a reaching arm drag the base
             # forward until the robot tips over its front feet.
-            feet = np.array([robot.frame_placement(fid).translation[:2] for fid in self._foot_ids])
+            poses = robot.frame_poses()
+            if poses is None:
+                feet = np.array([robot.frame_placement(f).translation[:2] for f in self._foot_ids])
+            else:
+                feet = poses[self._foot_rows, 9:11]
             self.ref_xy = self.base_ref.anchor(feet)
             if self._walking:
                 # just stopped: the command frame (the EE target's) settles where the

@@ -142,9 +142,14 @@ class BaseReference:
         if self._target is None:
             raise ConfigurationError("anchor needs a desired pose: call update or reset first")
         yaw = self._target.yaw
-        c, s = np.cos(yaw), np.sin(yaw)
-        rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-        xy = _feet(feet)[:, :2].mean(axis=0) + rot[:2, :2] @ self._anchor_offset
+        c, s = math.cos(yaw), math.sin(yaw)
+        # in floats: a few feet, where numpy's per-call overhead is most of the cost
+        pts = _feet(feet).tolist()
+        n = len(pts)
+        mx = math.fsum(p[0] for p in pts) / n
+        my = math.fsum(p[1] for p in pts) / n
+        o0, o1 = self._anchor_offset.tolist()
+        xy = np.array((mx + (c * o0 - s * o1), my + (s * o0 + c * o1)))
         self._target = BaseTarget(xy.copy(), yaw, np.zeros(2), 0.0)
         return xy
 
