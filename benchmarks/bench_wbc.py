@@ -451,31 +451,40 @@ print("BASELINE " + json.dumps({{k: r[k]["median_us"] for k in keys}}))
 """
 
 
-def baseline_tick(rev: str, warmup: int, ticks: int, repeats: int = 2) -> dict:
-    """Time commit ``rev``'s walking tick (its ``id_tick``, its defaults) in subprocesses.
+def baseline_tick(rev: str, warmup: int, ticks: int, repeats: int = 3) -> dict:
+    """Time commit ``rev``'s walking tick and this checkout's, alternately, in subprocesses.
 
-    Returns the medians [us] of its parts, each the lowest of ``repeats`` runs.
+    The same script (each tree's own ``id_tick``, at its defaults) runs ``repeats`` times
+    per tree, the two trees taking turns, so both see the same machine load. Returns
+    per tree the medians [us] of the parts, each the lowest of its runs.
     """
     commit = resolve(rev, "baseline")
-    runs = []
+    runs: dict[str, list[dict]] = {"baseline": [], "ours": []}
+    root = Path(__file__).resolve().parents[1]
     with checkouts({"baseline": commit}, "bench_wbc_") as trees:
         script = _BASELINE_SCRIPT.format(warmup=warmup, ticks=ticks)
-        env = {**os.environ, "PYTHONPATH": str(trees["baseline"])}
         for _ in range(repeats):
-            done = subprocess.run(
-                [sys.executable, "-c", script],
-                cwd=trees["baseline"],
-                env=env,
-                capture_output=True,
-                text=True,
-                check=False,
-            )
-            lines = [x for x in done.stdout.splitlines() if x.startswith("BASELINE ")]
-            if done.returncode or not lines:
-                raise RuntimeError(f"baseline {rev} failed: {done.stderr[-2000:]}")
-            runs.append(json.loads(lines[-1].split(" ", 1)[1]))
-    best = {k: min(r[k] for r in runs) for k in runs[0]}
-    return {"rev": rev, "commit": commit, "repeats": repeats, "median_us": best}
+            for who, tree in (("ours", root), ("baseline", trees["baseline"])):
+                done = subprocess.run(
+                    [sys.executable, "-c", script],
+                    cwd=tree,
+                    env={**os.environ, "PYTHONPATH": str(tree)},
+                    capture_output=True,
+                    text=True,
+                    check=False,
+                )
+                lines = [x for x in done.stdout.splitlines() if x.startswith("BASELINE ")]
+                if done.returncode or not lines:
+                    raise RuntimeError(f"{who} walking tick failed: {done.stderr[-2000:]}")
+                runs[who].append(json.loads(lines[-1].split(" ", 1)[1]))
+    best = {who: {k: min(r[k] for r in rs) for k in rs[0]} for who, rs in runs.items()}
+    return {
+        "rev": rev,
+        "commit": commit,
+        "repeats": repeats,
+        "median_us": best["baseline"],
+        "ours_median_us": best["ours"],
+    }
 
 
 # --------------------------------------------------------------------------- 4. solvers
@@ -901,11 +910,17 @@ def _baseline_lines(r: dict) -> list[str]:
     ]
     b = base["median_us"]
     ubs = b["update"] + b["build"] + b["solve"]
-    now = walking["compute"]["median_us"]
-    now_ubs = walking["update_build_solve"]["median_us"]
+    ours = base.get("ours_median_us")
+    if ours is None:  # an older result: ours from the main timing
+        now = walking["compute"]["median_us"]
+        now_ubs = walking["update_build_solve"]["median_us"]
+        how = f"lowest of {base['repeats']} medians"
+    else:
+        now, now_ubs = ours["compute"], ours["update"] + ours["build"] + ours["solve"]
+        how = f"both in subprocesses taking turns, lowest of {base['repeats']} medians each"
     return [
         f"Against `{base['rev']}` (commit {base['commit'][:10]}), walking at its defaults, "
-        f"same run (lowest of {base['repeats']} medians): `compute` {now:,.1f} us vs "
+        f"same run ({how}): `compute` {now:,.1f} us vs "
         f"{b['compute']:,.1f} us ({b['compute'] / now:.2f}x faster); update + build + solve "
         f"{now_ubs:,.1f} vs {ubs:,.1f} us ({ubs / now_ubs:.2f}x).",
         "",
