@@ -173,6 +173,10 @@ def test_eval_writes_tables(tiny_run, tmp_path, capsys):
     # the report names what its numbers depend on: the ProxSuite build, the QP rate on qp
     assert doc["header"]["proxsuite_build"] == "proxsuite.proxsuite_pywrap"
     assert "qp_decimation" not in doc["header"]  # a kinematic evaluation
+    # scored with the 1 s hold, on objects the training pool never held
+    assert doc["header"]["objects"] == "held_out" and doc["header"]["success_hold_s"] == 1.0
+    assert all("success_first_crossing" in e for e in doc["episodes"])
+    assert "first crossing" in (out / "eval.md").read_text()
     qp = tmp_path / "qp"
     args[args.index("--out") + 1] = str(qp)
     args += ["--backend", "qp", "--qp-decimation", "4", "--protocol.episodes-per-category", "1"]
@@ -180,6 +184,10 @@ def test_eval_writes_tables(tiny_run, tmp_path, capsys):
     assert main(args) == 0
     header = json.loads((qp / "eval.json").read_text())["header"]
     assert header["backend"] == "qp" and header["qp_decimation"] == 4
+    same = tmp_path / "in_distribution"
+    args[args.index("--out") + 1] = str(same)
+    assert main([*args, "--in-distribution"]) == 0
+    assert json.loads((same / "eval.json").read_text())["header"]["objects"] == "train"
 
 
 def test_play_writes_gif(tiny_run, tmp_path):

@@ -110,7 +110,17 @@ class EnvConfig:
     pool_size: int = 36
     """Distinct compiled scenes (terrain x object instance) episodes draw from."""
     success_displacement: float = 0.1
-    """Object displacement in [m] that counts as success (moved)."""
+    """Object displacement in [m] that counts as success (moved) ..."""
+    success_hold: float = 1.0
+    """... when the object is still on its support (or held) this long in [s] after it
+    first moved that far: an object dragged 0.1 m and then knocked off the table is not
+    a success. 0 scores at the first crossing (the score before this rule); a multiple of
+    ``control_dt``. An episode whose confirmation is pending at the step budget runs on
+    until it is decided."""
+    objects: Literal["train", "held_out"] = "train"
+    """Which object instances the scene pool builds: ``train`` (build seeds drawn from
+    ``seed`` in [0, 2^31)) or ``held_out`` (seeds in [2^31, 2^32), so never a training
+    pool's): ``hlc eval`` evaluates on held-out objects by default."""
     lift_height: float = 0.05
     """Stricter metric: the object held this high in [m] above its start ..."""
     lift_hold_steps: int = 5
@@ -172,6 +182,14 @@ class EnvConfig:
         check_range("com_offset", self.com_offset, 0.0, 0.1)
         check_int("pool_size", self.pool_size, 1, 10_000)
         check_range("success_displacement", self.success_displacement, 0.01, 1.0)
+        check_range("success_hold", self.success_hold, 0.0, 10.0)
+        steps = self.success_hold / self.control_dt
+        if abs(steps - round(steps)) > 1e-6:
+            raise ValueError(
+                f"success_hold must be a multiple of control_dt ({self.control_dt} s); "
+                f"got {self.success_hold}"
+            )
+        check_choice("objects", self.objects, ("train", "held_out"))
         check_range("lift_height", self.lift_height, 0.0, 0.5)
         check_int("lift_hold_steps", self.lift_hold_steps, 1, 1000)
         check_range("grasp_distance", self.grasp_distance, 0.0, 0.5)
@@ -179,6 +197,11 @@ class EnvConfig:
         check_int("points", self.points, 1, 4096)
         if not isinstance(self.rewards, RewardConfig):
             raise ValueError(f"rewards must be a RewardConfig; got {self.rewards!r}")
+
+    @property
+    def success_hold_steps(self) -> int:
+        """``success_hold`` in high-level steps."""
+        return round(self.success_hold / self.control_dt)
 
     @property
     def num_teacher_envs(self) -> int:

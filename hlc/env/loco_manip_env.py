@@ -10,11 +10,15 @@ step, v_x +-0.6 m/s, yaw rate +-1 rad/s, gripper closed when the last component 
 
 Episode outcome (``extras["log"]`` when episodes end, and :attr:`last_episodes`):
 - success ("moved"): the object's displacement from its settled start exceeds
-  ``success_displacement`` while it is still on its support;
+  ``success_displacement`` while it is still on its support, and ``success_hold``
+  (1 s) later it is still on its support or held (the completion reward comes at the
+  first crossing; the episode ends, as a success, once the hold is confirmed). Records
+  also carry ``success_first_crossing``, the score without the hold;
 - lifted and held (stricter): its lowest point ``lift_height`` above the start for
   ``lift_hold_steps`` consecutive steps;
 - failures: ``dropped`` (fell ``drop_depth`` below the table top), ``fallen`` (the
-  backend's rule), ``invalid_spawn`` (the object did not settle on its support),
+  backend's rule), ``unsettled`` (moved, but off its support and not held when the
+  hold was up), ``invalid_spawn`` (the object did not settle on its support),
   ``timeout`` (step budget exhausted; a terminal failure with reward ``failure``, not a
   bootstrap time-out).
 """
@@ -55,7 +59,7 @@ SETTLE_TIME = 0.04
 MAX_SPARES = 2
 #: Horizontal clearance in [m] kept between the robot's start and the table's front edge.
 TABLE_CLEARANCE = 0.6
-OUTCOMES = ("success", "lifted", "dropped", "fallen", "invalid_spawn", "timeout")
+OUTCOMES = ("success", "lifted", "dropped", "fallen", "unsettled", "invalid_spawn", "timeout")
 
 
 def observation_dict(obs: dict[str, np.ndarray], num_envs: int, device) -> TensorDict:
@@ -129,6 +133,8 @@ class _EnvSlot:
     executing: bool = False
     lift_count: int = 0
     moved: bool = False
+    moved_at: int = -1
+    confirmed: bool = False
     lifted: bool = False
     invalid: bool = False
     prev_arm_vel: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
@@ -209,6 +215,7 @@ class LocoManipEnv(VecEnv):
         self.num_teacher_envs = cfg.num_teacher_envs
         self.terminate_on_success = bool(terminate_on_success)
         self.perception = bool(perception)
+        self._hold_steps = cfg.success_hold_steps
         self._rng = np.random.default_rng(np.random.SeedSequence([cfg.seed, 1]))
 
         ll_cfg: dict = {"checkpoint": cfg.lowlevel_checkpoint} if cfg.lowlevel_checkpoint else {}
@@ -227,6 +234,7 @@ class LocoManipEnv(VecEnv):
             cfg.categories,
             cfg.pool_size,
             cfg.seed,
+            held_out=cfg.objects == "held_out",
         )
         if sampler is not None and not callable(sampler):
             raise ValueError(f"sampler must be callable (cfg, pool) -> sampler; got {sampler!r}")
@@ -363,15 +371,23 @@ class LocoManipEnv(VecEnv):
         r += w.facing * self._facing(slot, obj_pos)
         if w.body_contact > 0 and body_touching(slot.data, slot.body_geoms, slot.world_geoms):
             r -= w.body_contact
+        # on its support, or held above it (a lifted object counts)
         on_support = obj_pos[2] > slot.start_obj_pos[2] - 0.5 * cfg.drop_depth
         if disp > cfg.success_displacement and on_support and not slot.moved:
-            slot.moved = True
+            slot.moved, slot.moved_at = True, t
             r += w.completion
+        if slot.moved and not slot.confirmed and t == slot.moved_at + self._hold_steps:
+            # the hold is up: still on its support (or held), or it was knocked off
+            if not on_support:
+                return r + w.failure, True, "unsettled"
+            slot.confirmed = True
             if self.terminate_on_success:
                 return r, True, "success"
         if t >= cfg.episode_steps:
-            if slot.moved:
+            if slot.confirmed:
                 return r, True, "success"
+            if slot.moved:  # its hold is still running: decided within success_hold
+                return r, False, ""
             return r + w.failure, True, "timeout"
         return r, False, ""
 
@@ -390,7 +406,8 @@ class LocoManipEnv(VecEnv):
         return {
             "env": i,
             "outcome": outcome,
-            "success": slot.moved and outcome in ("success", "timeout", ""),
+            "success": slot.confirmed and outcome == "success",
+            "success_first_crossing": slot.moved,
             "lifted": slot.lifted,
             "steps": steps,
             "category": entry.category,
@@ -444,7 +461,8 @@ class LocoManipEnv(VecEnv):
         slot.invalid = bool(slot.start_lowest < slot.support_z - 0.02)
         slot.start_base_xy = np.array(base[:2])
         slot.d_min, slot.disp_max = np.inf, 0.0
-        slot.executing = slot.moved = slot.lifted = False
+        slot.executing = slot.moved = slot.confirmed = slot.lifted = False
+        slot.moved_at = -1
         slot.lift_count = 0
         slot.prev_arm_vel = np.zeros(len(self._arm_idx))
         self.prev_actions[i] = 0.0
@@ -537,7 +555,8 @@ class LocoManipEnv(VecEnv):
             prev_action=self.prev_actions[i],
             object_pos=R.T @ (obj_p - pos),
             object_rot=R.T @ obj_R,
-            time_left=np.array([1.0 - t / self.cfg.episode_steps]),
+            # clipped: an episode whose success hold is pending runs past its budget
+            time_left=np.array([max(1.0 - t / self.cfg.episode_steps, 0.0)]),
         )
         return snap
 

@@ -97,6 +97,9 @@ class ScenePool:
         size: number of scenes; the (terrain, category) pairs are cycled through, so
             every pair appears when ``size >= len(terrains) * len(categories)``.
         seed: seeds the scenes' build seeds (object shape, size, mass, terrain relief).
+        held_out: draw the build seeds from [2^31, 2^32) instead of [0, 2^31): object
+            instances (and terrain reliefs) no pool built with ``held_out=False`` has,
+            whatever its seed, for evaluating on objects the training never saw.
     """
 
     def __init__(
@@ -106,13 +109,15 @@ class ScenePool:
         categories: tuple[str, ...],
         size: int,
         seed: int,
+        held_out: bool = False,
     ) -> None:
-        rng = np.random.default_rng(seed)
+        rng = np.random.default_rng([seed, 1] if held_out else seed)
+        low = 2**31 if held_out else 0
         pairs = [(t, k) for k in categories for t in terrains]
         self.entries: list[PoolEntry] = []
         for i in range(size):
             terrain, category = pairs[i % len(pairs)]
-            scene_seed = int(rng.integers(0, 2**31 - 1))
+            scene_seed = low + int(rng.integers(0, 2**31 - 1))
             scene = movable_table(
                 backend.build_scene(terrain, POOL_TABLE_HEIGHT, category, scene_seed)
             )

@@ -12,7 +12,7 @@ from hlc.io import atomic_write_bytes, atomic_write_json
 
 #: Table-height bins in [m] of the success-vs-height table and plot.
 HEIGHT_BINS = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
-FAILURES = ("dropped", "fallen", "invalid_spawn", "timeout")
+FAILURES = ("dropped", "fallen", "unsettled", "invalid_spawn", "timeout")
 
 
 def _height_bin(h: float) -> str:
@@ -97,6 +97,10 @@ def write_report(
     overall = {"n": n, "successes": s, "success_rate": s / n if n else 0.0}
     overall["ci95"] = list(wilson_interval(s, n))
     overall["lifted_rate"] = sum(bool(r["lifted"]) for r in records) / n if n else 0.0
+    # the score without the success hold (the object's first 0.1 m, as scored before)
+    first = sum(bool(r.get("success_first_crossing", r["success"])) for r in records)
+    overall["success_first_crossing_rate"] = first / n if n else 0.0
+    overall["success_first_crossing_ci95"] = list(wilson_interval(first, n))
     tables = {key: breakdown(records, key) for _, key in TABLES}
     doc = {"header": header, "overall": overall, "tables": tables, "episodes": list(records)}
     atomic_write_json(out / f"{name}.json", doc)
@@ -107,6 +111,12 @@ def write_report(
         "",
         f"Overall success: {100 * overall['success_rate']:.1f} % ({100 * lo:.1f}-{100 * hi:.1f}, "
         f"n = {n}); lifted and held: {100 * overall['lifted_rate']:.1f} %",
+        "",
+        "Scored at the first crossing of the displacement threshold instead (the earlier "
+        "definition, without the object still on its support or held 1 s later): "
+        f"{100 * overall['success_first_crossing_rate']:.1f} % "
+        f"({100 * overall['success_first_crossing_ci95'][0]:.1f}-"
+        f"{100 * overall['success_first_crossing_ci95'][1]:.1f})",
         "",
     ]
     for title, key in TABLES:

@@ -48,6 +48,9 @@ class EvalConfig:
     """File stem of the outputs."""
     run_to_budget: bool = False
     """Keep episodes running after success (so "lifted and held" can still happen)."""
+    in_distribution: bool = False
+    """Evaluate on the training run's own object instances (the scene pool its seed
+    builds). By default the objects are held out: instances no training pool contains."""
     device: str = "cpu"
     """Torch device."""
 
@@ -88,6 +91,7 @@ def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
         terrains=tuple(dict.fromkeys(env_cfg.terrains + cfg.protocol.terrains)),
         categories=tuple(dict.fromkeys(env_cfg.categories + cfg.protocol.categories)),
         pool_size=max(env_cfg.pool_size, len(cfg.protocol.terrains) * len(cfg.protocol.categories)),
+        objects="train" if cfg.in_distribution else "held_out",
     )
     sampler = EvalSampler(cfg.protocol)
     t0 = time.time()
@@ -120,7 +124,9 @@ def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
         "role": cfg.role,
         "episodes": total,
         "protocol": dataclasses.asdict(cfg.protocol),
+        "objects": env_cfg.objects,
         "success_displacement_m": env_cfg.success_displacement,
+        "success_hold_s": env_cfg.success_hold,
         "wall_time_s": round(time.time() - t0, 1),
         "machine": machine(),
     }

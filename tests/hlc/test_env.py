@@ -5,10 +5,18 @@ import numpy as np
 import pytest
 import torch
 
-from hlc.env import EnvConfig, LocoManipEnv, group_dim
+from hlc.env import OUTCOMES, EnvConfig, LocoManipEnv, group_dim
 from hlc.env.config import RewardConfig
 from hlc.env.loco_manip_env import body_contact_masks, body_touching
-from hlc.env.scene_pool import NO_TABLE
+from hlc.env.scene_pool import NO_TABLE, ScenePool
+from hlc.lowlevel import make_lowlevel
+
+CATS = ("cuboidal", "spherical")
+
+
+def _kinematic():
+    return make_lowlevel("kinematic")
+
 
 SMALL = dict(
     num_envs=2,
@@ -49,7 +57,7 @@ def test_step_shapes_and_timeout(env):
     # The budget is 4 steps: every env ended exactly once by the 4th step.
     assert sorted(e["env"] for e in ended) == [0, 1]
     for e in ended:
-        assert e["outcome"] in ("success", "timeout", "dropped", "fallen", "invalid_spawn")
+        assert e["outcome"] in OUTCOMES and e["outcome"] != "lifted"
         assert e["steps"] <= 4
     assert "log" in extras and "Episode/success" in extras["log"]
 
@@ -118,18 +126,98 @@ def test_table_height_and_object_on_it(env):
     assert obj[2] > slot.support_z - 0.01
 
 
-def test_moving_the_object_counts_as_success():
-    env = LocoManipEnv(EnvConfig(**SMALL, seed=5, episode_steps=50), perception=False)
-    slot = env.slots[0]
-    jnt = slot.model.body_jntadr[slot.object_body]
-    adr = slot.model.jnt_qposadr[jnt]
-    slot.data.qpos[adr] += 0.15  # slide the object 15 cm along the table
+def _object_qpos(slot) -> int:
+    return slot.model.jnt_qposadr[slot.model.body_jntadr[slot.object_body]]
+
+
+def _slide_object(slot, dx: float = 0.15) -> None:
+    adr = _object_qpos(slot)
+    slot.data.qpos[adr] += dx  # slide the object along the table
     slot.data.qpos[adr + 2] += 0.005
     mujoco.mj_forward(slot.model, slot.data)
+
+
+def test_moving_the_object_counts_as_success_once_it_stays_one_second():
+    env = LocoManipEnv(EnvConfig(**SMALL, seed=5, episode_steps=50), perception=False)
+    assert env.cfg.success_hold_steps == 10  # 1 s at 10 Hz
+    slot = env.slots[0]
+    _slide_object(slot)
+    _, rew, done, _ = env.step(torch.zeros(2, 9))
+    assert not bool(done[0]) and rew[0] > 0.5  # the completion reward at the first crossing
+    for _ in range(9):
+        _, rew, done, _ = env.step(torch.zeros(2, 9))
+        assert not bool(done[0])
     _, rew, done, _ = env.step(torch.zeros(2, 9))
     assert bool(done[0])
-    assert env.last_episodes[0]["outcome"] == "success"
-    assert rew[0] > 0.5
+    e = env.last_episodes[0]
+    assert e["outcome"] == "success" and e["success"] and e["success_first_crossing"]
+    assert e["steps"] == 11
+
+
+def test_without_the_hold_the_first_crossing_ends_the_episode():
+    cfg = EnvConfig(**SMALL, seed=5, episode_steps=50, success_hold=0.0)
+    env = LocoManipEnv(cfg, perception=False)
+    _slide_object(env.slots[0])
+    _, rew, done, _ = env.step(torch.zeros(2, 9))
+    assert bool(done[0]) and env.last_episodes[0]["outcome"] == "success"
+    assert env.last_episodes[0]["success"] and rew[0] > 0.5
+
+
+def test_an_object_moved_then_knocked_off_the_table_is_not_a_success():
+    cfg = dataclasses.replace(
+        EnvConfig(**SMALL, seed=6, episode_steps=50), table_height_range=(0.3, 0.4)
+    )
+    env = LocoManipEnv(cfg, perception=False)
+    slot = env.slots[1]
+    _slide_object(slot)
+    _, _, done, _ = env.step(torch.zeros(2, 9))
+    assert not bool(done[1])
+    adr = _object_qpos(slot)
+    slot.data.qpos[adr : adr + 3] = (2.5, 2.5, 0.1)  # then off the table, on the floor
+    mujoco.mj_forward(slot.model, slot.data)
+    _, _, done, _ = env.step(torch.zeros(2, 9))
+    assert bool(done[1])
+    e = env.last_episodes[-1]
+    assert e["outcome"] == "dropped" and not e["success"] and e["success_first_crossing"]
+
+
+def test_an_object_off_its_support_when_the_hold_is_up_is_unsettled():
+    cfg = dataclasses.replace(
+        EnvConfig(**SMALL, seed=6, episode_steps=50), table_height_range=(0.3, 0.4)
+    )
+    env = LocoManipEnv(cfg, perception=False)
+    slot = env.slots[1]
+    _slide_object(slot)
+    for _ in range(10):  # it moved at step 1: the hold is up at step 11
+        _, _, done, _ = env.step(torch.zeros(2, 9))
+        assert not bool(done[1])
+    # before the 11th step, lift it off beside the table: it falls for one step, lower
+    # than on its support but not yet dropped
+    adr = _object_qpos(slot)
+    start_z = slot.start_obj_pos[2]
+    slot.data.qpos[adr : adr + 3] = (2.5, 2.5, start_z - 0.5 * cfg.drop_depth + 0.03)
+    slot.data.qvel[slot.model.jnt_dofadr[slot.model.body_jntadr[slot.object_body]] :][:6] = 0
+    mujoco.mj_forward(slot.model, slot.data)
+    _, rew, done, _ = env.step(torch.zeros(2, 9))
+    assert bool(done[1]) and rew[1] < -0.5
+    e = env.last_episodes[-1]
+    assert e["outcome"] == "unsettled" and not e["success"] and e["success_first_crossing"]
+
+
+def test_a_hold_pending_at_the_budget_is_decided_after_it():
+    env = LocoManipEnv(EnvConfig(**SMALL, seed=5, episode_steps=4), perception=False)
+    for _ in range(2):
+        env.step(torch.zeros(2, 9))
+    _slide_object(env.slots[0])
+    ended, time_left = [], []
+    for _ in range(12):
+        env.step(torch.zeros(2, 9))
+        ended += [e for e in env.last_episodes if e["env"] == 0]
+        if ended:
+            break
+        time_left.append(float(env.observation_arrays["proprio"][0, -1]))
+    assert ended[0]["outcome"] == "success" and ended[0]["steps"] == 13
+    assert time_left[1] == 0.0 and min(time_left) == 0.0  # past the budget: 0, not negative
 
 
 def test_dropping_the_object_is_a_failure():
@@ -351,3 +439,16 @@ def test_fill_writes_terms_in_order_and_checks_sizes():
     bad = (ObsTerm("short", 3, lambda s: np.zeros(2)),)
     with pytest.raises(ValueError, match="'short' has size 2, expected 3"):
         fill(bad, snap, np.zeros(3, np.float32))
+
+
+def test_held_out_pools_never_share_an_object_with_a_training_pool():
+    train = {e.seed for s in (0, 1) for e in ScenePool(_kinematic(), ("plane",), CATS, 6, s)}
+    held = [e.seed for e in ScenePool(_kinematic(), ("plane",), CATS, 6, 0, held_out=True)]
+    assert min(held) >= 2**31 > max(train) and len(set(held)) == 6
+    cfg = EnvConfig(**SMALL, seed=3, objects="held_out")
+    env = LocoManipEnv(cfg, perception=False)
+    assert all(e.seed >= 2**31 for e in env.pool.entries)
+    with pytest.raises(ValueError, match="objects"):
+        EnvConfig(objects="test")
+    with pytest.raises(ValueError, match="success_hold"):
+        EnvConfig(success_hold=0.15)  # not a multiple of the 0.1 s step

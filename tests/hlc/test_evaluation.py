@@ -5,6 +5,7 @@ import pytest
 
 from hlc.evaluation import breakdown, wilson_interval, write_report
 from hlc.evaluation.protocol import EvalProtocol
+from hlc.evaluation.report import FAILURES
 
 
 def test_wilson_interval_known_values():
@@ -60,7 +61,7 @@ def test_breakdown_counts_add_up():
         assert sum(r["successes"] for r in rows) == sum(r["success"] for r in recs)
         for r in rows:
             assert r["ci95"][0] <= r["success_rate"] <= r["ci95"][1]
-            fails = sum(r[f"fail_{f}"] for f in ("dropped", "fallen", "invalid_spawn", "timeout"))
+            fails = sum(r[f"fail_{f}"] for f in FAILURES)
             assert fails == r["n"] - r["successes"]
     bins = [r["height_bin"] for r in breakdown(recs, "height_bin")]
     assert bins == sorted(bins) and all("-" in b for b in bins)
@@ -68,11 +69,19 @@ def test_breakdown_counts_add_up():
 
 def test_write_report_files(tmp_path):
     recs = _records()
+    # five of the successes at the first crossing did not hold (knocked off, unsettled)
+    knocked = [r for r in recs if not r["success"]][:5]
+    for r in recs:
+        r["success_first_crossing"] = r["success"] or r in knocked
     doc = write_report(recs, tmp_path, {"title": "t", "command": "x"}, name="e")
     saved = json.loads((tmp_path / "e.json").read_text())
     assert saved["overall"]["n"] == len(recs) == doc["overall"]["n"]
+    n, s = len(recs), sum(r["success"] for r in recs)
+    assert saved["overall"]["success_rate"] == s / n
+    assert saved["overall"]["success_first_crossing_rate"] == (s + 5) / n
     md = (tmp_path / "e.md").read_text()
     assert "Success by object category" in md and "spherical" in md
+    assert "first crossing" in md and f"{100 * (s + 5) / n:.1f} %" in md
     assert (tmp_path / "e_height.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -41,7 +41,8 @@ def _run(role: str, episodes: int, checkpoint: Path = POLICY) -> list[dict]:
     obs = env.get_observations()
     done: dict[int, dict] = {}
     with torch.inference_mode():
-        for _ in range(env_cfg.episode_steps):
+        # a success's 1 s hold can run past the step budget
+        for _ in range(env_cfg.episode_steps + env_cfg.success_hold_steps):
             action = policy(obs)
             assert torch.isfinite(action).all()
             obs, _, _, _ = env.step(action)
