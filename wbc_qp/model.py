@@ -13,6 +13,11 @@ from wbc_qp import _compiled, _kernels
 from wbc_qp.exceptions import ConfigurationError
 
 _BIG = 1e300
+#: frames asked for their Jacobian (drift) from which one kernel computes them all per
+#: update, instead of one Pinocchio call per frame (~1.4 us, ~2.1 us): a drift batch also
+#: needs the joint Jacobians' rates (one ~4.5 us pass), so it starts at more frames
+_BATCH_JACOBIANS = 2
+_BATCH_DRIFTS = 3
 _FLOAT = np.dtype(np.float64)
 
 
@@ -228,15 +233,18 @@ class RobotModel:
             return
         if jac.pending:
             jac.grow(self)
-        if jac.size:
+        # a batch pays for itself from a few frames on: below, one Pinocchio call each
+        if jac.size >= _BATCH_JACOBIANS:
             _kernels.frame_jacobians(self.data.J, self._poses, jac.fids, jac.masks, jac.values)
-        self._jac = jac.views.copy()
+            self._jac = jac.views.copy()
+        else:
+            self._jac.clear()
         if not drifts:
             self._drift.clear()
             return
         if drift.pending:
             drift.grow(self)
-        if drift.size:
+        if drift.size >= _BATCH_DRIFTS:  # (the joint Jacobians' rates are one more pass)
             _kernels.frame_drifts(
                 self.data.J,
                 self.joint_jacobian_rates(),
@@ -246,7 +254,9 @@ class RobotModel:
                 self.v,
                 drift.values,
             )
-        self._drift = drift.views.copy()
+            self._drift = drift.views.copy()
+        else:
+            self._drift.clear()
 
     def joint_jacobian_rates(self) -> np.ndarray:
         """Time derivative of the joint Jacobians (6 x nv), world frame, at ``(q, v)``.
@@ -343,7 +353,8 @@ class RobotModel:
         if J is None:
             J = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
             self._jac[fid] = J
-            self._batch_jac.pending.add(fid)
+            if fid not in self._batch_jac.views:
+                self._batch_jac.pending.add(fid)
         return J
 
     def frame_drift(self, fid: int) -> np.ndarray:
@@ -361,7 +372,8 @@ class RobotModel:
                 self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED
             ).vector
             self._drift[fid] = a
-            self._batch_drift.pending.add(fid)
+            if fid not in self._batch_drift.views:
+                self._batch_drift.pending.add(fid)
         return a
 
     def frame_velocity(self, fid: int) -> np.ndarray:
@@ -392,8 +404,11 @@ class _FrameBatch:
 
     def grow(self, robot: RobotModel) -> None:
         """Add the pending frames (new buffers: arrays handed out before stay valid)."""
-        fids = [*self.fids.tolist(), *sorted(self.pending - set(self.fids.tolist()))]
+        new = sorted(self.pending - set(self.fids.tolist()))
         self.pending.clear()
+        if not new:
+            return
+        fids = [*self.fids.tolist(), *new]
         self.fids = np.array(fids, dtype=np.int64)
         self.masks = np.array([robot.support_mask(f) for f in fids]).reshape(len(fids), self.nv)
         shape = (len(fids), 6, self.nv) if self.jacobians else (len(fids), 6)
