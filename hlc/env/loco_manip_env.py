@@ -47,6 +47,7 @@ from hlc.env.observations import (
 from hlc.env.randomization import randomized_model
 from hlc.env.scene_pool import ScenePool, set_table_height
 from hlc.lowlevel import LowLevel, LowLevelCommand, make_lowlevel
+from hlc.lowlevel.base import V_X_RANGE, YAW_RATE_RANGE
 from robots.b1z1 import constants as c
 from robots.b1z1.model import foot_geom_ids
 
@@ -97,6 +98,32 @@ def episode_extras(episodes: list[dict], num_envs: int, device) -> dict:
     return extras
 
 
+def diagnostics(g: _Diagnostics) -> dict:
+    """Return an episode's failure-mode figures (the fields the eval report summarizes).
+
+    - ``max_displacement_m``: the object's largest displacement from its start;
+    - ``base_command_saturated``: share of steps with v_x or the yaw rate at its limit;
+    - ``yaw_flips_per_step``: sign changes of the yaw-rate command (above 0.05 rad/s) per
+      step, a bang-bang pattern the physical low levels cannot follow;
+    - ``forward_tracking`` / ``yaw_tracking``: achieved over commanded base velocity
+      (least-squares slope over the episode's steps; None without commands);
+    - ``ee_target_error_m``: median distance of the EE from the low level's EE target;
+    - ``lowlevel_failures``: QP (or IK) failure ticks; ``fallback_switches``: ``qp+rl``
+      hand-overs between the QP and the learned fallback.
+    """
+    n = max(g.steps, 1)
+    return {
+        "max_displacement_m": float(g.displacement),
+        "base_command_saturated": g.saturated / n,
+        "yaw_flips_per_step": g.yaw_flips / n,
+        "forward_tracking": g.forward[0] / g.forward[1] if g.forward[1] > 1e-9 else None,
+        "yaw_tracking": g.yaw[0] / g.yaw[1] if g.yaw[1] > 1e-9 else None,
+        "ee_target_error_m": float(np.median(g.ee_errors)) if g.ee_errors else None,
+        "lowlevel_failures": g.failures,
+        "fallback_switches": g.switches,
+    }
+
+
 def _yaw_quat(yaw: float) -> np.ndarray:
     return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
 
@@ -111,6 +138,22 @@ def _quat_mat(q: np.ndarray) -> np.ndarray:
     m = np.zeros(9)
     mujoco.mju_quat2Mat(m, np.asarray(q, dtype=float))
     return m.reshape(3, 3)
+
+
+@dataclasses.dataclass
+class _Diagnostics:
+    """Per-episode sums behind the failure-mode breakdown (see :func:`diagnostics`)."""
+
+    steps: int = 0
+    saturated: int = 0  # steps with the forward or yaw command at its limit
+    yaw_flips: int = 0  # sign changes of the yaw command between steps
+    last_yaw: float = 0.0
+    forward: list = dataclasses.field(default_factory=lambda: [0.0, 0.0])  # sum c a, sum c^2
+    yaw: list = dataclasses.field(default_factory=lambda: [0.0, 0.0])
+    ee_errors: list = dataclasses.field(default_factory=list)  # |EE - its target| per step
+    failures: int = 0  # low-level QP / IK failure ticks
+    switches: int = 0  # qp+rl hand-overs
+    displacement: float = 0.0  # the object's largest displacement from its start
 
 
 @dataclasses.dataclass
@@ -138,6 +181,7 @@ class _EnvSlot:
     lifted: bool = False
     invalid: bool = False
     prev_arm_vel: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6))
+    diag: _Diagnostics = dataclasses.field(default_factory=lambda: _Diagnostics())
     body_geoms: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(1, bool))
     world_geoms: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(1, bool))
 
@@ -334,10 +378,12 @@ class LocoManipEnv(VecEnv):
         self, i: int, slot: _EnvSlot, action: np.ndarray, t: int
     ) -> tuple[float, bool, str]:
         cfg, w = self.cfg, self.cfg.rewards
-        status = self._run_lowlevel(i, slot, slot.backend.command_from_action(action))
+        command = slot.backend.command_from_action(action)
+        status = self._run_lowlevel(i, slot, command)
         obj_pos, obj_rot = self._object_pose(slot)
         d = self._gripper_distance(slot, obj_pos, obj_rot)
         disp = float(np.linalg.norm(obj_pos - slot.start_obj_pos))
+        self._diagnose(slot, command, status, disp)
         lowest = self._object_lowest(slot, obj_pos, obj_rot)
         slot.lift_count = slot.lift_count + 1 if lowest > slot.start_lowest + cfg.lift_height else 0
         slot.lifted = slot.lifted or slot.lift_count >= cfg.lift_hold_steps
@@ -391,6 +437,37 @@ class LocoManipEnv(VecEnv):
             return r + w.failure, True, "timeout"
         return r, False, ""
 
+    def _diagnose(self, slot: _EnvSlot, command, status, disp: float) -> None:
+        """Add this step to the episode's diagnostics (commands against what the robot did)."""
+        g = slot.diag
+        g.steps += 1
+        g.displacement = max(g.displacement, disp)
+        info = status.info
+        g.failures += int(info.get("qp_failures", 0)) + int(info.get("ik_failures", 0))
+        g.switches += int(info.get("switches", 0))
+        backend = slot.backend
+        ee_p, _ = backend.ee_pose(slot.data)
+        tgt_p, _ = backend.ee_target()
+        g.ee_errors.append(float(np.linalg.norm(ee_p - tgt_p)))
+        v_x, wz = getattr(command, "v_x", None), getattr(command, "yaw_rate", None)
+        if v_x is None or wz is None:  # a backend without base velocity commands
+            return
+        lin, ang = backend.base_velocity(slot.data)
+        g.forward[0] += v_x * float(lin[0])
+        g.forward[1] += v_x * v_x
+        g.yaw[0] += wz * float(ang[2])
+        g.yaw[1] += wz * wz
+        vx_range, wz_range = V_X_RANGE, YAW_RATE_RANGE
+        g.saturated += bool(
+            v_x <= vx_range[0] + 1e-6
+            or v_x >= vx_range[1] - 1e-6
+            or wz <= wz_range[0] + 1e-6
+            or wz >= wz_range[1] - 1e-6
+        )
+        if abs(wz) > 0.05:
+            g.yaw_flips += bool(g.last_yaw * wz < 0.0)
+            g.last_yaw = wz
+
     def _run_lowlevel(self, i: int, slot: _EnvSlot, command: LowLevelCommand):
         if self.frame_hook is None or self.frame_slices <= 1:
             return slot.backend.step(slot.data, command, self.cfg.control_dt)
@@ -416,6 +493,8 @@ class LocoManipEnv(VecEnv):
             "start_distance": slot.spec.start_distance,
             "role": "student" if i >= self.num_teacher_envs else "teacher",
             "tag": slot.spec.tag,
+            "closest_gripper_m": float(slot.d_min) if np.isfinite(slot.d_min) else None,
+            **diagnostics(slot.diag),
         }
 
     def _reset_env(self, i: int) -> None:
@@ -462,6 +541,7 @@ class LocoManipEnv(VecEnv):
         slot.start_base_xy = np.array(base[:2])
         slot.d_min, slot.disp_max = np.inf, 0.0
         slot.executing = slot.moved = slot.confirmed = slot.lifted = False
+        slot.diag = _Diagnostics()
         slot.moved_at = -1
         slot.lift_count = 0
         slot.prev_arm_vel = np.zeros(len(self._arm_idx))

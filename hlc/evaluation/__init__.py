@@ -1,7 +1,7 @@
 """Evaluation: seeded episode protocols, success tables with confidence intervals, plots."""
 
 from hlc.evaluation.protocol import EvalProtocol, EvalSampler
-from hlc.evaluation.report import HEIGHT_BINS, breakdown, write_report
+from hlc.evaluation.report import HEIGHT_BINS, breakdown, failure_modes, write_report
 from hlc.evaluation.stats import wilson_interval
 
 __all__ = [
@@ -9,6 +9,7 @@ __all__ = [
     "EvalProtocol",
     "EvalSampler",
     "breakdown",
+    "failure_modes",
     "wilson_interval",
     "write_report",
 ]

@@ -67,6 +67,56 @@ def _markdown(title: str, key: str, rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: the per-episode diagnostics the failure-mode table summarizes (median per outcome),
+#: with their column titles
+DIAGNOSTICS = (
+    ("closest_gripper_m", "closest gripper-object [m]"),
+    ("max_displacement_m", "object moved [m]"),
+    ("ee_target_error_m", "EE from its target [m]"),
+    ("base_command_saturated", "base command saturated"),
+    ("yaw_flips_per_step", "yaw flips per step"),
+    ("forward_tracking", "achieved / commanded v_x"),
+    ("yaw_tracking", "achieved / commanded yaw rate"),
+    ("lowlevel_failures", "QP/IK failure ticks"),
+    ("fallback_switches", "fallback switches"),
+)
+
+
+def failure_modes(records: Sequence[dict]) -> list[dict]:
+    """Per outcome: the episodes' count and the median of each of :data:`DIAGNOSTICS`.
+
+    Why episodes end as they do: how close the gripper got, how far the object moved,
+    how well the low level followed the commands (an episode lacking a field, e.g. one
+    recorded before it existed, is left out of that median; None when none has it).
+    """
+    groups: dict[str, list[dict]] = {}
+    for r in records:
+        groups.setdefault(r["outcome"], []).append(r)
+    rows = []
+    for outcome in sorted(groups, key=lambda o: (o != "success", o)):
+        rs = groups[outcome]
+        row: dict = {"outcome": outcome, "n": len(rs)}
+        for key, _ in DIAGNOSTICS:
+            values = [r[key] for r in rs if r.get(key) is not None]
+            row[key] = float(np.median(values)) if values else None
+        rows.append(row)
+    return rows
+
+
+def _failure_markdown(rows: list[dict]) -> str:
+    head = "| outcome | n | " + " | ".join(title for _, title in DIAGNOSTICS) + " |"
+    lines = [
+        "### Failure modes (medians per outcome)",
+        "",
+        head,
+        "|" + "---|" * (2 + len(DIAGNOSTICS)),
+    ]
+    for r in rows:
+        cells = ["-" if r[k] is None else f"{r[k]:.3g}" for k, _ in DIAGNOSTICS]
+        lines.append(f"| {r['outcome']} | {r['n']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
 TABLES = (
     ("Success by object category", "category"),
     ("Success by table height [m]", "height_bin"),
@@ -102,7 +152,14 @@ def write_report(
     overall["success_first_crossing_rate"] = first / n if n else 0.0
     overall["success_first_crossing_ci95"] = list(wilson_interval(first, n))
     tables = {key: breakdown(records, key) for _, key in TABLES}
-    doc = {"header": header, "overall": overall, "tables": tables, "episodes": list(records)}
+    modes = failure_modes(records)
+    doc = {
+        "header": header,
+        "overall": overall,
+        "tables": tables,
+        "failure_modes": modes,
+        "episodes": list(records),
+    }
     atomic_write_json(out / f"{name}.json", doc)
     md = [f"# {header.get('title', 'Evaluation')}", ""]
     md += [f"- {k}: `{v}`" for k, v in header.items() if k != "title"]
@@ -121,6 +178,7 @@ def write_report(
     ]
     for title, key in TABLES:
         md.append(_markdown(title, key, tables[key]))
+    md.append(_failure_markdown(modes))
     atomic_write_bytes(out / f"{name}.md", "\n".join(md).encode())
     _plot_height(tables["height_bin"], out / f"{name}_height.png", header.get("title", ""))
     return doc

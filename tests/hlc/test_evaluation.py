@@ -2,8 +2,9 @@ import json
 
 import numpy as np
 import pytest
+import torch
 
-from hlc.evaluation import breakdown, wilson_interval, write_report
+from hlc.evaluation import breakdown, failure_modes, wilson_interval, write_report
 from hlc.evaluation.protocol import EvalProtocol
 from hlc.evaluation.report import FAILURES
 
@@ -93,3 +94,40 @@ def test_protocol_validation():
     with pytest.raises(ValueError, match="table_height_range"):
         EvalProtocol(table_height_range=(0.3, 0.1))
     assert EvalProtocol(episodes_per_category=4).num_episodes == 24
+
+
+def test_failure_modes_summarize_each_outcome():
+    recs = _records()
+    for i, r in enumerate(recs):
+        r["closest_gripper_m"] = 0.01 if r["success"] else 0.1 + 0.01 * (i % 5)
+        r["max_displacement_m"] = 0.12 if r["success"] else 0.0
+        r["forward_tracking"] = None if i % 7 == 0 else 0.5
+    rows = failure_modes(recs)
+    assert rows[0]["outcome"] == "success"  # successes first, then the failures by name
+    assert [r["outcome"] for r in rows[1:]] == sorted(r["outcome"] for r in rows[1:])
+    assert sum(r["n"] for r in rows) == len(recs)
+    by = {r["outcome"]: r for r in rows}
+    assert by["success"]["closest_gripper_m"] == 0.01
+    assert by["timeout"]["closest_gripper_m"] >= 0.1 and by["timeout"]["max_displacement_m"] == 0
+    assert by["success"]["forward_tracking"] == 0.5  # the episodes without it left out
+    assert by["success"]["yaw_tracking"] is None  # no episode has it
+
+
+def test_env_records_carry_the_diagnostics():
+    from hlc.env import EnvConfig, LocoManipEnv
+
+    cfg = EnvConfig(
+        num_envs=2, pool_size=2, terrains=("plane",), categories=("cuboidal",), episode_steps=3
+    )
+    env = LocoManipEnv(cfg, perception=False)
+    rng = np.random.default_rng(0)
+    ended = []
+    for _ in range(3):
+        env.step(torch.as_tensor(rng.uniform(-1, 1, (2, 9)), dtype=torch.float32))
+        ended += env.last_episodes
+    assert len(ended) == 2
+    for e in ended:
+        assert 0.0 <= e["base_command_saturated"] <= 1.0 and e["yaw_flips_per_step"] <= 1.0
+        assert e["closest_gripper_m"] > 0 and e["ee_target_error_m"] >= 0
+        assert e["forward_tracking"] is None or np.isfinite(e["forward_tracking"])
+        assert e["lowlevel_failures"] >= 0 and e["fallback_switches"] == 0
