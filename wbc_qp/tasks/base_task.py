@@ -7,6 +7,7 @@ import pinocchio as pin
 
 from wbc_qp import _compiled, _kernels
 from wbc_qp.model import RobotModel
+from wbc_qp.tasks.frame_task import pose_rows
 from wbc_qp.tasks.task import Task, _as_rows
 
 
@@ -144,36 +145,15 @@ class BaseTask(Task):
         """Fill the heading-frame reference in one kernel (``acceleration`` None: ``v*``)."""
         fid, target = self.frame_id, self.target
         vt = np.empty(6)
-        poses = robot.frame_poses()
-        if poses is not None:  # the placement read in the kernel: no SE3 lookups
-            _kernels.base_reference_pose(
-                robot.frame_jacobian(fid),
-                drift,
-                robot.v,
-                target.translation,
-                target.rotation,
-                poses,
-                fid,
-                kp,
-                kd,
-                self.target_velocity_world,
-                vt if acceleration is None else acceleration,
-                J,
-                ref,
-                row,
-                vt,
-            )
-            self.target_velocity = vt
-            return
-        current = robot.frame_placement(fid)
-        _kernels.base_reference(
+        poses, at = pose_rows(robot, fid)
+        _kernels.base_reference_pose(
             robot.frame_jacobian(fid),
             drift,
             robot.v,
             target.translation,
             target.rotation,
-            current.translation,
-            current.rotation,
+            poses,
+            at,
             kp,
             kd,
             self.target_velocity_world,
