@@ -42,6 +42,9 @@ def _row(name: str, doc: dict) -> dict:
         "backend": name,
         "success": o["success_rate"],
         "ci95": o["ci95"],
+        # the score at the first 0.1 m of displacement, without the 1 s hold (older reports:
+        # the same as success)
+        "success_first_crossing": o.get("success_first_crossing_rate", o["success_rate"]),
         "lifted": o["lifted_rate"],
         "n": o["n"],
         "outcomes": outcomes,
@@ -127,15 +130,21 @@ def main() -> None:
         f"<name>` on the same seeded protocol ({args.episodes_per_category} episodes per "
         f"category, terrains cycled, starts 0.1/0.3/0.5 m, tables 0-0.6 m).{qp_note}",
         "",
-        "| backend | success % (95% CI) | lifted and held % | n | outcomes | wall s |",
-        "|---|---|---|---|---|---|",
+        "Success: the object moved >= 0.1 m and still on its support (or held) 1 s later; "
+        "beside it the score at the first crossing of 0.1 m (the earlier definition). "
+        "Objects held out from every training pool.",
+        "",
+        "| backend | success % (95% CI) | at the first crossing % | lifted and held % | n "
+        "| outcomes | wall s |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lo, hi = r["ci95"]
         oc = ", ".join(f"{k} {v}" for k, v in sorted(r["outcomes"].items()))
         md.append(
             f"| {r['backend']} | {100 * r['success']:.1f} ({100 * lo:.1f}-{100 * hi:.1f}) | "
-            f"{100 * r['lifted']:.1f} | {r['n']} | {oc} | {r['wall_s']:.0f} |"
+            f"{100 * r['success_first_crossing']:.1f} | {100 * r['lifted']:.1f} | {r['n']} | "
+            f"{oc} | {r['wall_s']:.0f} |"
         )
     atomic_write_bytes(RESULTS / f"{args.name}.md", ("\n".join(md) + "\n").encode())
 
