@@ -514,9 +514,13 @@ def solver_replay(problems: list[QPProblem], eps_abs: float) -> dict:
         return sol.x, sol.ok
 
     direct = DaqpSolver()
+    daqp_split: list[tuple[float, float, int]] = []  # DAQP's own set-up / solve [s], iters
 
     def daqp_direct(i: int) -> tuple[np.ndarray | None, bool]:
         sol = direct.solve(problems[i])
+        info = direct.last_info
+        split = (info.get("setup_time", 0.0), info.get("solve_time", 0.0), sol.iterations)
+        daqp_split.append(split)
         return sol.x, sol.ok
 
     cases: dict[str, Callable[[int], tuple[np.ndarray | None, bool]]] = {
@@ -568,11 +572,19 @@ def solver_replay(problems: list[QPProblem], eps_abs: float) -> dict:
             max_violation=float(max((p.violation(x) for p, x, _ in pairs), default=np.nan)),
         )
     sizes = sorted({(p.n, p.A.shape[0], p.C.shape[0]) for p in problems})
+    split = np.array(daqp_split, dtype=float).reshape(-1, 3)
     return {
         "problems": len(problems),
         "sizes_n_neq_nin": sizes,
         "reference": reference,
         "rows": rows,
+        # where DaqpSolver's time goes, by DAQP's own clock (the rest: Python, the stacking
+        # and the answer's check)
+        "daqp_split": {
+            "setup_median_us": float(np.median(split[:, 0]) * 1e6) if len(split) else None,
+            "solve_median_us": float(np.median(split[:, 1]) * 1e6) if len(split) else None,
+            "iterations_mean": float(np.mean(split[:, 2])) if len(split) else None,
+        },
     }
 
 
@@ -1066,6 +1078,15 @@ def markdown(r: dict) -> str:
             f"{row['qps_dx_over_1e_3']} | "
             f"{row['max_objective_excess']:.1e} | {row['max_violation']:.1e} | {row['failed']} |"
         )
+    split = rep.get("daqp_split") or {}
+    if split.get("setup_median_us") is not None:
+        lines += [
+            "",
+            f"DaqpSolver by DAQP's own clock (median): {split['setup_median_us']:.1f} us setting "
+            f"the problem up, {split['solve_median_us']:.1f} us in its active-set iterations "
+            f"({split['iterations_mean']:.1f} per QP on average); the rest of its time above "
+            "is the stacking, the call and the answer's check.",
+        ]
     arm = r["arms"]
     lines += [
         "",

@@ -191,6 +191,15 @@ def test_daqp_solver_matches_qpsolvers_and_is_history_free(seed):
     assert sa.violation <= 1e-6
 
 
+def test_daqp_solver_keeps_daqps_own_report_of_the_last_solve():
+    solver = DaqpSolver()
+    assert solver.last_info == {}
+    sol = solver.solve(_random_qp(1))
+    info = solver.last_info
+    assert sol.ok and info["iterations"] == sol.iterations
+    assert info["setup_time"] >= 0.0 and info["solve_time"] >= 0.0
+
+
 def test_daqp_solver_reports_an_infeasible_qp_without_an_answer():
     p = _random_qp(0)
     p.l[1], p.u[1] = 1.0, 0.0  # crossed row: no x satisfies it

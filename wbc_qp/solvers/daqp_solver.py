@@ -90,6 +90,9 @@ class DaqpSolver:
         self.iter_limit = int(iter_limit)
         self.check_tolerance = float(check_tolerance)
         self.cold_retries = 0
+        #: DAQP's own report of the last solve: ``setup_time`` and ``solve_time`` [s] (its
+        #: set-up of the problem, then the active-set iterations) and ``iterations``
+        self.last_info: dict = {}
         self._stacks: dict[tuple, _Stack] = {}
 
     def reset(self) -> None:
@@ -115,7 +118,8 @@ class DaqpSolver:
         )
         flag = int(flag)
         status = _STATUS.get(flag) or f"DAQP_{flag}"
-        iters = int(info["iterations"]) if isinstance(info, dict) else 0
+        self.last_info = info if isinstance(info, dict) else {}
+        iters = int(self.last_info.get("iterations", 0))
         if flag != 1:
             return QPSolution(None, False, status, iters, False, float("inf"))
         viol = p.violation(x)  # inf when x has a non-finite entry
