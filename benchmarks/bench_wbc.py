@@ -582,7 +582,7 @@ def solver_replay(problems: list[QPProblem], eps_abs: float) -> dict:
         # and the answer's check)
         "daqp_split": {
             "setup_median_us": float(np.median(split[:, 0]) * 1e6) if len(split) else None,
-            "solve_median_us": float(np.median(split[:, 1]) * 1e6) if len(split) else None,
+            "solve_mean_us": float(np.mean(split[:, 1]) * 1e6) if len(split) else None,
             "iterations_mean": float(np.mean(split[:, 2])) if len(split) else None,
         },
     }
@@ -1082,10 +1082,10 @@ def markdown(r: dict) -> str:
     if split.get("setup_median_us") is not None:
         lines += [
             "",
-            f"DaqpSolver by DAQP's own clock (median): {split['setup_median_us']:.1f} us setting "
-            f"the problem up, {split['solve_median_us']:.1f} us in its active-set iterations "
-            f"({split['iterations_mean']:.1f} per QP on average); the rest of its time above "
-            "is the stacking, the call and the answer's check.",
+            f"DaqpSolver by DAQP's own clock: {split['setup_median_us']:.1f} us (median) setting "
+            f"the problem up, {split['solve_mean_us']:.1f} us (mean) in its active-set "
+            f"iterations ({split['iterations_mean']:.1f} per QP on average); the rest of its "
+            "time above is the stacking, the call and the answer's check.",
         ]
     arm = r["arms"]
     lines += [
