@@ -25,6 +25,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hlc.cli import main as hlc  # noqa: E402
+from hlc.evaluation.report import plot_success_bars  # noqa: E402
 from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
 from hlc.training.run_config import load_run_config  # noqa: E402
 
@@ -152,34 +153,16 @@ def main() -> None:
 
 
 def plot_backends(rows: list[dict], path: Path, title: str) -> None:
-    """Bar chart: success per backend with its 95 % interval, the first-crossing score dotted."""
-    import io
-
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    fig, ax = plt.subplots(figsize=(5, 3.2), dpi=100)
-    x = np.arange(len(rows))
-    rate = np.array([100 * r["success"] for r in rows])
-    lo = np.array([100 * r["ci95"][0] for r in rows])
-    hi = np.array([100 * r["ci95"][1] for r in rows])
-    first = np.array([100 * r["success_first_crossing"] for r in rows])
-    ax.bar(x, rate, color="#4477aa", label="held 1 s")
-    ax.errorbar(x, rate, yerr=[rate - lo, hi - rate], fmt="none", ecolor="k", capsize=3)
-    ax.scatter(x, first, marker="_", s=400, color="#cc6677", label="first crossing")
-    ax.set_xticks(x, [r["backend"] for r in rows])
-    ax.set_ylabel("success [%]")
-    ax.set_ylim(0, 100)
-    ax.legend(fontsize=8, loc="upper right")
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    atomic_write_bytes(path, buf.getvalue())
+    """Bar chart: success per backend with its 95 % interval, the first-crossing score dashed."""
+    plot_success_bars(
+        [r["backend"] for r in rows],
+        [r["success"] for r in rows],
+        [r["ci95"] for r in rows],
+        path,
+        title,
+        marks=[r["success_first_crossing"] for r in rows],
+        mark_label="first crossing",
+    )
 
 
 if __name__ == "__main__":

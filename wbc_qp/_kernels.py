@@ -109,8 +109,8 @@ def frame_reference(
     v: np.ndarray,
     p_t: np.ndarray,
     R_t: np.ndarray,
-    p: np.ndarray,
-    R: np.ndarray,
+    poses: np.ndarray,
+    fid: int,
     kp: np.ndarray,
     kd: np.ndarray,
     vt: np.ndarray,
@@ -122,8 +122,12 @@ def frame_reference(
 ) -> None:
     """Write a frame task's rows ``r0 .. r0 + dim`` (dim = len(kp)) into ``J``, ``ref``.
 
-    ``ref = a_ff + kp e + kd (v* - J v) - drift`` with the pose error ``e`` in world axes.
+    ``ref = a_ff + kp e + kd (v* - J v) - drift`` with the pose error ``e`` in world axes;
+    the frame's placement is row ``fid`` of the (nframes, 12) ``poses``.
     """
+    p = np.empty(3)
+    R = np.empty((3, 3))
+    pose_of(poses, fid, p, R)
     e = np.empty(6)
     pose_error(p_t, R_t, p, R, e)
     nv = v.shape[0]
@@ -144,8 +148,8 @@ def base_reference(
     v: np.ndarray,
     p_t: np.ndarray,
     R_t: np.ndarray,
-    p: np.ndarray,
-    R: np.ndarray,
+    poses: np.ndarray,
+    fid: int,
     kp: np.ndarray,
     kd: np.ndarray,
     vt_world: np.ndarray,
@@ -160,6 +164,9 @@ def base_reference(
     Writes ``J`` and ``ref`` rows ``m .. m + 6`` and the heading-frame target velocity
     into ``vt_out``.
     """
+    p = np.empty(3)
+    R = np.empty((3, 3))
+    pose_of(poses, fid, p, R)
     e = np.empty(6)
     pose_error(p_t, R_t, p, R, e)
     yaw = math.atan2(R[1, 0], R[0, 0])
@@ -882,56 +889,6 @@ def pose_of(poses: np.ndarray, fid: int, p: np.ndarray, R: np.ndarray) -> None:
         p[c] = poses[fid, 9 + c]
         for r in range(3):
             R[r, c] = poses[fid, 3 * c + r]
-
-
-@njit
-def frame_reference_pose(
-    Jf: np.ndarray,
-    drift: np.ndarray,
-    v: np.ndarray,
-    p_t: np.ndarray,
-    R_t: np.ndarray,
-    poses: np.ndarray,
-    fid: int,
-    kp: np.ndarray,
-    kd: np.ndarray,
-    vt: np.ndarray,
-    aff: np.ndarray,
-    r0: int,
-    J: np.ndarray,
-    ref: np.ndarray,
-    m: int,
-) -> None:
-    """:func:`frame_reference` with the current placement read from ``poses[fid]``."""
-    p = np.empty(3)
-    R = np.empty((3, 3))
-    pose_of(poses, fid, p, R)
-    frame_reference(Jf, drift, v, p_t, R_t, p, R, kp, kd, vt, aff, r0, J, ref, m)
-
-
-@njit
-def base_reference_pose(
-    Jf: np.ndarray,
-    drift: np.ndarray,
-    v: np.ndarray,
-    p_t: np.ndarray,
-    R_t: np.ndarray,
-    poses: np.ndarray,
-    fid: int,
-    kp: np.ndarray,
-    kd: np.ndarray,
-    vw: np.ndarray,
-    aff: np.ndarray,
-    J: np.ndarray,
-    ref: np.ndarray,
-    m: int,
-    vt: np.ndarray,
-) -> None:
-    """:func:`base_reference` with the current placement read from ``poses[fid]``."""
-    p = np.empty(3)
-    R = np.empty((3, 3))
-    pose_of(poses, fid, p, R)
-    base_reference(Jf, drift, v, p_t, R_t, p, R, kp, kd, vw, aff, J, ref, m, vt)
 
 
 @njit

@@ -111,8 +111,11 @@ class RobotModel:
         self._q_shape, self._v_shape = (self.nq,), (self.nv,)
         self._v_zero = np.zeros(self.nv)
         self._kinematics_only = False
-        #: every frame's world placement as one (nframes, 12) array, see :meth:`frame_poses`
-        self._poses = _pose_view(self.data)
+        #: every frame's world placement as one (nframes, 12) array, see :meth:`frame_poses`:
+        #: a view of Pinocchio's storage, else an array of our own refreshed per update
+        view = _pose_view(self.data)
+        self._poses_copied = view is None
+        self._poses = np.zeros((model.nframes, 12)) if view is None else view
         # Frames asked for their Jacobian (drift) get it computed with every other such
         # frame's in one kernel at each update: their ids, supports and the buffers
         self._batch_jac = _FrameBatch(self.nv, jacobians=True)
@@ -197,6 +200,8 @@ class RobotModel:
         self._com_drift = None
         self._dJ_tick = -1
         self._kinematics_only = False
+        if self._poses_copied:
+            self._copy_poses()
         self._batch(drifts=True)
 
     def update_kinematics(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
@@ -216,7 +221,16 @@ class RobotModel:
         self.tick += 1
         self._com_drift = None
         self._kinematics_only = True
+        if self._poses_copied:
+            self._copy_poses()
         self._batch(drifts=False)
+
+    def _copy_poses(self) -> None:
+        """Fill :meth:`frame_poses`' own array from ``data.oMf`` (no view possible)."""
+        for fid, placement in enumerate(self.data.oMf):
+            row = self._poses[fid]
+            row[:9] = placement.rotation.ravel(order="F")
+            row[9:] = placement.translation
 
     def _batch(self, drifts: bool) -> None:
         """Reset the per-tick caches; compute the batched frames' Jacobians (and drifts).
@@ -227,7 +241,7 @@ class RobotModel:
         joins the batch from the next update on.
         """
         jac, drift = self._batch_jac, self._batch_drift
-        if not (_compiled.ENABLED and self._poses is not None):
+        if not _compiled.ENABLED:
             self._jac.clear()
             self._drift.clear()
             return
@@ -332,15 +346,15 @@ class RobotModel:
         """World placement of frame ``fid`` (after :meth:`update`)."""
         return self.data.oMf[fid]
 
-    def frame_poses(self) -> np.ndarray | None:
-        """Every frame's world placement as one (nframes, 12) array, or ``None``.
+    def frame_poses(self) -> np.ndarray:
+        """Every frame's world placement as one (nframes, 12) array, current after an update.
 
         Row ``fid`` holds the rotation column by column (``R[r, c]`` at ``3 c + r``), then
-        the translation (at 9..11). It is a read-only view of Pinocchio's own
-        ``data.oMf`` (no copy), current after every :meth:`update`: the compiled kernels
-        read placements from it instead of one ``data.oMf[fid]`` lookup (~2 us) each.
-        ``None`` where that storage is not one contiguous run of 12 doubles per frame
-        (then use :meth:`frame_placement`).
+        the translation (at 9..11); do not modify it. It is a read-only view of
+        Pinocchio's own ``data.oMf`` (no copy) where that storage is one contiguous run
+        of 12 doubles per frame, else an array filled from it at every update: the
+        compiled kernels read placements from it instead of one ``data.oMf[fid]`` lookup
+        (~2 us) each.
         """
         return self._poses
 

@@ -185,6 +185,31 @@ def write_report(
 
 
 def _plot_height(rows: list[dict], path: Path, title: str) -> None:
+    plot_success_bars(
+        [r["height_bin"] for r in rows],
+        [r["success_rate"] for r in rows],
+        [r["ci95"] for r in rows],
+        path,
+        title or "Success vs. table height",
+        xlabel="table height [m]",
+    )
+
+
+def plot_success_bars(
+    labels: Sequence[str],
+    rates: Sequence[float],
+    intervals: Sequence[Sequence[float]],
+    path: Path,
+    title: str,
+    xlabel: str = "",
+    marks: Sequence[float] | None = None,
+    mark_label: str = "",
+) -> None:
+    """Write a PNG bar chart of success rates in [0, 1] with their 95 % intervals.
+
+    ``marks``: a second rate per bar, drawn as a dash (e.g. another scoring of the same
+    episodes), named ``mark_label`` in the legend.
+    """
     import io
 
     import matplotlib
@@ -193,17 +218,20 @@ def _plot_height(rows: list[dict], path: Path, title: str) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(5, 3.2), dpi=100)
-    x = np.arange(len(rows))
-    rate = np.array([100 * r["success_rate"] for r in rows])
-    lo = np.array([100 * r["ci95"][0] for r in rows])
-    hi = np.array([100 * r["ci95"][1] for r in rows])
-    ax.bar(x, rate, color="#4477aa")
-    ax.errorbar(x, rate, yerr=[rate - lo, hi - rate], fmt="none", ecolor="k", capsize=3)
-    ax.set_xticks(x, [r["height_bin"] for r in rows])
-    ax.set_xlabel("table height [m]")
+    x = np.arange(len(labels))
+    rate = 100 * np.asarray(rates, dtype=float)
+    ci = 100 * np.asarray(intervals, dtype=float).reshape(-1, 2)
+    ax.bar(x, rate, color="#4477aa", label="success" if marks is not None else None)
+    ax.errorbar(x, rate, yerr=[rate - ci[:, 0], ci[:, 1] - rate], fmt="none", ecolor="k", capsize=3)
+    if marks is not None:
+        ax.scatter(x, 100 * np.asarray(marks), marker="_", s=400, color="#cc6677", label=mark_label)
+        ax.legend(fontsize=8, loc="upper right")
+    ax.set_xticks(x, list(labels))
+    if xlabel:
+        ax.set_xlabel(xlabel)
     ax.set_ylabel("success [%]")
     ax.set_ylim(0, 100)
-    ax.set_title(title or "Success vs. table height", fontsize=9)
+    ax.set_title(title, fontsize=9)
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png")

@@ -234,21 +234,26 @@ def test_swing_evaluation_in_floats_matches_numpy_polynomials():
     np.testing.assert_allclose(end.velocity, 0.0, atol=1e-9)
 
 
-def test_task_kernels_give_the_same_rows_without_the_pose_array():
-    robot = RobotModel(b1z1.load_pinocchio(), actuated_joints=b1z1.ACTUATED_JOINTS)
-    _update(robot, 4)
-    tasks = [
-        FrameTask(robot, "gripperStator", [1, 2, 3], [4, 5, 6], kp=[1, 2, 3, 4, 5, 6], kd=2.0),
-        BaseTask(robot, "trunk", weight=1.0, kp=3.0, kd=4.0),
-    ]
-    tasks[0].set_target(pin.SE3(pin.exp3(np.array([0.2, 0.1, -0.3])), np.array([0.5, 0.1, 0.6])))
-    tasks[1].set_target(pin.SE3(pin.exp3(np.array([0.0, 0.1, 0.4])), np.array([0.1, 0.0, 0.5])))
+def test_without_a_view_of_pinocchios_poses_a_copy_gives_the_same_rows(monkeypatch):
+    import wbc_qp.model as model_module
+
+    view = RobotModel(b1z1.load_pinocchio(), actuated_joints=b1z1.ACTUATED_JOINTS)
+    monkeypatch.setattr(model_module, "_pose_view", lambda data: None)
+    copied = RobotModel(b1z1.load_pinocchio(), actuated_joints=b1z1.ACTUATED_JOINTS)
     rows = []
-    for poses in (robot.frame_poses(), None):
-        robot._poses = poses  # None: the placement read from Pinocchio's SE3
+    for robot in (view, copied):
+        _update(robot, 4)
+        tasks = [
+            FrameTask(robot, "gripperStator", [1, 2, 3], [4, 5, 6], kp=[1, 2, 3, 4, 5, 6], kd=2.0),
+            BaseTask(robot, "trunk", weight=1.0, kp=3.0, kd=4.0),
+        ]
+        rot, rot_b = pin.exp3(np.array([0.2, 0.1, -0.3])), pin.exp3(np.array([0.0, 0.1, 0.4]))
+        tasks[0].set_target(pin.SE3(rot, np.array([0.5, 0.1, 0.6])))
+        tasks[1].set_target(pin.SE3(rot_b, np.array([0.1, 0.0, 0.5])))
         J, ref = np.zeros((12, robot.nv)), np.zeros(12)
         tasks[0].fill_acceleration_reference(robot, J, ref, 0)
         tasks[1].fill_acceleration_reference(robot, J, ref, 6)
-        rows.append((J, ref))
-    np.testing.assert_array_equal(rows[0][0], rows[1][0])
-    np.testing.assert_allclose(rows[0][1], rows[1][1], rtol=0, atol=1e-12)
+        rows.append((J, ref, robot.frame_poses().copy()))
+    assert copied.frame_poses() is not view.frame_poses()
+    for a, b in zip(rows[0], rows[1], strict=True):
+        np.testing.assert_array_equal(a, b)

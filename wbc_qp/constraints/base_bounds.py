@@ -65,9 +65,7 @@ class BaseBounds:
         fids = [fid for fid, _, _ in self.height_ids]
         #: rows of the height frames' support masks (which joints move each frame)
         self._masks = np.array([robot.support_mask(f) for f in fids]).reshape(len(fids), robot.nv)
-        self._positions = np.empty((0, 3))
-        self._drift_z = np.empty(0)
-        #: the height frames' ids, positions and z drifts for the one-kernel path
+        #: the height frames' ids, positions and z drifts for the kernel
         self._fids = np.array(fids, dtype=np.int64)
         self._P, self._dz = np.empty((len(fids), 3)), np.empty(len(fids))
 
@@ -92,58 +90,22 @@ class BaseBounds:
             k = self.num_rows(robot)
             C[row : row + k, : robot.nv], lo[row : row + k], hi[row : row + k] = self.rows(robot)
             return
-        poses = robot.frame_poses()
-        if poses is not None:  # one kernel, placements read from the poses array
-            lo_b, hi_b = self._limits()
-            _kernels.base_bounds_from_poses(
-                poses,
-                self.frame_id,
-                self._fids,
-                robot.frame_jacobian(self.frame_id),
-                robot.frame_drift(self.frame_id),
-                robot.data.J,
-                robot.joint_jacobian_rates(),
-                self._masks,
-                robot.v,
-                self.horizon,
-                lo_b,
-                hi_b,
-                self._P,
-                self._dz,
-                C,
-                lo,
-                hi,
-                row,
-            )
-            return
-        placement = robot.frame_placement(self.frame_id)
-        oMf = robot.data.oMf
-        n = len(self.height_ids)
-        P = self._positions
-        if P.shape[0] != n:
-            P = self._positions = np.empty((n, 3))
-            self._drift_z = np.empty(n)
-        dz = self._drift_z
-        for i, (fid, _, _) in enumerate(self.height_ids):
-            P[i] = oMf[fid].translation
-        if n:  # their drifts from the joint Jacobians' rates: one pass, not one per frame
-            _kernels.point_drift_z(
-                robot.joint_jacobian_rates(), robot.data.J, self._masks, P, robot.v, dz
-            )
         lo_b, hi_b = self._limits()
-        _kernels.base_bound_rows(
-            placement.rotation,
-            float(placement.translation[2]),
+        _kernels.base_bounds_from_poses(  # placements read from the pose array
+            robot.frame_poses(),
+            self.frame_id,
+            self._fids,
             robot.frame_jacobian(self.frame_id),
             robot.frame_drift(self.frame_id),
-            P,
             robot.data.J,
+            robot.joint_jacobian_rates(),
             self._masks,
-            dz,
             robot.v,
             self.horizon,
             lo_b,
             hi_b,
+            self._P,
+            self._dz,
             C,
             lo,
             hi,

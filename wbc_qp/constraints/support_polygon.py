@@ -77,13 +77,7 @@ class SupportPolygon:
             C[row : row + k, : robot.nv], lo[row : row + k], hi[row : row + k] = self.rows(robot)
             return
         pts = np.empty((k, 2))
-        poses = robot.frame_poses()
-        if poses is not None:
-            _kernels.gather_xy(poses, np.array(self.feet, dtype=np.int64), pts)
-        else:
-            oMf = robot.data.oMf
-            for i, f in enumerate(self.feet):
-                pts[i] = oMf[f].translation[:2]
+        _kernels.gather_xy(robot.frame_poses(), np.array(self.feet, dtype=np.int64), pts)
         _kernels.support_rows(
             pts,
             robot.com(),

@@ -240,7 +240,7 @@ class LeggedManipulatorController:
         self._ee_target = pin.SE3.Identity()
         self._target_p, self._target_R = self._ee_target.translation, self._ee_target.rotation
         self._target_p[0] = 1.0  # are they views? (else the tick takes the numpy path)
-        self._ee_views = bool(self._ee_target.translation[0] == 1.0)
+        self._se3_views = bool(self._ee_target.translation[0] == 1.0)
         self._target_v, self._goal = np.zeros(6), np.zeros(12)
         # the base task's target, written in place the same way
         self._base_target = pin.SE3.Identity()
@@ -259,8 +259,7 @@ class LeggedManipulatorController:
         self._grip_q = [
             robot.model.joints[robot.model.getJointId(name)].idx_q for name in cfg.gripper_joints
         ]
-        self._foot_ids = [robot.frame_id(f) for f in cfg.feet.values()]
-        self._foot_rows = np.array(self._foot_ids, dtype=np.int64)
+        self._foot_rows = np.array([robot.frame_id(f) for f in cfg.feet.values()], dtype=np.int64)
         #: the arm's shoulder in the command frame [m] (the reach set's centre)
         self.shoulder_rel = np.zeros(3)
         if cfg.arm_base_frame:
@@ -498,8 +497,7 @@ class LeggedManipulatorController:
         acceleration. Compiled: one kernel writing into the EE task's target in place.
         """
         cfg = self.cfg
-        poses = robot.frame_poses()
-        if _compiled.ENABLED and self._ee_views and poses is not None:
+        if _compiled.ENABLED and self._se3_views:
             cmd, ee, fb = self.frame, self.ee, self._frame_buf
             rel = cmd.ee_rel
             fb[0], fb[1], fb[2], fb[3] = cmd.xy[0], cmd.xy[1], cmd.yaw, cmd.ground
@@ -515,7 +513,7 @@ class LeggedManipulatorController:
                 cfg.ee_max_angular_speed * cfg.dt,
                 self.v_x,
                 self.yaw_rate,
-                poses,
+                robot.frame_poses(),
                 ee.frame_id,
                 cfg.ee_ki,
                 cfg.ee_integral_limit,
@@ -577,11 +575,7 @@ class LeggedManipulatorController:
             # Standing: anchor the base over the feet. The walking reference follows the
             # measured base (anti-windup), which would let a reaching arm drag the base
             # forward until the robot tips over its front feet.
-            poses = robot.frame_poses()
-            if poses is None:
-                feet = np.array([robot.frame_placement(f).translation[:2] for f in self._foot_ids])
-            else:
-                feet = poses[self._foot_rows, 9:11]
+            feet = robot.frame_poses()[self._foot_rows, 9:11]
             self.ref_xy = self.base_ref.anchor(feet)
             if self._walking:
                 # just stopped: the command frame (the EE target's) settles where the
@@ -595,7 +589,7 @@ class LeggedManipulatorController:
             self.frame.hold_near(self.ref_xy, self.ref_yaw, *cfg.command_frame_max_error)
             self._apply_base_weights(True)
         height = cfg.base_height + self.ground
-        if self._ee_views:
+        if self._se3_views:
             # written in place into the controller's own target (a few scalar writes
             # against ~15 us for a new SE3 and its arrays)
             c, s = math.cos(self.ref_yaw), math.sin(self.ref_yaw)

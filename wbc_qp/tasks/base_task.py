@@ -7,7 +7,6 @@ import pinocchio as pin
 
 from wbc_qp import _compiled, _kernels
 from wbc_qp.model import RobotModel
-from wbc_qp.tasks.frame_task import pose_rows
 from wbc_qp.tasks.task import Task, _as_rows
 
 
@@ -145,15 +144,14 @@ class BaseTask(Task):
         """Fill the heading-frame reference in one kernel (``acceleration`` None: ``v*``)."""
         fid, target = self.frame_id, self.target
         vt = np.empty(6)
-        poses, at = pose_rows(robot, fid)
-        _kernels.base_reference_pose(
+        _kernels.base_reference(
             robot.frame_jacobian(fid),
             drift,
             robot.v,
             target.translation,
             target.rotation,
-            poses,
-            at,
+            robot.frame_poses(),
+            fid,
             kp,
             kd,
             self.target_velocity_world,

@@ -119,15 +119,14 @@ class FrameTask(Task):
     ) -> None:
         """``ref = acceleration + kp e + kd (velocity - J v) - drift`` in one kernel."""
         fid, target = self.frame_id, self.target
-        poses, at = pose_rows(robot, fid)
-        _kernels.frame_reference_pose(
+        _kernels.frame_reference(
             robot.frame_jacobian(fid),
             drift,
             robot.v,
             target.translation,
             target.rotation,
-            poses,
-            at,
+            robot.frame_poses(),
+            fid,
             kp,
             kd,
             velocity,
@@ -137,19 +136,6 @@ class FrameTask(Task):
             ref,
             row,
         )
-
-
-def pose_rows(robot: RobotModel, fid: int) -> tuple[np.ndarray, int]:
-    """Return (poses, row) holding frame ``fid``'s placement, for the pose-reading kernels.
-
-    :meth:`RobotModel.frame_poses` and ``fid`` where it exists (no copy); else a one-row
-    array built from :meth:`RobotModel.frame_placement` and row 0.
-    """
-    poses = robot.frame_poses()
-    if poses is not None:
-        return poses, fid
-    current = robot.frame_placement(fid)
-    return np.concatenate((current.rotation.ravel(order="F"), current.translation))[None], 0
 
 
 class FramePositionTask(FrameTask):
