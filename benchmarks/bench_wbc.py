@@ -306,16 +306,10 @@ BREAKDOWN_PARTS = (
     ("EE target", "the reach projection, the EE rate limit and its integral (_ee_tick)"),
     ("support polygon", "SupportPolygon.set_stance"),
     (
-        "task references",
-        "each enabled task's fill_acceleration_reference (Jacobians, drifts, errors, gains)",
-    ),
-    (
-        "constraint rows",
-        "contact rows and force bounds, BaseBounds and SupportPolygon rows, joint-limit bounds",
-    ),
-    (
-        "rest of build",
-        "H, g from the stacked tasks, force references, dynamics rows, workspace lookup",
+        "QP build",
+        "InverseDynamicsQP.build: the parameters it gathers and its fused kernel (task "
+        "references, H and g, contact, dynamics and torque rows, BaseBounds and "
+        "SupportPolygon rows, the joint-limit box), the workspace lookup",
     ),
     ("solve", "the solver, its checks included"),
     ("torques", "recovery from the QP answer, damping, arm friction feed-forward, clip"),
@@ -329,7 +323,7 @@ def breakdown_tick(warmup: int, ticks: int) -> dict:
 
     A separate run from :func:`id_tick`: each timed call adds ~0.3 us of timer, so the
     parts' sum exceeds the untimed tick. A call made inside another timed call counts
-    in the outer one's part (build's task and constraint fills are split out of build).
+    in the outer one's part.
     Returns per-part mean and median [us] per tick and calls per tick.
     """
     from wbc_qp.controllers import legged_manipulator as lm
@@ -387,15 +381,7 @@ def breakdown_tick(warmup: int, ticks: int) -> dict:
             timed(task, attr, "footholds and swing curves")
     timed(ctl, "_ee_tick", "EE target")
     timed(ctl.support, "set_stance", "support polygon")
-    for task in qp.tasks:
-        timed(task, "fill_acceleration_reference", "task references", nested=True)
-    for c in qp.contacts.values():
-        for attr in ("fill_acceleration_rows", "normal_force_bounds"):
-            timed(c, attr, "constraint rows", nested=True)
-    for con in qp.inequalities:
-        timed(con, "fill_rows", "constraint rows", nested=True)
-    timed(qp.joint_limits, "fill_bounds", "constraint rows", nested=True)
-    timed(qp, "build", "rest of build")
+    timed(qp, "build", "QP build")
     timed(ctl.solver, "solve", "solve")
     timed(qp, "torques", "torques")
     timed(ctl, "_arm_friction_feedforward", "torques")
@@ -416,7 +402,6 @@ def breakdown_tick(warmup: int, ticks: int) -> dict:
                 continue
             compute = acc["compute's own glue"]
             acc["bridge"], calls["bridge"] = step - compute, 1
-            acc["rest of build"] -= acc["task references"] + acc["constraint rows"]
             inner = sum(acc[k] for k in names if k not in ("compute's own glue", "bridge"))
             acc["compute's own glue"] = compute - inner
             for k in names:

@@ -27,9 +27,7 @@ def test_breakdown_parts_cover_the_tick_and_the_timers_are_removed():
     for label in (
         "Pinocchio update",
         "gait schedule",
-        "task references",
-        "constraint rows",
-        "rest of build",
+        "QP build",
         "solve",
         "torques",
         "bridge",

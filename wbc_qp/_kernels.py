@@ -1093,3 +1093,207 @@ def swing_eval(
     """
     _piece_eval(h_starts, h_coefs, t, out, 0)
     _piece_eval(v_starts, v_coefs, t, out, 2)
+
+
+@njit
+def id_assemble(
+    M: np.ndarray,
+    nle: np.ndarray,
+    v: np.ndarray,
+    poses: np.ndarray,
+    Jb: np.ndarray,
+    jrow: np.ndarray,
+    Db: np.ndarray,
+    drow: np.ndarray,
+    plan: np.ndarray,
+    params: np.ndarray,
+    post_err: np.ndarray,
+    post_q: np.ndarray,
+    sv: np.ndarray,
+    sq: np.ndarray,
+    base_vt: np.ndarray,
+    reg: float,
+    J: np.ndarray,
+    ref: np.ndarray,
+    w: np.ndarray,
+    H: np.ndarray,
+    g: np.ndarray,
+    cfid: np.ndarray,
+    cpar: np.ndarray,
+    force_w: float,
+    force_share: float,
+    nb: int,
+    act: np.ndarray,
+    tau_max: np.ndarray,
+    n_tau: int,
+    A: np.ndarray,
+    b: np.ndarray,
+    C: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    jl: np.ndarray,
+    q: np.ndarray,
+    iv: np.ndarray,
+    iq: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    bb_row: int,
+    bb_fid: int,
+    bb_fids: np.ndarray,
+    bb_masks: np.ndarray,
+    bb_lo: np.ndarray,
+    bb_hi: np.ndarray,
+    bb_h: float,
+    bb_P: np.ndarray,
+    bb_dz: np.ndarray,
+    Jw: np.ndarray,
+    dJ: np.ndarray,
+    sp_row: int,
+    sp_fids: np.ndarray,
+    sp_pts: np.ndarray,
+    com: np.ndarray,
+    vcom: np.ndarray,
+    acom: np.ndarray,
+    Jcom: np.ndarray,
+    sp_margin: float,
+    sp_h: float,
+) -> None:
+    """Build the inverse-dynamics QP in one call: what ``InverseDynamicsQP.build`` does.
+
+    Tasks (``plan`` rows: kind, frame id, first frame row, stack row, dim, offset into
+    ``params``; kind 1 a frame task, 2 the base task, 3 the posture task, 0 a task whose
+    rows the caller filled): each kind's reference kernel, then the objective. ``params``
+    holds each task's weight, kp, kd, target velocity and acceleration (dim each), then
+    for kinds 1 and 2 the target position (3) and rotation (9, column-major), for kind 2
+    the world target velocity (6). Frame Jacobians and drifts are rows ``jrow[fid]`` of
+    ``Jb`` and ``drow[fid]`` of ``Db``. Then the force objective (``force_w`` < 0: no
+    force task), the contact rows (``cpar`` per contact: kd, fmin, fmax, force scale),
+    the floating-base and torque-limit rows, the normal-force bounds and the joint-limit
+    box (``jl``: vmax, q_lo, q_hi over nv, then horizon, dt, on; off: unbounded).
+    The posture error is ``post_err``, or, when ``post_q`` (the posture target) is given,
+    ``post_q - q`` over the 1-dof joints (velocity index ``sv``, configuration index
+    ``sq``), which is ``pinocchio.difference`` on such joints. ``bb_row`` >= 0: the
+    :class:`BaseBounds` rows there (:func:`base_bounds_from_poses`); ``sp_row`` >= 0: the
+    :class:`SupportPolygon` rows of the feet ``sp_fids`` there (:func:`support_rows`).
+    """
+    nv = v.shape[0]
+    if post_q.shape[0]:
+        for k in range(sv.shape[0]):
+            post_err[sv[k] - nb] = post_q[sq[k]] - q[sq[k]]
+    R_t = np.empty((3, 3))
+    for t in range(plan.shape[0]):
+        kind, fid, r0, m, d, o = (
+            plan[t, 0],
+            plan[t, 1],
+            plan[t, 2],
+            plan[t, 3],
+            plan[t, 4],
+            plan[t, 5],
+        )
+        for i in range(d):
+            w[m + i] = params[o + i]
+        kp = params[o + d : o + 2 * d]
+        kd = params[o + 2 * d : o + 3 * d]
+        vt = params[o + 3 * d : o + 4 * d]
+        aff = params[o + 4 * d : o + 5 * d]
+        if kind == 1 or kind == 2:
+            p0 = o + 5 * d
+            p_t = params[p0 : p0 + 3]
+            for i in range(3):
+                for j in range(3):
+                    R_t[i, j] = params[p0 + 3 + i + 3 * j]
+            if kind == 1:
+                frame_reference(
+                    Jb[jrow[fid]],
+                    Db[drow[fid]],
+                    v,
+                    p_t,
+                    R_t,
+                    poses,
+                    fid,
+                    kp,
+                    kd,
+                    vt,
+                    aff,
+                    r0,
+                    J,
+                    ref,
+                    m,
+                )
+            else:
+                vw = params[p0 + 12 : p0 + 18]
+                base_reference(
+                    Jb[jrow[fid]],
+                    Db[drow[fid]],
+                    v,
+                    p_t,
+                    R_t,
+                    poses,
+                    fid,
+                    kp,
+                    kd,
+                    vw,
+                    aff,
+                    J,
+                    ref,
+                    m,
+                    base_vt,
+                )
+        elif kind == 3:
+            posture_reference(post_err, v, nb, kp, kd, vt, aff, J, ref, m)
+    objective(J, ref, w, reg, H, g)
+    nc = cfid.shape[0]
+    for i in range(nc):
+        k = nv + 3 * i
+        for r in range(3):
+            H[k + r, k + r] = reg + (force_w if force_w >= 0.0 else 0.0)
+        g[k] = g[k + 1] = 0.0
+        g[k + 2] = -(force_w * force_share) if force_w >= 0.0 else 0.0
+        fid = cfid[i]
+        contact_rows(Jb[jrow[fid]], Db[drow[fid]], v, cpar[i, 0], A, b, nb + 3 * i)
+        fmax = cpar[i, 2] * cpar[i, 3]
+        lo[5 * i + 4] = min(cpar[i, 1], fmax)
+        hi[5 * i + 4] = fmax
+    dynamics_rows(M, nle, nb, 3 * nc, act, tau_max, A, b, C, lo, hi, 5 * nc, n_tau)
+    if jl[3 * nv + 2] != 0.0:
+        joint_limit_bounds(
+            v,
+            q,
+            jl[:nv],
+            jl[nv : 2 * nv],
+            jl[2 * nv : 3 * nv],
+            iv,
+            iq,
+            jl[3 * nv],
+            jl[3 * nv + 1],
+            lb,
+            ub,
+        )
+    else:
+        for j in range(nv):
+            lb[j] = -np.inf
+            ub[j] = np.inf
+    if bb_row >= 0:
+        base_bounds_from_poses(
+            poses,
+            bb_fid,
+            bb_fids,
+            Jb[jrow[bb_fid]],
+            Db[drow[bb_fid]],
+            Jw,
+            dJ,
+            bb_masks,
+            v,
+            bb_h,
+            bb_lo,
+            bb_hi,
+            bb_P,
+            bb_dz,
+            C,
+            lo,
+            hi,
+            bb_row,
+        )
+    if sp_row >= 0:
+        gather_xy(poses, sp_fids, sp_pts)
+        support_rows(sp_pts, com, vcom, acom, Jcom, sp_margin, sp_h, C, lo, hi, sp_row)

@@ -118,8 +118,10 @@ class RobotModel:
         self._poses = np.zeros((model.nframes, 12)) if view is None else view
         # Frames asked for their Jacobian (drift) get it computed with every other such
         # frame's in one kernel at each update: their ids, supports and the buffers
-        self._batch_jac = _FrameBatch(self.nv, jacobians=True)
-        self._batch_drift = _FrameBatch(self.nv, jacobians=False)
+        self._batch_jac = _FrameBatch(self.nv, model.nframes, jacobians=True)
+        self._batch_drift = _FrameBatch(self.nv, model.nframes, jacobians=False)
+        #: whether the last update filled the batches (Jacobians, drifts)
+        self._batched = (False, False)
 
     @classmethod
     def from_urdf(
@@ -244,17 +246,20 @@ class RobotModel:
         if not _compiled.ENABLED:
             self._jac.clear()
             self._drift.clear()
+            self._batched = (False, False)
             return
         if jac.pending:
             jac.grow(self)
         # a batch pays for itself from a few frames on: below, one Pinocchio call each
-        if jac.size >= _BATCH_JACOBIANS:
+        jac_ok = jac.size >= _BATCH_JACOBIANS
+        if jac_ok:
             _kernels.frame_jacobians(self.data.J, self._poses, jac.fids, jac.masks, jac.values)
             self._jac = jac.views.copy()
         else:
             self._jac.clear()
         if not drifts:
             self._drift.clear()
+            self._batched = (jac_ok, False)
             return
         if drift.pending:
             drift.grow(self)
@@ -269,8 +274,22 @@ class RobotModel:
                 drift.values,
             )
             self._drift = drift.views.copy()
+            self._batched = (jac_ok, True)
         else:
             self._drift.clear()
+            self._batched = (jac_ok, False)
+
+    def _frame_batches(self) -> tuple | None:
+        """Return this update's batched Jacobians and drifts for a fused kernel, or None.
+
+        ``(J values (k, 6, nv), row per frame id, drift values (k, 6), row per frame id,
+        epoch)``: a frame's row is -1 when it is not in the batch; ``epoch`` changes
+        whenever a batch does. None when the last update did not fill both batches.
+        """
+        if not (self._batched[0] and self._batched[1]):
+            return None
+        jac, drift = self._batch_jac, self._batch_drift
+        return jac.values, jac.rows, drift.values, drift.rows, (jac.epoch, drift.epoch)
 
     def joint_jacobian_rates(self) -> np.ndarray:
         """Time derivative of the joint Jacobians (6 x nv), world frame, at ``(q, v)``.
@@ -403,8 +422,12 @@ class _FrameBatch:
     overwritten by the next update). ``pending`` holds frames to add at the next update.
     """
 
-    def __init__(self, nv: int, jacobians: bool) -> None:
+    def __init__(self, nv: int, nframes: int, jacobians: bool) -> None:
         self.nv, self.jacobians = nv, jacobians
+        #: each frame's row of ``values`` (-1: not in the batch), for the fused kernels
+        self.rows = np.full(nframes, -1, dtype=np.int64)
+        #: counts the changes of the batch (a caller's row lookups hold until it moves)
+        self.epoch = 0
         self.fids = np.zeros(0, dtype=np.int64)
         self.masks = np.zeros((0, nv))
         self.values = np.zeros((0, 6, nv) if jacobians else (0, 6))
@@ -428,6 +451,9 @@ class _FrameBatch:
         shape = (len(fids), 6, self.nv) if self.jacobians else (len(fids), 6)
         self.values = np.zeros(shape)
         self.views = {f: self.values[i] for i, f in enumerate(fids)}
+        self.rows[:] = -1
+        self.rows[self.fids] = np.arange(len(fids))
+        self.epoch += 1
 
 
 def _address(a: np.ndarray) -> int:

@@ -56,10 +56,26 @@ class SupportPolygon:
             raise ConfigurationError(f"horizon must be finite and > 0; got {horizon}")
         self.margin, self.horizon = float(margin), float(horizon)
         self.feet: Sequence[int] = ()
+        #: the feet as an int64 array, and the stance they were set from
+        self._feet_ids = np.zeros(0, dtype=np.int64)
+        self._stance: tuple = ()
 
     def set_stance(self, robot: RobotModel, frames: Sequence[str]) -> None:
         """Set the stance feet (frame names) for the next :meth:`rows`."""
+        key = (id(robot), tuple(frames))
+        if key == self._stance:
+            return
         self.feet = [robot.frame_id(f) for f in frames]
+        self._feet_ids = np.array(self.feet, dtype=np.int64)
+        self._stance = key
+
+    def _feet_array(self) -> np.ndarray:
+        """Return the feet's frame ids as an int64 array (``feet`` may have been assigned)."""
+        ids = self._feet_ids
+        if len(ids) != len(self.feet) or ids.tolist() != list(self.feet):
+            ids = self._feet_ids = np.array(self.feet, dtype=np.int64).reshape(-1)
+            self._stance = ()
+        return ids
 
     def num_rows(self, robot: RobotModel) -> int:
         """Return the number of rows of :meth:`rows` (one per stance foot; 0 below 3)."""
@@ -77,7 +93,7 @@ class SupportPolygon:
             C[row : row + k, : robot.nv], lo[row : row + k], hi[row : row + k] = self.rows(robot)
             return
         pts = np.empty((k, 2))
-        _kernels.gather_xy(robot.frame_poses(), np.array(self.feet, dtype=np.int64), pts)
+        _kernels.gather_xy(robot.frame_poses(), self._feet_array(), pts)
         _kernels.support_rows(
             pts,
             robot.com(),

@@ -17,16 +17,26 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 
 from wbc_qp import _compiled, _kernels
+from wbc_qp.constraints.base_bounds import BaseBounds
 from wbc_qp.constraints.floating_base_dynamics import FloatingBaseDynamics, TorqueLimits
 from wbc_qp.constraints.joint_limits import JointLimits
 from wbc_qp.constraints.point_contact import PointContact
+from wbc_qp.constraints.support_polygon import SupportPolygon
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.formulations.qp_problem import QPProblem
 from wbc_qp.model import RobotModel
+from wbc_qp.tasks.base_task import BaseTask
 from wbc_qp.tasks.contact_force_task import ContactForceTask
+from wbc_qp.tasks.frame_task import FrameOrientationTask, FramePositionTask, FrameTask
+from wbc_qp.tasks.posture_task import PostureTask
 from wbc_qp.tasks.task import Task
+
+#: task kinds of the fused kernel (``_kernels.id_assemble``); a task of any other class
+#: (a user's, or a subclass) fills its own rows first (kind 0)
+_FRAME_KINDS = (FrameTask, FramePositionTask, FrameOrientationTask)
 
 
 @dataclass
@@ -96,6 +106,110 @@ class _Workspace:
         self.JtWJ, self.g_a = np.zeros((nv, nv)), np.zeros(nv)
         self.key = tuple(c.name for c in contacts)
         self.problem = QPProblem(*self.arrays, key=self.key)
+        #: the fused kernel's tables for this structure (None until the first build
+        #: that can use it)
+        self.fused: _Fused | None = None
+        self.fused_tried = False
+
+
+class _Fused:
+    """The tables of ``_kernels.id_assemble`` for one QP structure.
+
+    Per tick :meth:`gather` copies each task's weight, gains, feed-forwards and target
+    into one parameter array (one ``np.concatenate``); everything else the kernel reads
+    from the robot's arrays and the workspace.
+    """
+
+    def __init__(self, form: InverseDynamicsQP, ws: _Workspace, tasks, contacts) -> None:
+        robot = form.robot
+        rows, kinds, sizes, off = [], [], [], 0
+        self.generic: list[tuple[Task, int]] = []
+        self.base: BaseTask | None = None
+        self.posture: PostureTask | None = None
+        for t, s in zip(tasks, ws.task_rows, strict=True):
+            if type(t) in _FRAME_KINDS:
+                kind, extra, fid, r0 = 1, 12, t.frame_id, t.rows.start
+            elif type(t) is BaseTask and self.base is None:
+                kind, extra, fid, r0 = 2, 18, t.frame_id, 0
+                self.base = t
+            elif type(t) is PostureTask and self.posture is None:
+                kind, extra, fid, r0 = 3, 0, 0, 0
+                self.posture = t
+            else:
+                kind, extra, fid, r0 = 0, 0, 0, 0
+                self.generic.append((t, s.start))
+            rows.append((kind, fid, r0, s.start, t.dim, off))
+            kinds.append(kind)
+            off += 5 * t.dim + extra
+            sizes.append(5 * t.dim + extra)
+        self.plan = np.array(rows, dtype=np.int64).reshape(len(rows), 6)
+        self.kinds = tuple(kinds)
+        self.tasks = tuple(tasks)
+        self.params = np.zeros(off)
+        #: frames whose batched Jacobian and drift the kernel reads
+        self.fids = np.array(
+            [r[1] for r in rows if r[0] in (1, 2)] + [c.frame_id for c in contacts],
+            dtype=np.int64,
+        )
+        # the extra inequalities the kernel fills itself (the first of each class)
+        self.bb: BaseBounds | None = None
+        self.sp: SupportPolygon | None = None
+        for con in form.inequalities:
+            if type(con) is BaseBounds and self.bb is None:
+                self.bb = con
+            elif type(con) is SupportPolygon and self.sp is None:
+                self.sp = con
+        if self.bb is not None:
+            self.fids = np.r_[self.fids, self.bb.frame_id].astype(np.int64)
+        self.no_ids = np.zeros(0, dtype=np.int64)
+        self.no_2d = np.zeros((0, robot.nv))
+        self.no_pts = np.zeros((0, 2))
+        self.pts: dict[int, np.ndarray] = {}
+        self.epoch: tuple | None = None
+        self.base_vt = np.zeros(6)
+        self.post_err = np.zeros(robot.nv - robot.n_base)
+        #: every joint dof a 1-dof joint's: the kernel computes the posture error itself
+        self.scalar_posture = robot._scalar_v.size == robot.nv - robot.n_base
+        self.sv = robot._scalar_v.astype(np.int64)
+        self.sq = robot._scalar_q.astype(np.int64)
+        self.no_q = np.zeros(0)
+        self.cfid = np.array([c.frame_id for c in contacts], dtype=np.int64)
+        self.cpar = np.array([[c.kd, c.fmin, c.fmax, 1.0] for c in contacts]).reshape(-1, 4)
+        self.contacts = contacts
+        jl = form.joint_limits
+        nv = robot.nv
+        #: the joint-limit box: vmax, q_lo, q_hi (nv each), horizon, dt, on
+        self.jl = np.zeros(3 * nv + 3)
+        if jl is not None:
+            self.jl[:nv], self.jl[nv : 2 * nv], self.jl[2 * nv : 3 * nv] = jl._vmax, jl._lo, jl._hi
+            self.iv = jl._limited_v.astype(np.int64)
+            self.iq = jl._limited_q.astype(np.int64)
+        else:
+            self.iv = self.iq = np.zeros(0, dtype=np.int64)
+
+    def ready(self, robot: RobotModel) -> tuple | None:
+        """Return the robot's batches if every frame the kernel reads is in them, else None."""
+        batches = robot._frame_batches()
+        if batches is None:
+            return None
+        if batches[4] != self.epoch:
+            if self.fids.size and (
+                batches[1][self.fids].min() < 0 or batches[3][self.fids].min() < 0
+            ):
+                return None
+            self.epoch = batches[4]
+        return batches
+
+    def gather(self) -> None:
+        """Copy the tasks' parameters into :attr:`params` (see ``id_assemble``)."""
+        parts = []
+        for t, kind in zip(self.tasks, self.kinds, strict=True):
+            parts += (t.weight, t.kp, t.kd, t.target_velocity, t.target_acceleration)
+            if kind == 1:
+                parts += t._target_flat()
+            elif kind == 2:
+                parts += (*t._target_flat(), t.target_velocity_world)
+        np.concatenate(parts, out=self.params)
 
 
 class InverseDynamicsQP:
@@ -200,6 +314,8 @@ class InverseDynamicsQP:
             self._workspaces[ws_key] = ws
         H, g, A, b, C, lo, hi, lb, ub = ws.arrays
         compiled = _compiled.ENABLED
+        if compiled and self._assemble(ws, tasks, contacts, extra, relax):
+            return self._finish(ws, extra, relax, copy)
         # objective: motion tasks
         if tasks:
             J, ref, w = ws.J, ws.ref, ws.w
@@ -261,18 +377,7 @@ class InverseDynamicsQP:
                 r = slice(5 * nc, 5 * nc + ws.n_tau)
                 self.torque_limits.rows(robot, Jc, C[r], lo[r], hi[r])
         # inequalities: friction, extra rows (torque limits above)
-        r0 = 5 * nc + ws.n_tau
-        for con, k, rows in extra:
-            if rows is None:
-                con.fill_rows(robot, C, lo, hi, r0)
-            else:
-                C[r0 : r0 + k, :nv], lo[r0 : r0 + k], hi[r0 : r0 + k] = rows
-            if relax >= 1:
-                relaxable = getattr(con, "relaxable_rows", None)
-                if relaxable is not None:
-                    lo[r0 + relaxable] = -np.inf
-                    hi[r0 + relaxable] = np.inf
-            r0 += k
+        self._extra_rows(ws, extra, relax, 5 * nc + ws.n_tau)
         for i, c in enumerate(contacts):
             if ws.friction[i] is not c.friction_matrix:
                 C[5 * i : 5 * i + 5, nv + 3 * i : nv + 3 * i + 3] = c.friction_matrix
@@ -283,11 +388,177 @@ class InverseDynamicsQP:
             self.joint_limits.fill_bounds(robot, lb, ub)
         else:
             lb[:nv], ub[:nv] = -np.inf, np.inf
-        self._last = (contacts, Jc)
+        return self._problem(ws, contacts, copy)
+
+    def _extra_rows(
+        self, ws: _Workspace, extra: list, relax: int, r0: int, skip: tuple = ()
+    ) -> None:
+        """Write the extra inequalities' rows from ``C`` row ``r0`` on (not those in ``skip``).
+
+        With ``relax`` >= 1 each one's ``relaxable_rows`` are left unbounded.
+        """
+        robot = self.robot
+        _, _, _, _, C, lo, hi, _, _ = ws.arrays
+        for con, k, rows in extra:
+            if con in skip:
+                pass
+            elif rows is None:
+                con.fill_rows(robot, C, lo, hi, r0)
+            else:
+                C[r0 : r0 + k, : robot.nv], lo[r0 : r0 + k], hi[r0 : r0 + k] = rows
+            if relax >= 1:
+                relaxable = getattr(con, "relaxable_rows", None)
+                if relaxable is not None:
+                    lo[r0 + relaxable] = -np.inf
+                    hi[r0 + relaxable] = np.inf
+            r0 += k
+
+    def _problem(self, ws: _Workspace, contacts: tuple, copy: bool) -> QPProblem:
+        """Remember what :meth:`torques` needs; return the workspace's problem (or a copy)."""
+        self._last = (contacts, ws.Jc)
         if copy:
-            self._last = (contacts, Jc.copy())
+            self._last = (contacts, ws.Jc.copy())
             return QPProblem(*(x.copy() for x in ws.arrays), key=ws.key)
         return ws.problem
+
+    def _assemble(
+        self, ws: _Workspace, tasks: tuple, contacts: tuple, extra: list, relax: int
+    ) -> bool:
+        """Fill tasks, objective, contacts, dynamics and box in one kernel; False: cannot.
+
+        The compiled path's fast lane: it needs the robot's batched frame Jacobians and
+        drifts (from the second update on) and the default force references; otherwise
+        :meth:`build` fills the parts one by one. The numbers are the same.
+        """
+        fused = ws.fused
+        if fused is None:
+            if ws.fused_tried:
+                return False
+            ws.fused_tried = True
+            fused = ws.fused = _Fused(self, ws, tasks, contacts)
+        ft = self.force_task
+        force = ft is not None and ft.enabled and len(contacts) > 0
+        if force and ft.references:
+            return False
+        robot = self.robot
+        batches = fused.ready(robot)
+        if batches is None:
+            return False
+        for t, row in fused.generic:
+            t.fill_acceleration_reference(robot, ws.J, ws.ref, row)
+        post_q = fused.no_q
+        if fused.posture is not None:
+            post = fused.posture
+            if fused.scalar_posture:
+                post_q = post.target
+            else:
+                fused.post_err[:] = pin.difference(robot.model, robot.q, post.target)[
+                    robot.n_base :
+                ]
+        fused.gather()
+        H, g, A, b, C, lo, hi, lb, ub = ws.arrays
+        cpar = fused.cpar
+        nv = robot.nv
+        for i, c in enumerate(contacts):
+            cpar[i] = c.kd, c.fmin, c.fmax, c.force_scale
+            if ws.friction[i] is not c.friction_matrix:
+                C[5 * i : 5 * i + 5, nv + 3 * i : nv + 3 * i + 3] = c.friction_matrix
+                ws.friction[i] = c.friction_matrix
+        jl, limits = fused.jl, self.joint_limits
+        if limits is not None and relax < 2:
+            jl[3 * nv], jl[3 * nv + 1], jl[3 * nv + 2] = limits.horizon, limits.dt, 1.0
+        else:
+            jl[3 * nv + 2] = 0.0
+        share = ft.total_mass * ft.gravity / max(len(contacts), 1) if force else 0.0
+        # the rows of the extra inequalities the kernel fills (-1: none)
+        bb, sp = fused.bb, fused.sp
+        bb_row = sp_row = -1
+        r0 = 5 * len(contacts) + ws.n_tau
+        for con, k, _ in extra:
+            if con is bb:
+                bb_row = r0
+            elif con is sp and k:
+                sp_row = r0
+            r0 += k
+        data = robot.data
+        if bb_row >= 0:
+            bb_lo, bb_hi = bb._limits()
+            bb_args = (bb.frame_id, bb._fids, bb._masks, bb_lo, bb_hi, bb.horizon, bb._P, bb._dz)
+            dJ = robot.joint_jacobian_rates()
+        else:
+            no = fused.no_ids
+            bb_args = (0, no, fused.no_2d, fused.no_q, fused.no_q, 1.0, fused.no_pts, fused.no_q)
+            dJ = data.J
+        if sp_row >= 0:
+            sp_ids = sp._feet_array()
+            pts = fused.pts.get(sp_ids.shape[0])
+            if pts is None:
+                pts = fused.pts[sp_ids.shape[0]] = np.empty((sp_ids.shape[0], 2))
+            sp_args = (sp_ids, pts, data.com[0], data.vcom[0], robot.com_drift(), data.Jcom)
+            sp_par = (sp.margin, sp.horizon)
+        else:
+            no = fused.no_q
+            sp_args = (fused.no_ids, fused.no_pts, no, no, no, fused.no_2d)
+            sp_par = (0.0, 1.0)
+        _kernels.id_assemble(
+            robot.M,
+            robot.nle,
+            robot.v,
+            robot.frame_poses(),
+            batches[0],
+            batches[1],
+            batches[2],
+            batches[3],
+            fused.plan,
+            fused.params,
+            fused.post_err,
+            post_q,
+            fused.sv,
+            fused.sq,
+            fused.base_vt,
+            self.regularization,
+            ws.J,
+            ws.ref,
+            ws.w,
+            H,
+            g,
+            fused.cfid,
+            cpar,
+            ft.weight if force else -1.0,
+            share,
+            robot.n_base,
+            robot.actuated_v,
+            robot.tau_max,
+            ws.n_tau,
+            A,
+            b,
+            C,
+            lo,
+            hi,
+            jl,
+            robot.q,
+            fused.iv,
+            fused.iq,
+            lb,
+            ub,
+            bb_row,
+            *bb_args,
+            data.J,
+            dJ,
+            sp_row,
+            *sp_args,
+            *sp_par,
+        )
+        if fused.base is not None:
+            fused.base.target_velocity = fused.base_vt.copy()
+        return True
+
+    def _finish(self, ws: _Workspace, extra: list, relax: int, copy: bool) -> QPProblem:
+        """Fill the other extra inequalities' rows after the fused kernel; return the QP."""
+        fused = ws.fused
+        r0 = 5 * len(fused.contacts) + ws.n_tau
+        self._extra_rows(ws, extra, relax, r0, skip=(fused.bb, fused.sp))
+        return self._problem(ws, fused.contacts, copy)
 
     def torques(self, x: np.ndarray) -> np.ndarray:
         """Return only :meth:`recover`'s ``tau`` (na,) for the solution ``x``: no copies."""

@@ -7,7 +7,7 @@ import pinocchio as pin
 
 from wbc_qp import _compiled, _kernels
 from wbc_qp.model import RobotModel
-from wbc_qp.tasks.task import Task, _as_rows
+from wbc_qp.tasks.task import SE3Target, Task, _as_rows
 
 
 def _rz(yaw: float) -> np.ndarray:
@@ -15,7 +15,7 @@ def _rz(yaw: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-class BaseTask(Task):
+class BaseTask(SE3Target, Task):
     """Base pose and velocity task, rows ``[forward, lateral, z, roll, pitch, yaw]``.
 
     Errors and Jacobians are rotated into the *heading frame* (world frame turned by the

@@ -8,10 +8,10 @@ import pinocchio as pin
 from wbc_qp import _compiled, _kernels
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.model import RobotModel
-from wbc_qp.tasks.task import Task, _as_rows
+from wbc_qp.tasks.task import SE3Target, Task, _as_rows
 
 
-class FrameTask(Task):
+class FrameTask(SE3Target, Task):
     """Pose task on frame ``frame``: rows ``[x, y, z, rx, ry, rz]`` in world axes.
 
     The error is ``[p* - p, log3(R* R^T)]``, the Jacobian the frame's

@@ -17,11 +17,62 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 
 import numpy as np
+import pinocchio as pin
 
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.model import RobotModel
 
 _FLOAT = np.dtype(float)
+
+
+def _se3_shares_memory() -> bool:
+    """Whether a ``pinocchio.SE3``'s translation and rotation are views of its storage.
+
+    (eigenpy's default: the rotation a column-major view.) Then a task can keep flat
+    views of its target and a kernel read them without touching the SE3 each tick.
+    """
+    T = pin.SE3.Identity()
+    flat = T.rotation.reshape(9, order="F")
+    t = T.translation
+    T.translation = np.array([1.0, 2.0, 3.0])
+    T.rotation = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    return bool(t[1] == 2.0 and flat[1] == 1.0 and flat[3] == -1.0)
+
+
+#: see :func:`_se3_shares_memory`
+SE3_VIEWS = _se3_shares_memory()
+
+
+class SE3Target:
+    """Mixin: a ``target`` SE3 with flat views of its numbers for the fused kernel.
+
+    :meth:`_target_flat` returns the target's translation (3,) and its rotation (9,
+    column-major) as views of the SE3's own storage where eigenpy shares it
+    (:data:`SE3_VIEWS`): made once per target object, they follow its in-place edits
+    (``target.translation = p``). Elsewhere they are fresh copies per call.
+    """
+
+    _target: pin.SE3
+    _views_of: pin.SE3 | None = None
+
+    @property
+    def target(self) -> pin.SE3:
+        """The target placement (world frame)."""
+        return self._target
+
+    @target.setter
+    def target(self, value: pin.SE3) -> None:
+        self._target = value
+
+    def _target_flat(self) -> tuple[np.ndarray, np.ndarray]:
+        """Return the target's translation (3,) and column-major rotation (9,)."""
+        T = self._target
+        if not SE3_VIEWS:
+            return T.translation, T.rotation.ravel(order="F")
+        if self._views_of is not T:
+            self._flat = (T.translation, T.rotation.reshape(9, order="F"))
+            self._views_of = T
+        return self._flat
 
 
 def _as_rows(name: str, value: float | np.ndarray, dim: int, minimum: float = 0.0) -> np.ndarray:
