@@ -1099,7 +1099,6 @@ def swing_eval(
 def id_assemble(
     M: np.ndarray,
     nle: np.ndarray,
-    v: np.ndarray,
     poses: np.ndarray,
     Jb: np.ndarray,
     jrow: np.ndarray,
@@ -1108,11 +1107,9 @@ def id_assemble(
     plan: np.ndarray,
     params: np.ndarray,
     post_err: np.ndarray,
-    post_q: np.ndarray,
     sv: np.ndarray,
     sq: np.ndarray,
     base_vt: np.ndarray,
-    reg: float,
     J: np.ndarray,
     ref: np.ndarray,
     w: np.ndarray,
@@ -1120,11 +1117,8 @@ def id_assemble(
     g: np.ndarray,
     cfid: np.ndarray,
     cpar: np.ndarray,
-    force_w: float,
-    force_share: float,
     nb: int,
     act: np.ndarray,
-    tau_max: np.ndarray,
     n_tau: int,
     A: np.ndarray,
     b: np.ndarray,
@@ -1132,7 +1126,6 @@ def id_assemble(
     lo: np.ndarray,
     hi: np.ndarray,
     jl: np.ndarray,
-    q: np.ndarray,
     iv: np.ndarray,
     iq: np.ndarray,
     lb: np.ndarray,
@@ -1141,20 +1134,27 @@ def id_assemble(
     bb_fid: int,
     bb_fids: np.ndarray,
     bb_masks: np.ndarray,
-    bb_lo: np.ndarray,
-    bb_hi: np.ndarray,
-    bb_h: float,
     bb_P: np.ndarray,
     bb_dz: np.ndarray,
     Jw: np.ndarray,
     dJ: np.ndarray,
     sp_row: int,
-    sp_fids: np.ndarray,
-    sp_pts: np.ndarray,
     com: np.ndarray,
     vcom: np.ndarray,
     acom: np.ndarray,
     Jcom: np.ndarray,
+    v: np.ndarray,
+    q: np.ndarray,
+    post_q: np.ndarray,
+    tau_max: np.ndarray,
+    reg: float,
+    force_w: float,
+    force_share: float,
+    bb_lo: np.ndarray,
+    bb_hi: np.ndarray,
+    bb_h: float,
+    sp_fids: np.ndarray,
+    sp_pts: np.ndarray,
     sp_margin: float,
     sp_h: float,
 ) -> None:
@@ -1175,6 +1175,8 @@ def id_assemble(
     ``sq``), which is ``pinocchio.difference`` on such joints. ``bb_row`` >= 0: the
     :class:`BaseBounds` rows there (:func:`base_bounds_from_poses`); ``sp_row`` >= 0: the
     :class:`SupportPolygon` rows of the feet ``sp_fids`` there (:func:`support_rows`).
+    The arguments up to ``Jcom`` stay the same objects for a QP structure (the caller
+    keeps them in one tuple); those from ``v`` on change every tick.
     """
     nv = v.shape[0]
     if post_q.shape[0]:

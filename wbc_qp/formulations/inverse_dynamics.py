@@ -166,6 +166,10 @@ class _Fused:
         self.no_pts = np.zeros((0, 2))
         self.pts: dict[int, np.ndarray] = {}
         self.epoch: tuple | None = None
+        #: the kernel's unchanging arguments (:meth:`bind`) and the epoch they are for
+        self.static: tuple | None = None
+        self.static_epoch: tuple | None = None
+        self.bb_row = self.sp_row = -1
         self.base_vt = np.zeros(6)
         self.post_err = np.zeros(robot.nv - robot.n_base)
         #: every joint dof a 1-dof joint's: the kernel computes the posture error itself
@@ -199,6 +203,70 @@ class _Fused:
                 return None
             self.epoch = batches[4]
         return batches
+
+    def bind(self, robot: RobotModel, ws: _Workspace, extra: list, batches: tuple) -> tuple:
+        """Return the kernel's arguments that stay the same objects (see ``id_assemble``).
+
+        Pinocchio's matrices are views of storage it keeps (written in place by every
+        update); the robot's batches change only with their epoch, which rebinds.
+        """
+        bb, sp = self.bb, self.sp
+        self.bb_row = self.sp_row = -1
+        r0 = 5 * len(self.contacts) + ws.n_tau
+        for con, k, _ in extra:  # the workspace fixes the rows of every extra inequality
+            if con is bb:
+                self.bb_row = r0
+            elif con is sp and k:
+                self.sp_row = r0
+            r0 += k
+        data = robot.data
+        if self.bb_row >= 0:
+            bb_part = (self.bb_row, bb.frame_id, bb._fids, bb._masks, bb._P, bb._dz)
+        else:
+            bb_part = (-1, 0, self.no_ids, self.no_2d, self.no_pts, self.no_q)
+        H, g, A, b, C, lo, hi, lb, ub = ws.arrays
+        self.static = (
+            data.M,
+            data.nle,
+            robot.frame_poses(),
+            *batches[:4],
+            self.plan,
+            self.params,
+            self.post_err,
+            self.sv,
+            self.sq,
+            self.base_vt,
+            ws.J,
+            ws.ref,
+            ws.w,
+            H,
+            g,
+            self.cfid,
+            self.cpar,
+            robot.n_base,
+            robot.actuated_v,
+            ws.n_tau,
+            A,
+            b,
+            C,
+            lo,
+            hi,
+            self.jl,
+            self.iv,
+            self.iq,
+            lb,
+            ub,
+            *bb_part,
+            data.J,
+            data.dJ,
+            self.sp_row,
+            data.com[0],
+            data.vcom[0],
+            data.acom[0],
+            data.Jcom,
+        )
+        self.static_epoch = self.epoch
+        return self.static
 
     def gather(self) -> None:
         """Copy the tasks' parameters into :attr:`params` (see ``id_assemble``)."""
@@ -456,9 +524,7 @@ class InverseDynamicsQP:
                     robot.n_base :
                 ]
         fused.gather()
-        H, g, A, b, C, lo, hi, lb, ub = ws.arrays
-        cpar = fused.cpar
-        nv = robot.nv
+        cpar, C, nv = fused.cpar, ws.arrays[4], robot.nv
         for i, c in enumerate(contacts):
             cpar[i] = c.kd, c.fmin, c.fmax, c.force_scale
             if ws.friction[i] is not c.friction_matrix:
@@ -469,85 +535,43 @@ class InverseDynamicsQP:
             jl[3 * nv], jl[3 * nv + 1], jl[3 * nv + 2] = limits.horizon, limits.dt, 1.0
         else:
             jl[3 * nv + 2] = 0.0
-        share = ft.total_mass * ft.gravity / max(len(contacts), 1) if force else 0.0
-        # the rows of the extra inequalities the kernel fills (-1: none)
+        static = fused.static
+        if static is None or fused.static_epoch != fused.epoch:
+            static = fused.bind(robot, ws, extra, batches)
         bb, sp = fused.bb, fused.sp
-        bb_row = sp_row = -1
-        r0 = 5 * len(contacts) + ws.n_tau
-        for con, k, _ in extra:
-            if con is bb:
-                bb_row = r0
-            elif con is sp and k:
-                sp_row = r0
-            r0 += k
-        data = robot.data
-        if bb_row >= 0:
+        if fused.bb_row >= 0:
             bb_lo, bb_hi = bb._limits()
-            bb_args = (bb.frame_id, bb._fids, bb._masks, bb_lo, bb_hi, bb.horizon, bb._P, bb._dz)
-            dJ = robot.joint_jacobian_rates()
+            bb_h = bb.horizon
+            robot.joint_jacobian_rates()  # (the drift batch computed them: a check)
         else:
-            no = fused.no_ids
-            bb_args = (0, no, fused.no_2d, fused.no_q, fused.no_q, 1.0, fused.no_pts, fused.no_q)
-            dJ = data.J
-        if sp_row >= 0:
+            bb_lo = bb_hi = fused.no_q
+            bb_h = 1.0
+        if fused.sp_row >= 0:
             sp_ids = sp._feet_array()
             pts = fused.pts.get(sp_ids.shape[0])
             if pts is None:
                 pts = fused.pts[sp_ids.shape[0]] = np.empty((sp_ids.shape[0], 2))
-            sp_args = (sp_ids, pts, data.com[0], data.vcom[0], robot.com_drift(), data.Jcom)
-            sp_par = (sp.margin, sp.horizon)
+            robot.com_drift()  # fills data.acom, which the kernel reads
+            sp_margin, sp_h = sp.margin, sp.horizon
         else:
-            no = fused.no_q
-            sp_args = (fused.no_ids, fused.no_pts, no, no, no, fused.no_2d)
-            sp_par = (0.0, 1.0)
+            sp_ids, pts, sp_margin, sp_h = fused.no_ids, fused.no_pts, 0.0, 1.0
+        ft = self.force_task
         _kernels.id_assemble(
-            robot.M,
-            robot.nle,
+            *static,
             robot.v,
-            robot.frame_poses(),
-            batches[0],
-            batches[1],
-            batches[2],
-            batches[3],
-            fused.plan,
-            fused.params,
-            fused.post_err,
-            post_q,
-            fused.sv,
-            fused.sq,
-            fused.base_vt,
-            self.regularization,
-            ws.J,
-            ws.ref,
-            ws.w,
-            H,
-            g,
-            fused.cfid,
-            cpar,
-            ft.weight if force else -1.0,
-            share,
-            robot.n_base,
-            robot.actuated_v,
-            robot.tau_max,
-            ws.n_tau,
-            A,
-            b,
-            C,
-            lo,
-            hi,
-            jl,
             robot.q,
-            fused.iv,
-            fused.iq,
-            lb,
-            ub,
-            bb_row,
-            *bb_args,
-            data.J,
-            dJ,
-            sp_row,
-            *sp_args,
-            *sp_par,
+            post_q,
+            robot.tau_max,
+            self.regularization,
+            ft.weight if force else -1.0,
+            ft.total_mass * ft.gravity / len(contacts) if force else 0.0,
+            bb_lo,
+            bb_hi,
+            bb_h,
+            sp_ids,
+            pts,
+            sp_margin,
+            sp_h,
         )
         if fused.base is not None:
             fused.base.target_velocity = fused.base_vt.copy()
