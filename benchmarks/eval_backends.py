@@ -71,6 +71,11 @@ def main() -> None:
         choices=(1, 2, 3, 4),
         help="the qp backend's QP every N physics steps (default: the run's; 1 if not qp)",
     )
+    parser.add_argument(
+        "--command-time-constant",
+        type=float,
+        help="the command filter's time constant in [s] (0: off; default: the run's)",
+    )
     args = parser.parse_args()
     out = Path("runs") / args.name
     rows = []
@@ -102,6 +107,11 @@ def main() -> None:
                 if name == "qp" and args.qp_decimation
                 else []
             )
+            + (
+                ["--command-time-constant", str(args.command_time_constant)]
+                if args.command_time_constant is not None
+                else []
+            )
         )
         if rc != 0:
             raise SystemExit(f"evaluating on {name} failed ({rc})")
@@ -121,7 +131,13 @@ def main() -> None:
     )
     atomic_write_json(
         RESULTS / f"{args.name}.json",
-        {"command": command, "machine": machine, "role": args.role, "rows": rows},
+        {
+            "command": command,
+            "machine": machine,
+            "role": args.role,
+            "command_time_constant": args.command_time_constant,
+            "rows": rows,
+        },
     )
     md = [
         "# The shipped high-level policy on each low level",
@@ -129,7 +145,13 @@ def main() -> None:
         f"`{command}` on {machine['platform']}, {machine['cpus']} CPUs. The {args.role} of "
         f"`{args.checkpoint}` (trained on `{trained_on}`) evaluated with `hlc eval --backend "
         f"<name>` on the same seeded protocol ({args.episodes_per_category} episodes per "
-        f"category, terrains cycled, starts 0.1/0.3/0.5 m, tables 0-0.6 m).{qp_note}",
+        f"category, terrains cycled, starts 0.1/0.3/0.5 m, tables 0-0.6 m).{qp_note}"
+        + (
+            f" The command every low level receives is low-pass filtered (time constant "
+            f"{args.command_time_constant:g} s, the gripper unfiltered)."
+            if args.command_time_constant
+            else ""
+        ),
         "",
         "Success: the object moved >= 0.1 m and still on its support (or held) 1 s later; "
         "beside it the score at the first crossing of 0.1 m (the earlier definition). "

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -81,6 +82,14 @@ class EnvConfig:
     (``benchmarks/results/lowlevel.md``); 1 is the reference setting."""
     non_full_body: bool = False
     """Ablation: the low level locks base height and pitch."""
+    command_time_constant: float = 0.0
+    """Low-pass filter on the command every backend receives, its time constant in [s]
+    (0: off). Each step the low level gets ``f <- k f + (1 - k) a`` of the (clipped)
+    action ``a``, ``k = exp(-control_dt / tau)``; the gripper component passes as it is
+    and ``f`` starts at zero each episode. Observations and the action-change reward see
+    the policy's own action. A physical low level follows smooth commands: a bang-bang
+    pattern that the kinematic backend tracks exactly saturates the QP's and the learned
+    legs' tracking."""
     seed: int = 0
     """Seeds the scene pool, every episode's randomization and the sensors."""
     control_dt: float = 0.1
@@ -155,6 +164,7 @@ class EnvConfig:
             raise ValueError(
                 f"qp_decimation is only used by the 'qp' backend; backend is {self.backend!r}"
             )
+        check_range("command_time_constant", self.command_time_constant, 0.0, 5.0)
         check_seed("seed", self.seed)
         check_range("control_dt", self.control_dt, 0.02, 0.5)
         check_int("episode_steps", self.episode_steps, 1, 100_000)
@@ -202,6 +212,12 @@ class EnvConfig:
     def success_hold_steps(self) -> int:
         """``success_hold`` in high-level steps."""
         return round(self.success_hold / self.control_dt)
+
+    @property
+    def command_keep(self) -> float:
+        """The command filter's ``k``: the share of last step's filtered command kept."""
+        tau = self.command_time_constant
+        return math.exp(-self.control_dt / tau) if tau > 0 else 0.0
 
     @property
     def num_teacher_envs(self) -> int:

@@ -301,6 +301,9 @@ class LocoManipEnv(VecEnv):
             "role": (np.arange(n) >= self.num_teacher_envs).astype(np.float32)[:, None],
         }
         self.prev_actions = np.zeros((n, self.num_actions))
+        #: the command filter's state per env (``EnvConfig.command_time_constant``)
+        self.filtered_actions = np.zeros((n, self.num_actions))
+        self._command_keep = cfg.command_keep
         self.episode_length_buf = torch.zeros(n, dtype=torch.long, device=self.device)
         self.last_episodes: list[dict] = []
         """Records of the episodes that ended during the last :meth:`step`."""
@@ -354,8 +357,15 @@ class LocoManipEnv(VecEnv):
         self.last_episodes = []
         self.episode_length_buf += 1
         steps = self.episode_length_buf.cpu().numpy()
+        keep = self._command_keep
         for i, slot in enumerate(self.slots):
-            rewards[i], dones[i], outcome = self._step_env(i, slot, a[i], int(steps[i]))
+            sent = a[i]
+            if keep > 0.0:  # the command filter (the gripper component passes)
+                f = self.filtered_actions[i]
+                f[:-1] = keep * f[:-1] + (1.0 - keep) * a[i, :-1]
+                f[-1] = a[i, -1]
+                sent = f
+            rewards[i], dones[i], outcome = self._step_env(i, slot, a[i], int(steps[i]), sent)
             self.prev_actions[i] = a[i]
             if dones[i]:
                 self.last_episodes.append(self._record(i, slot, outcome, int(steps[i])))
@@ -375,10 +385,11 @@ class LocoManipEnv(VecEnv):
         return self.slots[i].backend.command_from_action(action)
 
     def _step_env(
-        self, i: int, slot: _EnvSlot, action: np.ndarray, t: int
+        self, i: int, slot: _EnvSlot, action: np.ndarray, t: int, sent: np.ndarray
     ) -> tuple[float, bool, str]:
+        """Step env ``i``: ``sent`` (the filtered ``action``) goes to the low level."""
         cfg, w = self.cfg, self.cfg.rewards
-        command = slot.backend.command_from_action(action)
+        command = slot.backend.command_from_action(sent)
         status = self._run_lowlevel(i, slot, command)
         obj_pos, obj_rot = self._object_pose(slot)
         d = self._gripper_distance(slot, obj_pos, obj_rot)
@@ -546,6 +557,7 @@ class LocoManipEnv(VecEnv):
         slot.lift_count = 0
         slot.prev_arm_vel = np.zeros(len(self._arm_idx))
         self.prev_actions[i] = 0.0
+        self.filtered_actions[i] = 0.0
         student = i >= self.num_teacher_envs
         slot.sensor = self._make_sensor(model, slot, i) if self.perception and student else None
 

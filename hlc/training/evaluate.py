@@ -16,7 +16,7 @@ from hlc.env.config import Backend
 from hlc.evaluation import EvalProtocol, EvalSampler, write_report
 from hlc.training.run_config import load_run_config
 from hlc.training.train import CONFIG_FILE, machine, make_env
-from robots.validation import check_int
+from robots.validation import check_int, check_range
 from wbc_qp.solvers._proxsuite import BUILD as PROXSUITE_BUILD
 
 Role = Literal["student", "teacher"]
@@ -36,6 +36,9 @@ class EvalConfig:
     """Learned low-level policy for ``--backend rl`` / ``qp+rl`` (default: the shipped one)."""
     qp_decimation: int | None = None
     """``--backend qp``: the QP every this many physics steps (1-4; default: the run's)."""
+    command_time_constant: float | None = None
+    """The command filter's time constant in [s] (``EnvConfig.command_time_constant``;
+    0: off; default: the run's)."""
     role: Role = "student"
     """Which policy acts: the deployable ``student`` (cameras) or the ``teacher``."""
     num_envs: int = 8
@@ -63,6 +66,8 @@ class EvalConfig:
         check_int("workers", self.workers, 1, 256)
         if self.qp_decimation is not None:
             check_int("qp_decimation", self.qp_decimation, 1, 4)
+        if self.command_time_constant is not None:
+            check_range("command_time_constant", self.command_time_constant, 0.0, 5.0)
 
 
 def load_policy(checkpoint: Path, env, algo: TeacherStudentConfig, device: str = "cpu"):
@@ -93,6 +98,8 @@ def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
         pool_size=max(env_cfg.pool_size, len(cfg.protocol.terrains) * len(cfg.protocol.categories)),
         objects="train" if cfg.in_distribution else "held_out",
     )
+    if cfg.command_time_constant is not None:
+        env_cfg = dataclasses.replace(env_cfg, command_time_constant=cfg.command_time_constant)
     sampler = EvalSampler(cfg.protocol)
     t0 = time.time()
     env = make_env(

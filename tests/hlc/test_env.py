@@ -452,3 +452,48 @@ def test_held_out_pools_never_share_an_object_with_a_training_pool():
         EnvConfig(objects="test")
     with pytest.raises(ValueError, match="success_hold"):
         EnvConfig(success_hold=0.15)  # not a multiple of the 0.1 s step
+
+
+def test_the_command_filter_low_passes_what_the_low_level_receives(monkeypatch):
+    """``f <- k f + (1 - k) a`` per step, the gripper unfiltered, zero at each episode."""
+    env = LocoManipEnv(
+        EnvConfig(**SMALL, episode_steps=3, seed=3, command_time_constant=0.28, success_hold=0)
+    )
+    keep = np.exp(-0.1 / 0.28)
+    assert env.cfg.command_keep == pytest.approx(keep)
+    sent: list[np.ndarray] = []
+    backend = env.slots[0].backend
+    convert = backend.command_from_action
+
+    def recording(action):
+        sent.append(np.array(action))
+        return convert(action)
+
+    monkeypatch.setattr(backend, "command_from_action", recording)
+    rng = np.random.default_rng(1)
+    actions = rng.uniform(-1.0, 1.0, (3, env.num_envs, 9))
+    f = np.zeros(9)
+    for t in range(3):
+        sent.clear()
+        env.step_arrays(actions[t])
+        f[:-1] = keep * f[:-1] + (1 - keep) * actions[t, 0, :-1]
+        f[-1] = actions[t, 0, -1]
+        np.testing.assert_allclose(sent[0], f, rtol=0, atol=1e-12)
+    # the budget of 3 steps ended the episode: the filter starts again from zero
+    np.testing.assert_array_equal(env.filtered_actions, 0.0)
+    with pytest.raises(ValueError, match="command_time_constant"):
+        EnvConfig(**SMALL, command_time_constant=-0.1)
+
+
+def test_without_the_command_filter_the_low_level_gets_the_action(monkeypatch):
+    env = LocoManipEnv(EnvConfig(**SMALL, episode_steps=3, seed=3))
+    assert env.cfg.command_keep == 0.0
+    sent: list[np.ndarray] = []
+    backend = env.slots[0].backend
+    convert = backend.command_from_action
+    monkeypatch.setattr(
+        backend, "command_from_action", lambda a: sent.append(np.array(a)) or convert(a)
+    )
+    a = np.random.default_rng(2).uniform(-1.0, 1.0, (env.num_envs, 9))
+    env.step_arrays(a)
+    np.testing.assert_array_equal(sent[0], a[0])
