@@ -41,6 +41,10 @@ class RewardConfig:
     """Weight of the auxiliary ``cos`` of the angle between the base heading and the object."""
     exp_clip: float = 2.0
     """Clip of the exponent of ``r_varm`` and ``r_action`` (keeps them bounded)."""
+    settle: float = 0.0
+    """Weight of a penalty on the object's speed in [m/s] (clipped at ``exp_clip``) per
+    step while its hold runs (moved ``success_displacement``, not yet confirmed): an
+    object pushed on after it moved ends off the table ("dropped"). 0 turns it off."""
     body_contact: float = 0.1
     """Weight of a penalty of ``-1`` per step while the robot touches the table or the
     ground with anything but its feet and its gripper (``link06``, ``gripperMover``): the
@@ -58,6 +62,7 @@ class RewardConfig:
         check_range("rewards.failure", self.failure, -1e3, 0.0)
         check_range("rewards.exp_clip", self.exp_clip, 1e-3, 20.0)
         check_range("rewards.body_contact", self.body_contact, 0.0, 1e3)
+        check_range("rewards.settle", self.settle, 0.0, 1e3)
 
 
 @dataclass(frozen=True)

@@ -169,6 +169,7 @@ class _EnvSlot:
     object_geoms: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, int))
     support_z: float = 0.0
     start_obj_pos: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    prev_obj_pos: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
     start_lowest: float = 0.0
     start_base_xy: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
     d_min: float = np.inf
@@ -428,6 +429,10 @@ class LocoManipEnv(VecEnv):
         r += w.facing * self._facing(slot, obj_pos)
         if w.body_contact > 0 and body_touching(slot.data, slot.body_geoms, slot.world_geoms):
             r -= w.body_contact
+        if w.settle > 0 and slot.moved and not slot.confirmed:
+            speed = float(np.linalg.norm(obj_pos - slot.prev_obj_pos)) / cfg.control_dt
+            r -= w.settle * min(speed, w.exp_clip)
+        slot.prev_obj_pos = obj_pos.copy()
         # on its support, or held above it (a lifted object counts)
         on_support = obj_pos[2] > slot.start_obj_pos[2] - 0.5 * cfg.drop_depth
         if disp > cfg.success_displacement and on_support and not slot.moved:
@@ -547,6 +552,7 @@ class LocoManipEnv(VecEnv):
         slot.backend.step(data, slot.backend.command_from_action(self._zero_action), SETTLE_TIME)
         pos, rot = self._object_pose(slot)
         slot.start_obj_pos = pos.copy()
+        slot.prev_obj_pos = pos.copy()
         slot.start_lowest = self._object_lowest(slot, pos, rot)
         slot.invalid = bool(slot.start_lowest < slot.support_z - 0.02)
         slot.start_base_xy = np.array(base[:2])

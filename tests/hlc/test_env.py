@@ -497,3 +497,24 @@ def test_without_the_command_filter_the_low_level_gets_the_action(monkeypatch):
     a = np.random.default_rng(2).uniform(-1.0, 1.0, (env.num_envs, 9))
     env.step_arrays(a)
     np.testing.assert_array_equal(sent[0], a[0])
+
+
+def test_the_settle_penalty_charges_object_motion_during_the_hold():
+    """Two envs on the same seed, one with ``rewards.settle``: only the hold's steps differ."""
+    rewards = []
+    for settle in (0.0, 2.0):
+        cfg = EnvConfig(**SMALL, seed=5, episode_steps=50, rewards=RewardConfig(settle=settle))
+        env = LocoManipEnv(cfg, perception=False)
+        slot = env.slots[0]
+        _slide_object(slot)
+        r0 = float(env.step(torch.zeros(2, 9))[1][0])  # the crossing: no penalty yet
+        _slide_object(slot, 0.03)  # pushed on 3 cm during the hold
+        r1 = float(env.step(torch.zeros(2, 9))[1][0])
+        rewards.append((r0, r1))
+    (a0, a1), (b0, b1) = rewards
+    assert b0 == pytest.approx(a0, abs=1e-9)
+    # 3 cm in one 0.1 s step is 0.3 m/s: a penalty of 2 x 0.3 (the settling itself adds a
+    # little motion, the same in both)
+    assert a1 - b1 == pytest.approx(0.6, abs=0.05)
+    with pytest.raises(ValueError, match="rewards.settle"):
+        RewardConfig(settle=-1.0)
