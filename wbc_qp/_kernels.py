@@ -1204,43 +1204,12 @@ def id_assemble(
             for i in range(3):
                 for j in range(3):
                     R_t[i, j] = params[p0 + 3 + i + 3 * j]
+            Jf, dr = Jb[jrow[fid]], Db[drow[fid]]
             if kind == 1:
-                frame_reference(
-                    Jb[jrow[fid]],
-                    Db[drow[fid]],
-                    v,
-                    p_t,
-                    R_t,
-                    poses,
-                    fid,
-                    kp,
-                    kd,
-                    vt,
-                    aff,
-                    r0,
-                    J,
-                    ref,
-                    m,
-                )
+                frame_reference(Jf, dr, v, p_t, R_t, poses, fid, kp, kd, vt, aff, r0, J, ref, m)
             else:
                 vw = params[p0 + 12 : p0 + 18]
-                base_reference(
-                    Jb[jrow[fid]],
-                    Db[drow[fid]],
-                    v,
-                    p_t,
-                    R_t,
-                    poses,
-                    fid,
-                    kp,
-                    kd,
-                    vw,
-                    aff,
-                    J,
-                    ref,
-                    m,
-                    base_vt,
-                )
+                base_reference(Jf, dr, v, p_t, R_t, poses, fid, kp, kd, vw, aff, J, ref, m, base_vt)
         elif kind == 3:
             posture_reference(post_err, v, nb, kp, kd, vt, aff, J, ref, m)
     objective(J, ref, w, reg, H, g)

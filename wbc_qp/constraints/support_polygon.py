@@ -55,10 +55,21 @@ class SupportPolygon:
         if not (np.isfinite(horizon) and horizon > 0):
             raise ConfigurationError(f"horizon must be finite and > 0; got {horizon}")
         self.margin, self.horizon = float(margin), float(horizon)
-        self.feet: Sequence[int] = ()
-        #: the feet as an int64 array, and the stance they were set from
+        self._feet: list[int] = []
         self._feet_ids = np.zeros(0, dtype=np.int64)
+        #: the stance :meth:`set_stance` was last given (a repeat changes nothing)
         self._stance: tuple = ()
+
+    @property
+    def feet(self) -> list[int]:
+        """The stance feet's frame ids (set by :meth:`set_stance`, or assigned)."""
+        return self._feet
+
+    @feet.setter
+    def feet(self, ids: Sequence[int]) -> None:
+        self._feet = [int(f) for f in ids]
+        self._feet_ids = np.array(self._feet, dtype=np.int64).reshape(-1)
+        self._stance = ()
 
     def set_stance(self, robot: RobotModel, frames: Sequence[str]) -> None:
         """Set the stance feet (frame names) for the next :meth:`rows`."""
@@ -66,16 +77,11 @@ class SupportPolygon:
         if key == self._stance:
             return
         self.feet = [robot.frame_id(f) for f in frames]
-        self._feet_ids = np.array(self.feet, dtype=np.int64)
         self._stance = key
 
     def _feet_array(self) -> np.ndarray:
-        """Return the feet's frame ids as an int64 array (``feet`` may have been assigned)."""
-        ids = self._feet_ids
-        if len(ids) != len(self.feet) or ids.tolist() != list(self.feet):
-            ids = self._feet_ids = np.array(self.feet, dtype=np.int64).reshape(-1)
-            self._stance = ()
-        return ids
+        """Return the feet's frame ids as an int64 array."""
+        return self._feet_ids
 
     def num_rows(self, robot: RobotModel) -> int:
         """Return the number of rows of :meth:`rows` (one per stance foot; 0 below 3)."""

@@ -122,7 +122,7 @@ class _Fused:
 
     def __init__(self, form: InverseDynamicsQP, ws: _Workspace, tasks, contacts) -> None:
         robot = form.robot
-        rows, kinds, sizes, off = [], [], [], 0
+        rows, kinds, off = [], [], 0
         self.generic: list[tuple[Task, int]] = []
         self.base: BaseTask | None = None
         self.posture: PostureTask | None = None
@@ -141,7 +141,6 @@ class _Fused:
             rows.append((kind, fid, r0, s.start, t.dim, off))
             kinds.append(kind)
             off += 5 * t.dim + extra
-            sizes.append(5 * t.dim + extra)
         self.plan = np.array(rows, dtype=np.int64).reshape(len(rows), 6)
         self.kinds = tuple(kinds)
         self.tasks = tuple(tasks)
@@ -165,10 +164,10 @@ class _Fused:
         self.no_2d = np.zeros((0, robot.nv))
         self.no_pts = np.zeros((0, 2))
         self.pts: dict[int, np.ndarray] = {}
+        #: the robot's batch epoch the frame rows were checked for
         self.epoch: tuple | None = None
-        #: the kernel's unchanging arguments (:meth:`bind`) and the epoch they are for
+        #: the kernel's unchanging arguments (:meth:`bind`; None: to bind at that epoch)
         self.static: tuple | None = None
-        self.static_epoch: tuple | None = None
         self.bb_row = self.sp_row = -1
         self.base_vt = np.zeros(6)
         self.post_err = np.zeros(robot.nv - robot.n_base)
@@ -202,6 +201,7 @@ class _Fused:
             ):
                 return None
             self.epoch = batches[4]
+            self.static = None  # the batch arrays are new: rebind
         return batches
 
     def bind(self, robot: RobotModel, ws: _Workspace, extra: list, batches: tuple) -> tuple:
@@ -265,7 +265,6 @@ class _Fused:
             data.acom[0],
             data.Jcom,
         )
-        self.static_epoch = self.epoch
         return self.static
 
     def gather(self) -> None:
@@ -446,10 +445,8 @@ class InverseDynamicsQP:
                 self.torque_limits.rows(robot, Jc, C[r], lo[r], hi[r])
         # inequalities: friction, extra rows (torque limits above)
         self._extra_rows(ws, extra, relax, 5 * nc + ws.n_tau)
+        self._friction_blocks(ws, contacts)
         for i, c in enumerate(contacts):
-            if ws.friction[i] is not c.friction_matrix:
-                C[5 * i : 5 * i + 5, nv + 3 * i : nv + 3 * i + 3] = c.friction_matrix
-                ws.friction[i] = c.friction_matrix
             lo[5 * i + 4], hi[5 * i + 4] = c.normal_force_bounds()
         # box: joint limits on accelerations
         if self.joint_limits is not None and relax < 2:
@@ -457,6 +454,14 @@ class InverseDynamicsQP:
         else:
             lb[:nv], ub[:nv] = -np.inf, np.inf
         return self._problem(ws, contacts, copy)
+
+    def _friction_blocks(self, ws: _Workspace, contacts: tuple) -> None:
+        """Write each contact's friction pyramid into ``C`` where it changed (set_normal)."""
+        C, nv = ws.arrays[4], self.robot.nv
+        for i, c in enumerate(contacts):
+            if ws.friction[i] is not c.friction_matrix:
+                C[5 * i : 5 * i + 5, nv + 3 * i : nv + 3 * i + 3] = c.friction_matrix
+                ws.friction[i] = c.friction_matrix
 
     def _extra_rows(
         self, ws: _Workspace, extra: list, relax: int, r0: int, skip: tuple = ()
@@ -524,20 +529,16 @@ class InverseDynamicsQP:
                     robot.n_base :
                 ]
         fused.gather()
-        cpar, C, nv = fused.cpar, ws.arrays[4], robot.nv
+        cpar, nv = fused.cpar, robot.nv
         for i, c in enumerate(contacts):
             cpar[i] = c.kd, c.fmin, c.fmax, c.force_scale
-            if ws.friction[i] is not c.friction_matrix:
-                C[5 * i : 5 * i + 5, nv + 3 * i : nv + 3 * i + 3] = c.friction_matrix
-                ws.friction[i] = c.friction_matrix
+        self._friction_blocks(ws, contacts)
         jl, limits = fused.jl, self.joint_limits
         if limits is not None and relax < 2:
             jl[3 * nv], jl[3 * nv + 1], jl[3 * nv + 2] = limits.horizon, limits.dt, 1.0
         else:
             jl[3 * nv + 2] = 0.0
-        static = fused.static
-        if static is None or fused.static_epoch != fused.epoch:
-            static = fused.bind(robot, ws, extra, batches)
+        static = fused.static or fused.bind(robot, ws, extra, batches)
         bb, sp = fused.bb, fused.sp
         if fused.bb_row >= 0:
             bb_lo, bb_hi = bb._limits()
@@ -555,7 +556,6 @@ class InverseDynamicsQP:
             sp_margin, sp_h = sp.margin, sp.horizon
         else:
             sp_ids, pts, sp_margin, sp_h = fused.no_ids, fused.no_pts, 0.0, 1.0
-        ft = self.force_task
         _kernels.id_assemble(
             *static,
             robot.v,
