@@ -1268,3 +1268,202 @@ def id_assemble(
     if sp_row >= 0:
         gather_xy(poses, sp_fids, sp_pts)
         support_rows(sp_pts, com, vcom, acom, Jcom, sp_margin, sp_h, C, lo, hi, sp_row)
+
+
+# ------------------------------------------------------------------ packed arguments
+# numba checks the type of every argument at each call, ~0.2-0.4 us per array here: a
+# kernel given ~50 arrays spends more on that than on its work. The arguments that stay
+# the same objects for many calls travel instead as one int64 table of their addresses
+# and shapes (:func:`pack`, which checks each one's dtype and layout against a spec), and
+# the kernel views them again (``_d1`` ... below) with that dtype and layout.
+
+#: spec code -> (dtype, ndim, memory order) of a packed array; ``n``: a Python int
+_PACK_SPECS = {
+    "d1": (np.float64, 1, "C"),
+    "dC": (np.float64, 2, "C"),
+    "dF": (np.float64, 2, "F"),
+    "d3": (np.float64, 3, "C"),
+    "i1": (np.int64, 1, "C"),
+    "iC": (np.int64, 2, "C"),
+}
+_SLOT = 4  # int64 entries per packed argument: address (or the int), then up to 3 dims
+
+try:
+    import numba as _numba
+    from numba.core import cgutils as _cgutils
+    from numba.core import types as _types
+    from numba.extending import intrinsic as _intrinsic
+
+    from wbc_qp._compiled import AVAILABLE as _PACKABLE
+except ImportError:  # pragma: no cover - numba is a dependency
+    _PACKABLE = False
+
+if _PACKABLE:
+
+    @_intrinsic
+    def _ptr(typingctx, addr):  # noqa: ARG001 - numba's intrinsic signature
+        """Return the address ``addr`` (an int64) as a void pointer, for ``numba.carray``."""
+
+        def codegen(context, builder, signature, args):  # noqa: ARG001
+            return builder.inttoptr(args[0], _cgutils.voidptr_t)
+
+        return _types.voidptr(addr), codegen
+
+    @njit
+    def _d1(t: np.ndarray, k: int) -> np.ndarray:
+        return _numba.carray(_ptr(t[_SLOT * k]), (t[_SLOT * k + 1],), np.float64)
+
+    @njit
+    def _dC(t: np.ndarray, k: int) -> np.ndarray:
+        s = _SLOT * k
+        return _numba.carray(_ptr(t[s]), (t[s + 1], t[s + 2]), np.float64)
+
+    @njit
+    def _dF(t: np.ndarray, k: int) -> np.ndarray:
+        s = _SLOT * k
+        return _numba.farray(_ptr(t[s]), (t[s + 1], t[s + 2]), np.float64)
+
+    @njit
+    def _d3(t: np.ndarray, k: int) -> np.ndarray:
+        s = _SLOT * k
+        return _numba.carray(_ptr(t[s]), (t[s + 1], t[s + 2], t[s + 3]), np.float64)
+
+    @njit
+    def _i1(t: np.ndarray, k: int) -> np.ndarray:
+        return _numba.carray(_ptr(t[_SLOT * k]), (t[_SLOT * k + 1],), np.int64)
+
+    @njit
+    def _iC(t: np.ndarray, k: int) -> np.ndarray:
+        s = _SLOT * k
+        return _numba.carray(_ptr(t[s]), (t[s + 1], t[s + 2]), np.int64)
+
+    @njit
+    def _n(t: np.ndarray, k: int) -> int:
+        return t[_SLOT * k]
+
+
+def pack(spec: str, values: tuple) -> np.ndarray | None:
+    """Return the int64 table of ``values`` for a packed kernel, or None if one does not fit.
+
+    ``spec`` names each value's kind (space-separated :data:`_PACK_SPECS` codes, ``n`` for
+    an int). None (the caller passes the values one by one instead) when numba is missing
+    or a value's dtype, dimensions or memory order is not its code's: the kernel would
+    read it wrongly. The table holds addresses, not references: the caller keeps
+    ``values`` alive, and unchanged in shape, for as long as it uses the table.
+    """
+    codes = spec.split()
+    if not _PACKABLE or len(codes) != len(values):
+        return None
+    tab = np.zeros(_SLOT * len(codes), dtype=np.int64)
+    for k, (code, val) in enumerate(zip(codes, values, strict=True)):
+        s = _SLOT * k
+        if code == "n":
+            if not isinstance(val, (int, np.integer)):
+                return None
+            tab[s] = int(val)
+            continue
+        dtype, ndim, order = _PACK_SPECS[code]
+        if not (
+            isinstance(val, np.ndarray)
+            and val.dtype == dtype
+            and val.ndim == ndim
+            and (val.flags.c_contiguous if order == "C" else val.flags.f_contiguous)
+        ):
+            return None
+        tab[s] = val.ctypes.data
+        tab[s + 1 : s + 1 + ndim] = val.shape
+    return tab
+
+
+#: the kinds of ``id_assemble``'s arguments up to ``Jcom`` (:func:`id_assemble_packed`'s table)
+ID_ASSEMBLE_SPEC = (
+    "dF d1 dC d3 i1 dC i1 iC d1 d1 i1 i1 d1 dC d1 d1 dC d1 i1 dC n i1 n dC d1 dC d1 d1 d1 "
+    "i1 i1 d1 d1 n n i1 dC dC d1 dF dF n d1 d1 d1 dF"
+)
+
+if _PACKABLE:
+
+    @njit
+    def id_assemble_packed(
+        t: np.ndarray,
+        v: np.ndarray,
+        q: np.ndarray,
+        post_q: np.ndarray,
+        tau_max: np.ndarray,
+        reg: float,
+        force_w: float,
+        force_share: float,
+        bb_lo: np.ndarray,
+        bb_hi: np.ndarray,
+        bb_h: float,
+        sp_fids: np.ndarray,
+        sp_pts: np.ndarray,
+        sp_margin: float,
+        sp_h: float,
+    ) -> None:
+        """:func:`id_assemble` with its arguments up to ``Jcom`` in the table ``t``.
+
+        ``t``: :func:`pack` of them with :data:`ID_ASSEMBLE_SPEC`; the same numbers.
+        """
+        id_assemble(
+            _dF(t, 0),
+            _d1(t, 1),
+            _dC(t, 2),
+            _d3(t, 3),
+            _i1(t, 4),
+            _dC(t, 5),
+            _i1(t, 6),
+            _iC(t, 7),
+            _d1(t, 8),
+            _d1(t, 9),
+            _i1(t, 10),
+            _i1(t, 11),
+            _d1(t, 12),
+            _dC(t, 13),
+            _d1(t, 14),
+            _d1(t, 15),
+            _dC(t, 16),
+            _d1(t, 17),
+            _i1(t, 18),
+            _dC(t, 19),
+            _n(t, 20),
+            _i1(t, 21),
+            _n(t, 22),
+            _dC(t, 23),
+            _d1(t, 24),
+            _dC(t, 25),
+            _d1(t, 26),
+            _d1(t, 27),
+            _d1(t, 28),
+            _i1(t, 29),
+            _i1(t, 30),
+            _d1(t, 31),
+            _d1(t, 32),
+            _n(t, 33),
+            _n(t, 34),
+            _i1(t, 35),
+            _dC(t, 36),
+            _dC(t, 37),
+            _d1(t, 38),
+            _dF(t, 39),
+            _dF(t, 40),
+            _n(t, 41),
+            _d1(t, 42),
+            _d1(t, 43),
+            _d1(t, 44),
+            _dF(t, 45),
+            v,
+            q,
+            post_q,
+            tau_max,
+            reg,
+            force_w,
+            force_share,
+            bb_lo,
+            bb_hi,
+            bb_h,
+            sp_fids,
+            sp_pts,
+            sp_margin,
+            sp_h,
+        )

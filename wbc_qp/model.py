@@ -122,6 +122,8 @@ class RobotModel:
         self._batch_drift = _FrameBatch(self.nv, model.nframes, jacobians=False)
         #: whether the last update filled the batches (Jacobians, drifts)
         self._batched = (False, False)
+        #: batch sizes from which the batches are computed (a fused kernel lowers them to 1)
+        self._batch_min = (_BATCH_JACOBIANS, _BATCH_DRIFTS)
 
     @classmethod
     def from_urdf(
@@ -251,7 +253,7 @@ class RobotModel:
         if jac.pending:
             jac.grow(self)
         # a batch pays for itself from a few frames on: below, one Pinocchio call each
-        jac_ok = jac.size >= _BATCH_JACOBIANS
+        jac_ok = jac.size >= self._batch_min[0]
         if jac_ok:
             _kernels.frame_jacobians(self.data.J, self._poses, jac.fids, jac.masks, jac.values)
             self._jac = jac.views.copy()
@@ -263,7 +265,7 @@ class RobotModel:
             return
         if drift.pending:
             drift.grow(self)
-        if drift.size >= _BATCH_DRIFTS:  # (the joint Jacobians' rates are one more pass)
+        if drift.size >= self._batch_min[1]:  # (the joint Jacobians' rates are one more pass)
             _kernels.frame_drifts(
                 self.data.J,
                 self.joint_jacobian_rates(),
@@ -290,6 +292,14 @@ class RobotModel:
             return None
         jac, drift = self._batch_jac, self._batch_drift
         return jac.values, jac.rows, drift.values, drift.rows, (jac.epoch, drift.epoch)
+
+    def _want_batches(self) -> None:
+        """Batch every asked-for frame from the next update on, however few there are.
+
+        For a fused kernel that reads only the batches: below the default sizes one
+        Pinocchio call per frame is cheaper, but the kernel then cannot run at all.
+        """
+        self._batch_min = (1, 1)
 
     def joint_jacobian_rates(self) -> np.ndarray:
         """Time derivative of the joint Jacobians (6 x nv), world frame, at ``(q, v)``.

@@ -220,6 +220,7 @@ def test_the_switch_selects_the_path(monkeypatch):
     # the objective's kernel (the first compiled tick), and the fused build (later ones)
     monkeypatch.setattr(_kernels, "objective", boom)
     monkeypatch.setattr(_kernels, "id_assemble", boom)
+    monkeypatch.setattr(_kernels, "id_assemble_packed", boom)
     with _compiled.reference_path():
         assert not _compiled.ENABLED
         assert wbc.step(data).status == "ok"

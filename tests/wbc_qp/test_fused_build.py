@@ -38,13 +38,16 @@ def _arrays(p):
 def _both_builds(qp, stance, relax=0, monkeypatch=None):
     """Build once fused, once part by part (the fused kernel refused), same state."""
     calls = []
-    fused_kernel = _kernels.id_assemble
 
-    def counting(*args):
-        calls.append(1)
-        return fused_kernel(*args)
+    def counting_wrapper(kernel):
+        def counting(*args):
+            calls.append(1)
+            return kernel(*args)
 
-    monkeypatch.setattr(_kernels, "id_assemble", counting)
+        return counting
+
+    for name in ("id_assemble", "id_assemble_packed"):
+        monkeypatch.setattr(_kernels, name, counting_wrapper(getattr(_kernels, name)))
     fused = _arrays(qp.build(stance, relax=relax))
     n_fused = len(calls)
     saved = {k: (ws.fused, ws.fused_tried) for k, ws in qp._workspaces.items()}
@@ -129,3 +132,60 @@ def test_frame_task_target_views_follow_edits_and_replacements():
     if SE3_VIEWS:
         task.target.rotation = pin.exp3(np.array([0.0, 0.0, 0.5]))
         np.testing.assert_allclose(R.reshape(3, 3, order="F"), task.target.rotation)
+
+
+def test_packed_arguments_give_the_same_build():
+    """The kernel's unchanging arguments as one table of addresses: the same numbers."""
+    from wbc_qp.formulations.inverse_dynamics import _Fused
+
+    ctl = _walking_controller(400)
+    stance = ctl.gait.stance_legs()
+    packed = _arrays(ctl.qp.build(stance))
+    fused = [ws.fused for ws in ctl.qp._workspaces.values() if ws.fused is not None]
+    assert any(f.table is not None for f in fused)  # the walking build ran packed
+    try:
+        _Fused.packed = False
+        for f in fused:
+            f.static = None  # rebind: one by one
+        unpacked = _arrays(ctl.qp.build(stance))
+        assert all(f.table is None for f in fused if f.static is not None)
+    finally:
+        _Fused.packed = True
+    _assert_same(packed, unpacked, tol=0.0)
+
+
+def test_pack_refuses_what_the_kernel_would_misread():
+    """Wrong dtype, order, dimensions or count: no table (the caller passes them one by one)."""
+    a = np.zeros((3, 4))
+    tab = _kernels.pack("dC d1 n", (a, np.zeros(5), 7))
+    assert tab is not None and tab[0] == a.ctypes.data and list(tab[1:3]) == [3, 4]
+    assert tab[8] == 7
+    assert _kernels.pack("dF", (a,)) is None  # C order where F is expected
+    assert _kernels.pack("dC", (a[:, ::2],)) is None  # not contiguous
+    assert _kernels.pack("i1", (np.zeros(3),)) is None  # float where int64 is expected
+    assert _kernels.pack("d1", (a,)) is None  # 2-D where 1-D is expected
+    assert _kernels.pack("n", (1.5,)) is None
+    assert _kernels.pack("d1 d1", (np.zeros(2),)) is None
+
+
+def test_a_fixed_base_arm_with_one_task_frame_runs_the_fused_build(monkeypatch):
+    """One frame (below the robot's default batch size): the fused kernel asks for batches."""
+    from robots import arms
+    from wbc_qp.controllers import ArmController
+    from wbc_qp.model import RobotModel
+
+    q0 = arms.ready_configuration("panda")
+    robot = RobotModel(arms.load_pinocchio("panda"))
+    ctl = ArmController(robot, arms.arm_info("panda").ee_frame, q0)
+    robot.update(q0, np.zeros(robot.nv))
+    start = robot.frame_placement(ctl.ee.frame_id)
+    ctl.set_target(pin.SE3(start.rotation, start.translation + 0.03), np.full(6, 0.01))
+    v = np.linspace(-0.2, 0.2, robot.nv)
+    for _ in range(3):
+        ctl.compute(q0, v)
+    (ws,) = ctl.qp._workspaces.values()
+    assert ws.fused is not None and ws.fused.table is not None
+    robot.update(q0, v)
+    fused, parts, n_fused = _both_builds(ctl.qp, None, 0, monkeypatch)
+    assert n_fused == 1
+    _assert_same(fused, parts)

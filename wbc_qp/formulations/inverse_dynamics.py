@@ -117,8 +117,13 @@ class _Fused:
 
     Per tick :meth:`gather` copies each task's weight, gains, feed-forwards and target
     into one parameter array (one ``np.concatenate``); everything else the kernel reads
-    from the robot's arrays and the workspace.
+    from the robot's arrays and the workspace. The arguments that stay the same objects
+    go to the kernel as one table of addresses (``_kernels.pack``): numba's check of ~46
+    arguments per call cost ~15 us a tick.
     """
+
+    #: pass the unchanging arguments packed (False: one by one, e.g. to compare the two)
+    packed = True
 
     def __init__(self, form: InverseDynamicsQP, ws: _Workspace, tasks, contacts) -> None:
         robot = form.robot
@@ -168,6 +173,8 @@ class _Fused:
         self.epoch: tuple | None = None
         #: the kernel's unchanging arguments (:meth:`bind`; None: to bind at that epoch)
         self.static: tuple | None = None
+        #: :attr:`static` packed for ``id_assemble_packed`` (None: not packable)
+        self.table: np.ndarray | None = None
         self.bb_row = self.sp_row = -1
         self.base_vt = np.zeros(6)
         self.post_err = np.zeros(robot.nv - robot.n_base)
@@ -194,6 +201,7 @@ class _Fused:
         """Return the robot's batches if every frame the kernel reads is in them, else None."""
         batches = robot._frame_batches()
         if batches is None:
+            robot._want_batches()  # a robot with one or two frames batches from now on
             return None
         if batches[4] != self.epoch:
             if self.fids.size and (
@@ -265,6 +273,9 @@ class _Fused:
             data.acom[0],
             data.Jcom,
         )
+        # the same arguments as one table of addresses (None: they go one by one)
+        packed = _kernels.pack(_kernels.ID_ASSEMBLE_SPEC, self.static)
+        self.table = packed if _Fused.packed else None
         return self.static
 
     def gather(self) -> None:
@@ -556,8 +567,14 @@ class InverseDynamicsQP:
             sp_margin, sp_h = sp.margin, sp.horizon
         else:
             sp_ids, pts, sp_margin, sp_h = fused.no_ids, fused.no_pts, 0.0, 1.0
-        _kernels.id_assemble(
-            *static,
+        table = fused.table
+        kernel, head = (
+            (_kernels.id_assemble_packed, (table,))
+            if table is not None
+            else (_kernels.id_assemble, static)
+        )
+        kernel(
+            *head,
             robot.v,
             robot.q,
             post_q,

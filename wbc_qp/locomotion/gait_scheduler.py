@@ -105,10 +105,11 @@ class GaitScheduler:
         self._contact_start: dict[str, float | None] = dict.fromkeys(self._legs, -math.inf)
         self._pending: Gait | None = None
         self._cutoff = math.inf
-        #: in_contact's answers since the last change of time, gait or request
-        self._contact: dict[str, bool] = {}
-        #: the legs' phases since the last change of time or gait (cleared with _contact)
-        self._phase: dict[str, float] = {}
+        #: every leg's contact, phase and next lift-off at the current time, gait and
+        #: request (:meth:`_table`; None: to compute), and its force scales (None: to
+        #: compute; they also depend on the touch-down times)
+        self._tab: tuple | None = None
+        self._forces: dict[str, float] | None = None
         self._enter(initial)
 
     # ----------------------------------------------------------------------- state
@@ -173,16 +174,17 @@ class GaitScheduler:
         below the ramp and swing durations (one control tick).
         """
         dt = _checks.positive("dt", dt)
-        before = {leg: self.in_contact(leg) for leg in self._legs}
+        before = (self._tab or self._table())[0]
         self._time += dt
-        self._contact.clear()
-        self._phase.clear()
+        self._tab = self._forces = None
+        contact, phase = self._table()[:2]
+        start, period = self._contact_start, self._gait.period
         for leg in self._legs:
-            if not self.in_contact(leg):
-                self._contact_start[leg] = None
-            elif not before[leg] or self._contact_start[leg] is None:
+            if not contact[leg]:
+                start[leg] = None
+            elif not before[leg] or start[leg] is None:
                 # touch-down at the leg's phase 0, phase * period ago
-                self._contact_start[leg] = self._time - self._leg_phase(leg) * self._gait.period
+                start[leg] = self._time - phase[leg] * period
         self._switch_if_ready()
 
     def request_gait(self, gait: Gait) -> None:
@@ -198,8 +200,7 @@ class GaitScheduler:
                 return
             self._cutoff = self._time + self._ramp
         self._pending = gait
-        self._contact.clear()
-        self._phase.clear()
+        self._tab = self._forces = None
         self._switch_if_ready()
 
     def state(self) -> GaitSchedulerState:
@@ -247,36 +248,23 @@ class GaitScheduler:
         self._entry_time, self._entry_phase = state.entry_time, state.entry_phase
         self._contact_start = {leg: state.contact_start[leg] for leg in self._legs}
         self._first_liftoff = {leg: state.first_liftoff[leg] for leg in self._legs}
-        self._contact.clear()
-        self._phase.clear()
+        self._tab = self._forces = None
 
     # --------------------------------------------------------------------- queries
     def in_contact(self, leg: str) -> bool:
         """Return whether ``leg`` is scheduled in contact (stance) now."""
-        known = self._contact.get(leg)
-        if known is not None:
-            return known
-        self._check_leg(leg)
-        known = self._contact[leg] = self._in_contact(leg)
+        known = (self._tab or self._table())[0].get(leg)
+        if known is None:
+            self._check_leg(leg)
         return known
-
-    def _in_contact(self, leg: str) -> bool:
-        gait = self._gait
-        if gait.duty >= 1.0 or self._time < self._first_liftoff[leg]:
-            return True
-        phi = self._leg_phase(leg)
-        if phi < gait.duty:
-            return True
-        swing_start = self._time - (phi - gait.duty) * gait.period
-        return self._suppressed(swing_start)
 
     def stance_legs(self) -> tuple[str, ...]:
         """Return the legs in contact now, in :attr:`legs` order."""
-        return tuple(leg for leg in self._legs if self.in_contact(leg))
+        return (self._tab or self._table())[3]
 
     def swing_legs(self) -> tuple[str, ...]:
         """Return the legs in swing now, in :attr:`legs` order."""
-        return tuple(leg for leg in self._legs if not self.in_contact(leg))
+        return (self._tab or self._table())[4]
 
     def time_to_liftoff(self, leg: str) -> float:
         """Return the time in [s] until ``leg`` lifts off.
@@ -286,19 +274,20 @@ class GaitScheduler:
         """
         if not self.in_contact(leg):
             return 0.0
-        return self._next_liftoff(leg) - self._time
+        return self._tab[2][leg] - self._time
 
     def time_to_touchdown(self, leg: str) -> float:
         """Return the time in [s] until ``leg``'s swing ends; 0 for a leg in contact."""
         if self.in_contact(leg):
             return 0.0
-        return (1.0 - self._leg_phase(leg)) * self._gait.period
+        return (1.0 - self._tab[1][leg]) * self._gait.period
 
     def swing_phase(self, leg: str) -> float:
         """Return the progress through the current swing in [0, 1]; 0 for a leg in contact."""
         if self.in_contact(leg):
             return 0.0
-        return min(1.0, max(0.0, (self._leg_phase(leg) - self._gait.duty) / (1 - self._gait.duty)))
+        duty = self._gait.duty
+        return min(1.0, max(0.0, (self._tab[1][leg] - duty) / (1 - duty)))
 
     def stance_phase(self, leg: str) -> float:
         """Return the progress through the current stance in [0, 1].
@@ -322,18 +311,35 @@ class GaitScheduler:
         lift-off (shorter only for a lift-off closer than that to a gait change); the
         smaller of the two when they overlap.
         """
-        if not self.in_contact(leg):
-            return 0.0
-        if self._ramp == 0.0:
-            return 1.0
-        start = self._contact_start[leg]
-        up = 1.0 if start is None else _smoothstep((self._time - start) / self._ramp)
-        liftoff = self._next_liftoff(leg)
-        down = 1.0
-        if math.isfinite(liftoff):
-            window = min(self._ramp, liftoff - self._entry_time)
-            down = _smoothstep((liftoff - self._time) / window) if window > 0 else 0.0
-        return min(up, down)
+        forces = self._forces
+        if forces is None:
+            forces = self._forces = self._force_scales()
+        known = forces.get(leg)
+        if known is None:
+            self._check_leg(leg)
+        return known
+
+    def _force_scales(self) -> dict[str, float]:
+        """:meth:`force_scale` of every leg, in one pass."""
+        contact, _, next_liftoff = (self._tab or self._table())[:3]
+        ramp, time, entry = self._ramp, self._time, self._entry_time
+        forces = {}
+        for leg in self._legs:
+            if not contact[leg]:
+                forces[leg] = 0.0
+                continue
+            if ramp == 0.0:
+                forces[leg] = 1.0
+                continue
+            start = self._contact_start[leg]
+            up = 1.0 if start is None else _smoothstep((time - start) / ramp)
+            liftoff = next_liftoff[leg]
+            down = 1.0
+            if math.isfinite(liftoff):
+                window = min(ramp, liftoff - entry)
+                down = _smoothstep((liftoff - time) / window) if window > 0 else 0.0
+            forces[leg] = min(up, down)
+        return forces
 
     # -------------------------------------------------------------------- internals
     def _own(self, argument: str, gait: Gait) -> Gait:
@@ -353,33 +359,55 @@ class GaitScheduler:
     def _clock(self) -> float:
         return self._entry_phase + (self._time - self._entry_time) / self._gait.period
 
-    def _leg_phase(self, leg: str) -> float:
-        phase = self._phase.get(leg)
-        if phase is None:  # asked 2-3 times per leg and tick
-            phase = self._phase[leg] = self._gait.leg_phase(leg, self._clock())
-        return phase
+    def _table(self) -> tuple:
+        """Compute every leg's state now, in one pass, and keep it until the next change.
 
-    def _suppressed(self, swing_start: float) -> bool:
-        return self._pending is not None and swing_start >= self._cutoff - _EPS
-
-    def _next_liftoff(self, leg: str) -> float:
-        """Absolute time of the next lift-off of a leg in contact; inf if none is scheduled."""
+        ``(contact, phase, next_liftoff, stance legs, swing legs)``: per leg whether it is
+        in contact, its phase in [0, 1), and for a leg in contact the absolute time of its
+        next lift-off (``inf`` if none is scheduled; ``None`` in swing). A leg is in
+        contact while the gait never lifts a foot, before its first lift-off in this gait,
+        in its stance phase, or in a swing that begins at or after the cut-off of a
+        pending change (suppressed); the same lift-off rule suppresses a later lift-off.
+        """
         gait = self._gait
-        if gait.duty >= 1.0:
-            return math.inf
-        if self._time < self._first_liftoff[leg]:
-            liftoff = self._first_liftoff[leg]
-        else:
-            phi = self._leg_phase(leg)
-            if phi >= gait.duty:  # in a suppressed swing: every later lift-off is too
-                return math.inf
-            liftoff = self._time + (gait.duty - phi) * gait.period
-        return math.inf if self._suppressed(liftoff) else liftoff
+        duty, period, offsets = gait.duty, gait.period, gait.offsets
+        time = self._time
+        clock = self._entry_phase + (time - self._entry_time) / period
+        cut = self._cutoff - _EPS if self._pending is not None else math.inf
+        contact: dict[str, bool] = {}
+        phase: dict[str, float] = {}
+        next_liftoff: dict[str, float | None] = {}
+        for leg in self._legs:
+            phi = phase[leg] = (clock - offsets[leg]) % 1.0
+            if duty >= 1.0:
+                contact[leg], next_liftoff[leg] = True, math.inf
+                continue
+            first = self._first_liftoff[leg]
+            if time < first or phi < duty:
+                liftoff = first if time < first else time + (duty - phi) * period
+                contact[leg] = True
+                next_liftoff[leg] = math.inf if liftoff >= cut else liftoff
+                continue
+            # in its swing phase: in contact only if that swing is suppressed, and then
+            # every later lift-off is too
+            suppressed = time - (phi - duty) * period >= cut
+            contact[leg] = suppressed
+            next_liftoff[leg] = math.inf if suppressed else None
+        legs = self._legs
+        tab = self._tab = (
+            contact,
+            phase,
+            next_liftoff,
+            tuple(leg for leg in legs if contact[leg]),
+            tuple(leg for leg in legs if not contact[leg]),
+        )
+        return tab
 
     def _switch_if_ready(self) -> None:
         if self._pending is None:
             return
-        if all(self.in_contact(leg) and math.isinf(self._next_liftoff(leg)) for leg in self._legs):
+        contact, _, next_liftoff = (self._tab or self._table())[:3]
+        if all(contact[leg] and math.isinf(next_liftoff[leg]) for leg in self._legs):
             gait = self._pending
             self._pending, self._cutoff = None, math.inf
             self._enter(gait)
@@ -387,8 +415,7 @@ class GaitScheduler:
     def _enter(self, gait: Gait) -> None:
         """Start ``gait`` now (every leg in contact), by rule 3 of the class doc."""
         self._gait, self._entry_time = gait, self._time
-        self._contact.clear()
-        self._phase.clear()
+        self._tab = self._forces = None
         self._entry_phase = _entry_phase(gait, self._ramp)
         self._first_liftoff = {}
         for leg in self._legs:
