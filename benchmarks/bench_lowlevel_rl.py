@@ -5,8 +5,9 @@ Every controller runs the same seeded command sequences
 :func:`hlc.locomotion.evaluate.track` under each condition: the three terrains (the
 scenes' default 0.03 m relief), model mismatch on the plane (trunk mass x0.8 / x1.2,
 foot and terrain friction x0.3 / x1.5), pushes on the plane (150 N and 250 N, a random
-direction, the first 0.15 s of every segment), and a 5 s walk at 0.3 m/s. QP+RL also
-gets a fault-injection row (the QP reports failure for 0.2 s at t = 2 s of the walk) so
+direction, the first 0.15 s of every segment), and a 5 s walk at 0.3 m/s. QP+RL runs as
+shipped and with its optional slip rule (``qp+rl_slip``); it also gets a fault-injection
+row (the QP reports failure for 0.2 s at t = 2 s of the walk) so
 that its handover forces are measured even when nothing trips it naturally.
 
 Reported per controller x condition: forward / yaw velocity RMSE, EE error, falls and
@@ -390,6 +391,8 @@ def main() -> None:
         Controller("qp", "qp", {}, 0.002),
         Controller("rl", "rl", {"checkpoint": legs}, 0.02),
         Controller("qp+rl", "qp+rl", {"checkpoint": legs}, 0.002),
+        # the optional slip rule (off by default: in the task it hands over to falls)
+        Controller("qp+rl_slip", "qp+rl", {"checkpoint": legs, "slip_rule": True}, 0.002),
     ]
     if a.full_checkpoint.is_file():
         full = Path(shutil.copy(a.full_checkpoint, tmp / "full.pt"))

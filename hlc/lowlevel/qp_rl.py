@@ -13,13 +13,25 @@ controllers produce PD targets for the 18 leg and arm joints:
 
 1. the QP fails (``status == "qp_failed"``, after its cold retry and relaxations), or
    needed its deepest relaxation (``relaxed >= RELAX_SWITCH``: joint limits dropped);
-2. the slip rule: a foot the gait has in stance (force ramp complete) moves faster than
-   :data:`SLIP_SPEED` horizontally for :data:`SLIP_STEPS` consecutive steps (stance feet
-   of the QP walking the plane stay below 0.035 m/s);
-3. the stumble rule (rough terrain, pushes): the trunk's roll/pitch rate exceeds
-   :data:`STUMBLE_RATE` or its tilt exceeds :data:`STUMBLE_TILT`.
+2. the stumble rule (rough terrain, pushes): the trunk's roll/pitch rate exceeds
+   :data:`STUMBLE_RATE` or its tilt exceeds :data:`STUMBLE_TILT`;
+3. only with ``slip_rule=True`` (off by default): a foot the gait has in stance (force
+   ramp complete) moves faster than :data:`SLIP_SPEED` horizontally for
+   :data:`SLIP_STEPS` consecutive steps (stance feet of the QP walking the plane stay
+   below 0.035 m/s).
 
 Rules 2 and 3 wait :data:`RULE_GRACE` after a reset or a handover.
+
+Why the slip rule is off: in the loco-manipulation task the QP's stance feet slide often
+and far while the arm reaches and pushes (60 episodes of the shipped student, training
+objects, protocol seed 1234, command filter 0.28 s, the rule recording but not
+switching: 253 slides over :data:`SLIP_SPEED`, 36 of them >= 20 steps, the longest
+96 steps and 0.39 m) and the QP keeps its feet (no fall). Switching on them hands a
+robot with its arm stretched out to a policy trained without such loads: on the
+evaluation protocol each of the 13 falls of 60 episodes came after a slip handover (the
+QP alone: none). The slides that precede a fall on a low-friction floor (x0.3) are no
+shorter than these, so no threshold tells the two apart; there the rule saved one of
+three 30 s runs of random walking commands (seeds 0, 3, 4: the rule off, seed 3 falls).
 
 The policy takes over the QP's gait schedule (its clock continues the controller's
 stand/trot phase) and its EE target.
@@ -96,6 +108,7 @@ class QPRLLowLevel(RLLowLevel):
         checkpoint: the fallback policy's checkpoint (default: the shipped one).
         physics_dt: physics step in [s] (the QP runs every step).
         blend_time: duration [s] of the target blend at a handover (0: switch at once).
+        slip_rule: also hand over when a stance foot slides (rule 3 of the module doc).
         **controller_config: overrides of :func:`wbc_qp.controllers.b1z1_config`.
     """
 
@@ -106,12 +119,16 @@ class QPRLLowLevel(RLLowLevel):
         checkpoint: str | Path | None = None,
         physics_dt: float = 0.002,
         blend_time: float = BLEND_TIME,
+        slip_rule: bool = False,
         **controller_config,
     ) -> None:
         super().__init__(checkpoint, physics_dt=physics_dt)
         if not (np.isfinite(blend_time) and 0.0 <= blend_time <= 1.0):
             raise ValueError(f"blend_time must be in [0, 1] s; got {blend_time}")
+        if not isinstance(slip_rule, bool):
+            raise ValueError(f"slip_rule must be True or False; got {slip_rule!r}")
         self.blend_time = float(blend_time)
+        self.slip_rule = slip_rule
         self.controller_config = {"base_height": c.STAND_BASE_HEIGHT, **controller_config}
         self._pin = load_pinocchio()
         self.robot = RobotModel(self._pin, actuated_joints=c.ACTUATED_JOINTS)
@@ -242,6 +259,8 @@ class QPRLLowLevel(RLLowLevel):
         rate, tilt = self._tilt(data)
         if rate > STUMBLE_RATE or tilt > STUMBLE_TILT:
             return "stumble"
+        if not self.slip_rule:
+            return ""
         slipping = False
         vel = self._vel6
         for leg, site in zip(c.LEGS, self._feet, strict=True):

@@ -69,3 +69,27 @@ def test_inject_rejects_bad_duration(walking):
     ll, _ = walking
     with pytest.raises(ValueError, match="duration must be finite"):
         ll.inject_qp_failure(-1.0)
+
+
+@pytest.mark.parametrize("slip_rule", [False, True])
+def test_slip_rule_hands_over_only_when_enabled(slip_rule):
+    """A whole robot sliding at 0.6 m/s (every stance foot): 'slip' after SLIP_STEPS steps."""
+    from hlc.lowlevel.qp_rl import RULE_GRACE, SLIP_SPEED, SLIP_STEPS
+
+    ll = make_lowlevel("qp+rl", slip_rule=slip_rule)
+    scene = ll.build_scene("plane", 0.0, None, 0)
+    data = mujoco.MjData(scene.model)
+    ll.bind(scene)
+    ll.reset(data, (0.0, 0.0, 0.0))
+    data.qvel[:] = 0.0
+    data.qvel[0] = 2 * SLIP_SPEED  # the free joint's world-frame linear velocity
+    mujoco.mj_forward(scene.model, data)
+    ll._t = RULE_GRACE + 0.1
+    rules = [ll._rule(data, ll.qp.gait) for _ in range(SLIP_STEPS)]
+    assert rules[:-1] == [""] * (SLIP_STEPS - 1)
+    assert rules[-1] == ("slip" if slip_rule else "")
+
+
+def test_slip_rule_must_be_a_bool():
+    with pytest.raises(ValueError, match="slip_rule"):
+        make_lowlevel("qp+rl", slip_rule="yes")
