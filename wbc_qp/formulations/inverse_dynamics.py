@@ -554,7 +554,8 @@ class InverseDynamicsQP:
         if fused.bb_row >= 0:
             bb_lo, bb_hi = bb._limits()
             bb_h = bb.horizon
-            robot.joint_jacobian_rates()  # (the drift batch computed them: a check)
+            # the kernel reads data.dJ: this tick's, since the drift batch (which ready()
+            # found filled) is computed from it
         else:
             bb_lo = bb_hi = fused.no_q
             bb_h = 1.0
@@ -597,8 +598,11 @@ class InverseDynamicsQP:
     def _finish(self, ws: _Workspace, extra: list, relax: int, copy: bool) -> QPProblem:
         """Fill the other extra inequalities' rows after the fused kernel; return the QP."""
         fused = ws.fused
-        r0 = 5 * len(fused.contacts) + ws.n_tau
-        self._extra_rows(ws, extra, relax, r0, skip=(fused.bb, fused.sp))
+        bb, sp = fused.bb, fused.sp
+        # nothing left to write when the kernel filled every extra row and none is relaxed
+        if relax or any(con is not bb and con is not sp for con, _, _ in extra):
+            r0 = 5 * len(fused.contacts) + ws.n_tau
+            self._extra_rows(ws, extra, relax, r0, skip=(bb, sp))
         return self._problem(ws, fused.contacts, copy)
 
     def torques(self, x: np.ndarray) -> np.ndarray:
