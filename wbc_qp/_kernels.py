@@ -103,6 +103,42 @@ def pose_error(
 
 
 @njit
+def pose_integral(
+    p_t: np.ndarray,
+    R_t: np.ndarray,
+    poses: np.ndarray,
+    fid: int,
+    dt: float,
+    limit: float,
+    ki: float,
+    ff: np.ndarray,
+    integral: np.ndarray,
+    acc: np.ndarray,
+) -> None:
+    """Integrate frame ``fid``'s pose error; write ``ff + ki * integral`` into ``acc``.
+
+    The error is :func:`pose_error`'s ``[p_t - p, log3(R_t R^T)]`` against the frame's
+    row of ``poses`` (``RobotModel.frame_poses``; ``R_t`` column-major (9,), as
+    there); ``integral`` (6,) becomes ``clip(integral + e dt, -limit, limit)`` in place.
+    """
+    e = np.empty(6)
+    M = np.empty((3, 3))
+    for i in range(3):
+        e[i] = p_t[i] - poses[fid, 9 + i]
+        for j in range(3):
+            M[i, j] = (
+                R_t[i] * poses[fid, j]
+                + R_t[3 + i] * poses[fid, 3 + j]
+                + R_t[6 + i] * poses[fid, 6 + j]
+            )
+    log3(M, e, 3)
+    for i in range(6):
+        x = min(max(integral[i] + e[i] * dt, -limit), limit)
+        integral[i] = x
+        acc[i] = ff[i] + ki * x
+
+
+@njit
 def frame_reference(
     Jf: np.ndarray,
     drift: np.ndarray,

@@ -354,3 +354,33 @@ def test_swing_evaluation_kernel_matches_the_reference_through_retargets():
             ref = swing.evaluate(phase)
         for a, b in zip(fast, ref, strict=True):
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("ki", [0.0, 5000.0])
+def test_arm_controller_agrees_with_the_reference_path(ki):
+    """ArmController's kernels (integral, torque finish, fused build) against numpy."""
+    from robots import arms
+    from wbc_qp.controllers import ArmController
+    from wbc_qp.model import RobotModel
+
+    q0 = arms.ready_configuration("z1")
+    ctls = []
+    for _ in range(2):
+        robot = RobotModel(arms.load_pinocchio("z1"))
+        ctl = ArmController(robot, arms.arm_info("z1").ee_frame, q0, ee_ki=ki)
+        robot.update(q0, np.zeros(robot.nv))
+        start = robot.frame_placement(ctl.ee.frame_id)
+        rot = start.rotation @ pin.exp3(np.array([0.0, 0.1, 0.05]))
+        ctl.set_target(pin.SE3(rot, start.translation + 0.02), np.full(6, 0.02))
+        ctls.append(ctl)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        q = q0 + rng.normal(0.0, 0.02, q0.shape)
+        v = rng.normal(0.0, 0.3, q0.shape)
+        fast = ctls[0].compute(q, v)
+        with _compiled.reference_path():
+            ref = ctls[1].compute(q, v)
+        np.testing.assert_allclose(fast, ref, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(ctls[0].integral, ctls[1].integral, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(ctls[0].last.tau, ctls[1].last.tau, rtol=0, atol=1e-6)
+    assert ki == 0.0 or np.abs(ctls[0].integral).max() > 0

@@ -147,10 +147,30 @@ class ArmController:
         self._tau_max = robot.tau_max[robot.actuated_v].copy()
         self._friction = np.array(robot.model.friction, dtype=float)
         self._friction_tau = np.zeros(robot.nv)
-        self.last: InverseDynamicsResult | None = None
+        self._no_damping = np.zeros(robot.nv)
+        self._acc = np.zeros(6)  # the EE task's feed-forward plus integral term
+        #: the actuated dofs are all of them, in order: the kernel adds the feed-forward
+        #: (nv,) as it is
+        self._all_actuated = np.array_equal(robot.actuated_v, self._all_v)
+        # the last successful solve (x, the QP's torques), decoded into ``last`` on demand
+        self._last_x: np.ndarray | None = None
+        self._last_tau: np.ndarray | None = None
+        self._last: InverseDynamicsResult | None = None
         self.status = "ok"
         self.fallbacks = 0
         self.cold_retry = False
+
+    @property
+    def last(self) -> InverseDynamicsResult | None:
+        """The decoded QP solution of the last successful :meth:`compute`, None after a fallback.
+
+        Decoded on first access from the solve's ``x`` and the QP's torques (before the
+        damping and friction terms and the clip), kept as they were then.
+        """
+        if self._last is None and self._last_x is not None:
+            nv = self.robot.nv
+            self._last = InverseDynamicsResult(self._last_x[:nv].copy(), {}, self._last_tau.copy())
+        return self._last
 
     def set_target(
         self,
@@ -199,50 +219,75 @@ class ArmController:
             ConfigurationError: ``q`` or ``v`` has the wrong shape or a non-finite entry
                 (nothing is changed then).
         """
-        self.robot.update(q, v)
-        q, v = self.robot.q, self.robot.v
-        if self.ee_ki > 0:
-            e = self.ee.compute_error(self.robot)
+        robot = self.robot
+        robot.update(q, v)
+        q, v = robot.q, robot.v
+        if self.ee_ki > 0 and _compiled.ENABLED and self.ee.dim == 6:
+            p_t, R_t = self.ee._target_flat()
+            _kernels.pose_integral(
+                p_t,
+                R_t,
+                robot.frame_poses(),
+                self.ee.frame_id,
+                self.dt,
+                self.integral_limit,
+                self.ee_ki,
+                self._feedforward,
+                self.integral,
+                self._acc,
+            )
+            self.ee.target_acceleration = self._acc
+        elif self.ee_ki > 0:
+            e = self.ee.compute_error(robot)
             lim = self.integral_limit
             self.integral = np.minimum(np.maximum(self.integral + e * self.dt, -lim), lim)
-        self.ee.target_acceleration = self._feedforward + self.ee_ki * self.integral
+            self.ee.target_acceleration = self._feedforward + self.ee_ki * self.integral
+        else:
+            self.ee.target_acceleration = self._feedforward  # (set_target's own array)
         sol = self.solver.solve(self.qp.build(copy=False))
-        idx = self.robot.actuated_v
+        idx = robot.actuated_v
         self.cold_retry = bool(sol.cold_retry)
+        self._last = None
         if not sol.ok:
-            self.last = None
+            self._last_x = self._last_tau = None
             self.status = "qp_failed"
             self.fallbacks += 1
             tau = (
-                pin.computeGeneralizedGravity(self.robot.model, self.robot.data, q)[idx]
+                pin.computeGeneralizedGravity(robot.model, robot.data, q)[idx]
                 - FALLBACK_DAMPING * v[idx]
             )
             return np.minimum(np.maximum(tau, -self._tau_max), self._tau_max)
         self.status = "ok"
-        self.last = self.qp.recover(sol.x)
-        tau = self.last.tau
-        if self.compensate_damping:
-            tau = tau + self.robot.model.damping[idx] * v[idx]
-        if self.friction_feedforward and _compiled.ENABLED:
+        tau_qp = self.qp.torques(sol.x)
+        self._last_x, self._last_tau = sol.x, tau_qp
+        if _compiled.ENABLED and self._all_actuated:
             ff = self._friction_tau
-            _kernels.arm_friction(
-                self.ee.compute_jacobian(self.robot),
-                self._all_v,
-                self.ee.target_velocity,
-                self._friction,
-                1e-4,
-                ff,
-                self._all_v,
-                self.friction_velocity,
-            )
-            tau = tau + ff[idx]
-        elif self.friction_feedforward:
-            J = self.ee.compute_jacobian(self.robot)
+            if self.friction_feedforward:
+                _kernels.arm_friction(
+                    self.ee.compute_jacobian(robot),
+                    self._all_v,
+                    self.ee.target_velocity,
+                    self._friction,
+                    1e-4,
+                    ff,
+                    self._all_v,
+                    self.friction_velocity,
+                )
+            else:
+                ff[:] = 0.0
+            # + damping v + feed-forward, clipped, in one kernel
+            tau = tau_qp.copy()
+            damping = robot.model.damping if self.compensate_damping else self._no_damping
+            _kernels.finish_torques(tau, damping, v, idx, ff, robot.tau_max)
+            return tau
+        tau = tau_qp
+        if self.compensate_damping:
+            tau = tau + robot.model.damping[idx] * v[idx]
+        if self.friction_feedforward:
+            J = self.ee.compute_jacobian(robot)
             v_ref = J.T @ np.linalg.solve(
                 J @ J.T + 1e-4 * np.eye(J.shape[0]), self.ee.target_velocity
             )
-            tau = tau + self.robot.model.friction[idx] * np.tanh(
-                v_ref[idx] / self.friction_velocity
-            )
+            tau = tau + robot.model.friction[idx] * np.tanh(v_ref[idx] / self.friction_velocity)
         # np.minimum/maximum: the same numbers as np.clip at a third of its cost
         return np.minimum(np.maximum(tau, -self._tau_max), self._tau_max)
