@@ -12,7 +12,13 @@ controllers produce PD targets for the 18 leg and arm joints:
 **Switching to RL** happens at the first physics step where one of these fires:
 
 1. the QP fails (``status == "qp_failed"``, after its cold retry and relaxations), or
-   needed its deepest relaxation (``relaxed >= RELAX_SWITCH``: joint limits dropped);
+   needed its deepest relaxation (``relaxed >= RELAX_SWITCH``: joint limits dropped) for
+   :data:`RELAX_TICKS` ticks in a row. A command that changes abruptly makes the QP
+   relax for a few ticks and recover: in 60 episodes of the shipped student with its
+   raw (unfiltered) commands, training objects, protocol seed 1234, 546 such runs, 99 %
+   of them <= 8 ticks, one >= 15; switching on each (as before) handed over 114 times
+   and 43 episodes fell. Before a QP failure on a low-friction floor the runs are
+   longer (22 ticks, then a stumble, in one of three 30 s runs);
 2. the stumble rule (rough terrain, pushes): the trunk's roll/pitch rate exceeds
    :data:`STUMBLE_RATE` or its tilt exceeds :data:`STUMBLE_TILT`;
 3. only with ``slip_rule=True`` (off by default): a foot the gait has in stance (force
@@ -74,6 +80,8 @@ from wbc_qp.model import RobotModel
 #: Relaxation level at or above which a QP solution counts as a failure (2: the joint
 #: limits had to be dropped).
 RELAX_SWITCH = 2
+#: Consecutive ticks at that relaxation before it counts (see the module doc).
+RELAX_TICKS = 15
 #: Slip rule: horizontal speed [m/s] of a scheduled-stance foot, held for SLIP_STEPS steps.
 SLIP_SPEED = 0.35
 SLIP_STEPS = 5
@@ -167,6 +175,7 @@ class QPRLLowLevel(RLLowLevel):
         self._mode_since = 0.0
         self._calm_since = 0.0
         self._slip = 0
+        self._relaxed_ticks = 0
         self._blend_from: np.ndarray | None = None
         self._blend_start = -1.0
         self._targets = data.ctrl[self._act18].copy()
@@ -235,8 +244,11 @@ class QPRLLowLevel(RLLowLevel):
         out = self.qp.compute(q, v)
         if self._t < self._inject_until:
             return False, "qp_failed"
-        if out.status != "ok" or out.relaxed >= RELAX_SWITCH:
-            return False, "qp_failed" if out.status != "ok" else "qp_relaxed"
+        if out.status != "ok":
+            return False, "qp_failed"
+        self._relaxed_ticks = self._relaxed_ticks + 1 if out.relaxed >= RELAX_SWITCH else 0
+        if self._relaxed_ticks >= RELAX_TICKS:
+            return False, "qp_relaxed"
         self._qp_target = out.ee_target
         qj, vj = data.qpos[self._qadr[:18]], data.qvel[self._vadr[:18]]
         self._targets = qj + (out.tau[:18] + self._kd * vj) / self._kp
@@ -334,6 +346,7 @@ class QPRLLowLevel(RLLowLevel):
         self._qp_target = out.ee_target
         self.mode = "qp"
         self._mode_since = self._t
+        self._relaxed_ticks = 0
         self.handover_log.append({"t": self._t, "to": "qp", "reason": "safe", "max_dforce": 0.0})
         return True
 

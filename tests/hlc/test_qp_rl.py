@@ -93,3 +93,33 @@ def test_slip_rule_hands_over_only_when_enabled(slip_rule):
 def test_slip_rule_must_be_a_bool():
     with pytest.raises(ValueError, match="slip_rule"):
         make_lowlevel("qp+rl", slip_rule="yes")
+
+
+def test_deep_relaxation_hands_over_only_when_it_persists(walking, monkeypatch):
+    """Relaxed (joint limits dropped) ticks: a run shorter than RELAX_TICKS stays on the QP."""
+    import dataclasses
+
+    from hlc.lowlevel.qp_rl import RELAX_SWITCH, RELAX_TICKS
+
+    ll, data = walking
+    cmd = LowLevelCommand()
+    _run(ll, data, 0.5, cmd)
+    relaxed_for = [0]
+    compute = ll.qp.compute
+
+    def relaxing(q, v):
+        out = compute(q, v)
+        if relaxed_for[0] > 0:
+            relaxed_for[0] -= 1
+            return dataclasses.replace(out, relaxed=RELAX_SWITCH)
+        return out
+
+    monkeypatch.setattr(ll.qp, "compute", relaxing)
+    relaxed_for[0] = RELAX_TICKS - 1  # then a good tick: the count starts over
+    assert _run(ll, data, 0.1, cmd) == "q" and ll.handover_log == []
+    relaxed_for[0] = RELAX_TICKS - 1
+    assert _run(ll, data, 0.1, cmd) == "q" and ll.handover_log == []
+    relaxed_for[0] = RELAX_TICKS
+    st = ll.step(data, cmd, 0.1)
+    assert ll.mode == "rl" and st.info["switches"] == 1
+    assert [h["reason"] for h in ll.handover_log] == ["qp_relaxed"]
