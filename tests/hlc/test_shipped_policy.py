@@ -100,7 +100,7 @@ def test_shipped_qp_student_moves_objects_on_the_model_based_low_level():
     # config's): at the first crossing 10 of 12, held 1 s 7 (the kinematic-trained policy it
     # started from: 8 of 12, the rest timeouts; an untrained one moves ~6 %). The bound
     # guards a broken policy or low level; the fine-tuning's gain is measured in
-    # benchmarks/results/eval_backends_qp_*.md (30 episodes), not asserted here
+    # benchmarks/results/eval_backends_qp_ft*.md (60 held-out episodes), not asserted here
     env_cfg = load_run_config(POLICY_QP)[0]
     assert env_cfg.backend == "qp" and env_cfg.qp_decimation == 4
     episodes = _run("student", 12, POLICY_QP)
