@@ -121,17 +121,9 @@ def pose_integral(
     row of ``poses`` (``RobotModel.frame_poses``; ``R_t`` column-major (9,), as
     there); ``integral`` (6,) becomes ``clip(integral + e dt, -limit, limit)`` in place.
     """
-    e = np.empty(6)
-    M = np.empty((3, 3))
-    for i in range(3):
-        e[i] = p_t[i] - poses[fid, 9 + i]
-        for j in range(3):
-            M[i, j] = (
-                R_t[i] * poses[fid, j]
-                + R_t[3 + i] * poses[fid, 3 + j]
-                + R_t[6 + i] * poses[fid, 6 + j]
-            )
-    log3(M, e, 3)
+    p, R, e = np.empty(3), np.empty((3, 3)), np.empty(6)
+    pose_of(poses, fid, p, R)
+    pose_error(p_t, R_t.reshape((3, 3)).T, p, R, e)
     for i in range(6):
         x = min(max(integral[i] + e[i] * dt, -limit), limit)
         integral[i] = x
@@ -1420,26 +1412,11 @@ ID_ASSEMBLE_SPEC = (
 if _PACKABLE:
 
     @njit
-    def id_assemble_packed(
-        t: np.ndarray,
-        v: np.ndarray,
-        q: np.ndarray,
-        post_q: np.ndarray,
-        tau_max: np.ndarray,
-        reg: float,
-        force_w: float,
-        force_share: float,
-        bb_lo: np.ndarray,
-        bb_hi: np.ndarray,
-        bb_h: float,
-        sp_fids: np.ndarray,
-        sp_pts: np.ndarray,
-        sp_margin: float,
-        sp_h: float,
-    ) -> None:
+    def id_assemble_packed(t: np.ndarray, *per_tick) -> None:
         """:func:`id_assemble` with its arguments up to ``Jcom`` in the table ``t``.
 
-        ``t``: :func:`pack` of them with :data:`ID_ASSEMBLE_SPEC`; the same numbers.
+        ``t``: :func:`pack` of them with :data:`ID_ASSEMBLE_SPEC`; ``per_tick``: the
+        arguments from ``v`` on, as :func:`id_assemble` takes them. The same numbers.
         """
         id_assemble(
             _dF(t, 0),
@@ -1488,18 +1465,5 @@ if _PACKABLE:
             _d1(t, 43),
             _d1(t, 44),
             _dF(t, 45),
-            v,
-            q,
-            post_q,
-            tau_max,
-            reg,
-            force_w,
-            force_share,
-            bb_lo,
-            bb_hi,
-            bb_h,
-            sp_fids,
-            sp_pts,
-            sp_margin,
-            sp_h,
+            *per_tick,
         )

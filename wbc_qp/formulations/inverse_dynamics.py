@@ -274,8 +274,9 @@ class _Fused:
             data.Jcom,
         )
         # the same arguments as one table of addresses (None: they go one by one)
-        packed = _kernels.pack(_kernels.ID_ASSEMBLE_SPEC, self.static)
-        self.table = packed if _Fused.packed else None
+        self.table = None
+        if _Fused.packed:
+            self.table = _kernels.pack(_kernels.ID_ASSEMBLE_SPEC, self.static)
         return self.static
 
     def gather(self) -> None:
