@@ -290,20 +290,13 @@ def id_tick(
 BREAKDOWN_PARTS = (
     ("Pinocchio update", "RobotModel.update: computeAllTerms, frame placements"),
     (
-        "gait schedule",
-        "GaitSwitch.update, the scheduler's stance/phase/force-ramp queries, "
-        "the contacts' force scales",
+        "locomotion reference and EE target",
+        "LeggedManipulatorController._walk_tick: one compiled kernel (gait switch and "
+        "schedule, base reference, command frame, footholds, swing curves, the EE target's "
+        "projection, rate limit and integral) and the Python around it (the base reference's "
+        "and command frame's state in and out, the base, foot and EE tasks' targets and "
+        "weights, the contacts' force scales)",
     ),
-    (
-        "base reference and command frame",
-        "BaseReference.update/anchor, CommandFrame "
-        "integrate/hold_near/move_to, the base task's weights",
-    ),
-    (
-        "footholds and swing curves",
-        "FootholdPlanner, SwingTrajectory, the foot tasks' targets and weights",
-    ),
-    ("EE target", "the reach projection, the EE rate limit and its integral (_ee_tick)"),
     ("support polygon", "SupportPolygon.set_stance"),
     (
         "QP build",
@@ -360,26 +353,9 @@ def breakdown_tick(warmup: int, ticks: int) -> dict:
             restore.append((obj, attr, fn, own))
             setattr(obj, attr, wrapper)
 
-    qp, sched = ctl.qp, ctl.gait_switch.scheduler
+    qp = ctl.qp
     timed(ctl.robot, "update", "Pinocchio update")
-    timed(ctl.gait_switch, "update", "gait schedule")
-    for attr in ("stance_legs", "force_scale", "swing_phase", "time_to_touchdown"):
-        timed(sched, attr, "gait schedule")
-    for c in qp.contacts.values():
-        timed(c, "set_force_scale", "gait schedule")
-    for attr in ("update", "anchor"):
-        timed(ctl.base_ref, attr, "base reference and command frame")
-    for attr in ("integrate", "hold_near", "move_to"):
-        timed(ctl.frame, attr, "base reference and command frame")
-    timed(ctl, "_apply_base_weights", "base reference and command frame")
-    for attr in ("plan", "target", "reset"):
-        timed(ctl.planner, attr, "footholds and swing curves")
-    for attr in ("evaluate", "retarget", "__init__"):
-        timed(lm.SwingTrajectory, attr, "footholds and swing curves")
-    for task in ctl.feet.values():
-        for attr in ("set_target_position", "set_weight"):
-            timed(task, attr, "footholds and swing curves")
-    timed(ctl, "_ee_tick", "EE target")
+    timed(ctl, "_walk_tick", "locomotion reference and EE target")
     timed(ctl.support, "set_stance", "support polygon")
     timed(qp, "build", "QP build")
     timed(ctl.solver, "solve", "solve")

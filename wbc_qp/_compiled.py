@@ -36,6 +36,15 @@ def njit(fn: Callable[..., Any]) -> Callable[..., Any]:
     return _njit(cache=True, nogil=True)(fn)
 
 
+def pick(fn: Callable[..., Any]) -> Callable[..., Any]:
+    """Return the kernel ``fn`` when the kernels run, else its Python source.
+
+    For a kernel written once in numba's subset of Python: the reference path runs that
+    same source interpreted (``fn.py_func``).
+    """
+    return fn if ENABLED else getattr(fn, "py_func", fn)
+
+
 def use_compiled(flag: bool) -> None:
     """Run the compiled kernels (True) or the numpy reference path (False), process-wide.
 

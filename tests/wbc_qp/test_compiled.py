@@ -48,12 +48,23 @@ def _reach(wbc, t):
         wbc.controller.set_command(ee_target=pin.SE3(np.eye(3), np.array([0.6, 0.0, 0.7])))
 
 
-@pytest.mark.parametrize(("command", "ticks"), [(_walk, 900), (_reach, 300)])
+def _walk_then_stop(wbc, t):
+    moving = 0.3 < t < 1.0
+    wbc.controller.set_command(v_x=-0.3 if moving else 0.0, yaw_rate=-0.6 if moving else 0.0)
+    if t == 0.0:
+        wbc.controller.set_command(ee_target=pin.SE3(np.eye(3), np.array([0.7, 0.1, 0.5])))
+
+
+@pytest.mark.parametrize(
+    ("command", "ticks"), [(_walk, 900), (_reach, 300), (_walk_then_stop, 1400)]
+)
 def test_controller_agrees_with_the_reference_path_in_closed_loop(command, ticks):
     """Two controllers on the same states, one compiled, one on the reference path.
 
     Walking covers standing (4 contacts, the support polygon), the switch to a trot and
-    the trot (2 contacts, swing feet); reaching the standing QP with an EE target.
+    the trot (2 contacts, swing feet); reaching the standing QP with an EE target; walking
+    backward while turning and reaching, then stopping, the switch back to standing (the
+    base anchored over the feet, the command frame moved to it).
     """
     model, data = _scene()
     fast, ref = B1Z1WholeBodyController(model), B1Z1WholeBodyController(model)
@@ -84,8 +95,10 @@ def test_controller_agrees_with_the_reference_path_in_closed_loop(command, ticks
         mujoco.mj_step(model, data)
     assert len(problems["fast"]) == len(problems["ref"]) >= ticks
     assert worst_qp < 1e-6 and worst_tau < 1e-6, (worst_qp, worst_tau)
-    if command is _walk:
+    if command is not _reach:
         assert {2, 4} <= stances
+    if command is _walk_then_stop:  # it stood again
+        assert fast.controller.gait_switch.standing and ref.controller.gait_switch.standing
 
 
 def test_log3_and_exp3_match_pinocchio():
@@ -384,3 +397,66 @@ def test_arm_controller_agrees_with_the_reference_path(ki):
         np.testing.assert_allclose(ctls[0].integral, ctls[1].integral, rtol=0, atol=1e-12)
         np.testing.assert_allclose(ctls[0].last.tau, ctls[1].last.tau, rtol=0, atol=1e-6)
     assert ki == 0.0 or np.abs(ctls[0].integral).max() > 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_gait_schedule_compiled_matches_its_python_source(seed):
+    """The scheduler's kernels and their Python source: the same answers, to the bit.
+
+    Random commands, dt, ramps, direct gait requests and restores, over a trot and a
+    four-beat walk.
+    """
+    from wbc_qp.locomotion import Gait, GaitSwitch
+
+    legs = ("FL", "FR", "RL", "RR")
+    rng = np.random.default_rng(seed)
+    ramp = float(rng.choice([0.0, 0.05, 0.3]))
+    walk = (
+        Gait.trot((("FL", "RR"), ("FR", "RL")), period=0.5, duty=float(rng.choice([0.4, 0.6])))
+        if seed % 2
+        else Gait.walk(("RL", "FL", "RR", "FR"), period=0.8, duty=0.8)
+    )
+    switches = [GaitSwitch(Gait.stand(legs), walk, ramp_duration=ramp) for _ in range(2)]
+    command = (0.3, 0.0)
+    for tick in range(1500):
+        if rng.random() < 0.01:
+            command = (float(rng.choice([0.0, 0.01, 0.3])), float(rng.choice([0.0, 0.5])))
+        request = rng.random() < 0.004
+        restore = rng.random() < 0.004
+        dt = float(rng.choice([0.002, 0.01]))
+        answers = []
+        for k, switch in enumerate(switches):
+            with _compiled.reference_path() if k else _nullcontext():
+                if request:
+                    switch.scheduler.request_gait(switch.walk if tick % 2 else switch.stand)
+                if restore:
+                    switch.restore(switch.state())
+                switch.update(*command, dt)
+            g = switch.scheduler
+            answers.append(
+                (g.time, g.gait, g.pending, g.stance_legs(), switch.idle_time, switch.standing)
+                + tuple(
+                    (g.force_scale(leg), g.swing_phase(leg), g.time_to_liftoff(leg), g.phase)
+                    for leg in legs
+                )
+            )
+        assert answers[0] == answers[1], tick
+    assert switches[0].state() == switches[1].state()
+
+
+def test_switching_paths_mid_walk_keeps_walking():
+    """A controller stepped on both paths in turn (every 0.3 s) walks on, upright.
+
+    The swing curves live on one path at a time: at each switch the legs in swing start
+    new curves from where their feet are.
+    """
+    model, data = _scene()
+    wbc = B1Z1WholeBodyController(model)
+    for i in range(1650):
+        _walk(wbc, i * model.opt.timestep)
+        with _compiled.reference_path() if (i // 150) % 2 else _nullcontext():
+            out = wbc.step(data)
+        assert out.status == "ok"
+        mujoco.mj_step(model, data)
+    assert data.qpos[2] > 0.4 and np.hypot(*data.qpos[:2]) > 0.5
+    assert wbc.controller._path == "compiled"

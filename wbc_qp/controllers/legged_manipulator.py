@@ -37,6 +37,16 @@ knee's after a hard touch-down, must not cost the robot its balance controller. 
 even that fails (solver failure after a cold retry), :meth:`compute` returns
 ``status="qp_failed"`` and a safe command: joint PD toward the last good posture plus
 the nonlinear-effects torque; a caller (the RL fallback) can act on the status.
+
+With the compiled kernels on (:mod:`wbc_qp._compiled`), everything between the Pinocchio
+update and the QP build (the gait switch, base reference, command frame, footholds,
+swing curves and the EE target) runs as one numba kernel over arrays
+(:mod:`wbc_qp.locomotion._walk_core`) instead of the locomotion classes, with the same
+numbers; the classes stay the reference path. The objects this controller exposes
+(:attr:`~LeggedManipulatorController.gait_switch`, ``base_ref``, ``frame``) are current
+whenever read: the schedule is advanced in the scheduler's own arrays, and the base
+reference's and command frame's few numbers are copied into them when they are asked for
+(and back before the next tick, so a caller may change them).
 """
 
 from __future__ import annotations
@@ -65,6 +75,9 @@ from wbc_qp.locomotion import (
     ReachSet,
     SwingTrajectory,
 )
+from wbc_qp.locomotion import _gait_core as gc
+from wbc_qp.locomotion import _walk_core as wc
+from wbc_qp.locomotion.base_reference import BaseTarget
 from wbc_qp.locomotion.command_frame import rz as _rz
 from wbc_qp.model import RobotModel
 from wbc_qp.solvers.daqp_solver import DaqpSolver
@@ -219,13 +232,13 @@ class LeggedManipulatorController:
             ground_height=self.ground,
             foot_height=cfg.foot_radius,
         )
-        self.base_ref = BaseReference(
+        self._base_ref = BaseReference(
             v_x_range=cfg.v_x_range, v_y_range=(0.0, 0.0), yaw_rate_range=cfg.yaw_rate_range
         )
-        self.base_ref.reset(base_pl.translation, yaw0)
-        self.base_ref.set_anchor(base_pl.translation, yaw0, np.array(list(feet0.values())))
-        self.ref_xy, self.ref_yaw = base_pl.translation[:2].copy(), yaw0
-        self.swings: dict[str, SwingTrajectory] = {}
+        self._base_ref.reset(base_pl.translation, yaw0)
+        self._base_ref.set_anchor(base_pl.translation, yaw0, np.array(list(feet0.values())))
+        self._ref_xy, self._ref_yaw = base_pl.translation[:2].copy(), yaw0
+        self._swings: dict[str, SwingTrajectory] = {}
         #: the command and gait time of the last foothold re-plan
         self._planned_command: tuple[float, float] = (math.nan, math.nan)
         self._planned_at = -math.inf
@@ -242,6 +255,9 @@ class LeggedManipulatorController:
         self._target_p[0] = 1.0  # are they views? (else the tick takes the numpy path)
         self._se3_views = bool(self._ee_target.translation[0] == 1.0)
         self._target_v, self._goal = np.zeros(6), np.zeros(12)
+        # the world goal (the compiled tick's, as the SE3 a tick's output copies)
+        self._goal_se3 = pin.SE3.Identity()
+        self._goal_p, self._goal_R = self._goal_se3.translation, self._goal_se3.rotation
         # the base task's target, written in place the same way
         self._base_target = pin.SE3.Identity()
         self._base_p, self._base_R = self._base_target.translation, self._base_target.rotation
@@ -255,7 +271,6 @@ class LeggedManipulatorController:
         )
         self._arm_friction = robot.model.friction[self._arm_v].copy()
         self._friction_out = np.zeros(robot.na)
-        self._frame_buf = np.zeros(4)
         self._grip_q = [
             robot.model.joints[robot.model.getJointId(name)].idx_q for name in cfg.gripper_joints
         ]
@@ -267,18 +282,66 @@ class LeggedManipulatorController:
             self.shoulder_rel = _rz(yaw0).T @ (sh - np.r_[base_pl.translation[:2], self.ground])
         self._shoulder = tuple(self.shoulder_rel.tolist())
         #: the command frame, holding the EE target (it starts at the base, on the ground)
-        self.frame = CommandFrame(self.shoulder_rel)
-        self.frame.reset(
+        self._frame = CommandFrame(self.shoulder_rel)
+        self._frame.reset(
             base_pl.translation[0],
             base_pl.translation[1],
             yaw0,
             self.ground,
             robot.frame_placement(self.ee.frame_id),
         )
-        self.ee_ref_rel = self.frame.ee_rel
+        self.ee_ref_rel = self._frame.ee_rel
+        #: the compiled tick's arrays (made on its first tick) and which path ran last
+        self._walk: dict | None = None
+        self._path = "reference"
+        #: who holds the base reference's and command frame's current state: "objects"
+        #: (the classes) or "arrays" (the compiled tick's, copied out on demand)
+        self._owner = "objects"
         self.set_mode(self.non_full_body)
 
     # ----------------------------------------------------------------- state
+    @property
+    def base_ref(self) -> BaseReference:
+        """The base pose reference (anchored over the feet while standing), current."""
+        self._objects_current()
+        return self._base_ref
+
+    @property
+    def frame(self) -> CommandFrame:
+        """The command frame, holding the EE target, current."""
+        self._objects_current()
+        return self._frame
+
+    @property
+    def ref_xy(self) -> np.ndarray:
+        """The base reference position (x, y) [m] of the last tick, world."""
+        if self._owner == "arrays":
+            bf = self._walk["bf"]
+            return np.array((bf[wc.B_X], bf[wc.B_Y]))
+        return self._ref_xy
+
+    @property
+    def ref_yaw(self) -> float:
+        """The base reference yaw [rad] of the last tick."""
+        if self._owner == "arrays":
+            return float(self._walk["bf"][wc.B_YAW])
+        return self._ref_yaw
+
+    def _objects_current(self) -> None:
+        """Copy the compiled tick's base reference and command frame into the objects.
+
+        From then on the objects hold the state (a caller may change them); the next
+        compiled tick reads it back.
+        """
+        if self._owner != "arrays":
+            return
+        x, y, yaw, vx, vy, wz = self._walk["bf"][: wc.B_WZ + 1].tolist()
+        self._base_ref._target = BaseTarget(np.array((x, y)), yaw, np.array((vx, vy)), wz)
+        self._ref_xy, self._ref_yaw = np.array((x, y)), yaw
+        fx, fy, fyaw = self._walk["bf"][wc.F_X : wc.F_YAW + 1].tolist()
+        self._frame.xy, self._frame.yaw = np.array((fx, fy)), fyaw
+        self._owner = "objects"
+
     @property
     def gait(self) -> GaitScheduler:
         """The gait schedule (read-only: :attr:`gait_switch` advances it every tick)."""
@@ -287,7 +350,7 @@ class LeggedManipulatorController:
     @property
     def ee_rel(self) -> pin.SE3:
         """The commanded EE target in the command frame (:attr:`frame`'s ``ee_rel``)."""
-        return self.frame.ee_rel
+        return self._frame.ee_rel
 
     @property
     def ee_ref(self) -> pin.SE3:
@@ -312,7 +375,7 @@ class LeggedManipulatorController:
     @property
     def base_offset(self) -> np.ndarray:
         """Base (x, y) [m] relative to the feet centroid, heading frame: the standing anchor."""
-        return self.base_ref.anchor_offset
+        return self._base_ref.anchor_offset
 
     @property
     def reach(self) -> ReachSet:
@@ -430,9 +493,9 @@ class LeggedManipulatorController:
         if grip is not None:
             self.gripper_closed = min(max(grip, 0.0), 1.0) >= 0.5
         if ee_target is not None:
-            self.frame.ee_rel = ee_target.copy()
+            self._frame.ee_rel = ee_target.copy()
         if delta is not None:
-            self.frame.apply_delta(delta)
+            self._frame.apply_delta(delta)
 
     # ----------------------------------------------------------------- helpers
     def _project(self, rel: pin.SE3) -> tuple[pin.SE3, bool]:
@@ -475,7 +538,7 @@ class LeggedManipulatorController:
         max_r = cfg.ee_max_angular_speed * cfg.dt
         step_r = dr if ang <= max_r else dr * (max_r / ang)
         self.ee_ref_rel = pin.SE3(pin.exp3(step_r) @ ref.rotation, ref.translation + step_p)
-        heading = self.frame.placement()
+        heading = self._frame.placement()
         self.ee_ref = heading * self.ee_ref_rel
         R = heading.rotation
         wz = self.yaw_rate
@@ -494,43 +557,12 @@ class LeggedManipulatorController:
         The commanded target (:attr:`frame`'s ``ee_rel``) is projected onto the reach set,
         the rate-limited reference steps toward it (:meth:`_track_ee`) and, with
         ``ee_ki`` > 0, the integral of the world position error feeds the EE task's
-        acceleration. Compiled: one kernel writing into the EE task's target in place.
+        acceleration. (The compiled tick does the same in ``_kernels.ee_step``.)
         """
         cfg = self.cfg
-        if _compiled.ENABLED and self._se3_views:
-            cmd, ee, fb = self.frame, self.ee, self._frame_buf
-            rel = cmd.ee_rel
-            fb[0], fb[1], fb[2], fb[3] = cmd.xy[0], cmd.xy[1], cmd.yaw, cmd.ground
-            projected = _kernels.ee_step(
-                rel.translation,
-                rel.rotation,
-                self._reach_buf,
-                self._ref_p,
-                self._ref_R,
-                fb,
-                cfg.dt,
-                cfg.ee_max_speed * cfg.dt,
-                cfg.ee_max_angular_speed * cfg.dt,
-                self.v_x,
-                self.yaw_rate,
-                robot.frame_poses(),
-                ee.frame_id,
-                cfg.ee_ki,
-                cfg.ee_integral_limit,
-                self.ee_integral,
-                self._target_p,
-                self._target_R,
-                self._target_v,
-                ee.target_acceleration,
-                self._goal,
-            )
-            ee.target = self._ee_target
-            ee.target_velocity = self._target_v
-            goal = self._goal
-            return pin.SE3(goal[3:12].reshape(3, 3), goal[0:3]), projected
-        target_rel, projected = self._project(self.frame.ee_rel)
+        target_rel, projected = self._project(self._frame.ee_rel)
         self._track_ee(target_rel)
-        ee_world = self.frame.placement() * target_rel
+        ee_world = self._frame.placement() * target_rel
         if cfg.ee_ki > 0:
             # in floats (np.clip's numbers): a handful of (3,) numpy calls cost ~10 us here
             tx, ty, tz = self.ee.target.translation.tolist()
@@ -553,56 +585,61 @@ class LeggedManipulatorController:
         return ee_world, projected
 
     # ----------------------------------------------------------------- tick
-    def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
-        """Return the torques for state ``(q, v)`` (Pinocchio conventions)."""
-        robot, cfg = self.robot, self.cfg
-        robot.update(q, v)
+    def _reference_tick(self, robot: RobotModel) -> tuple[tuple[str, ...], pin.SE3, bool]:
+        """Step the locomotion reference and the EE target by the library's classes (one tick).
+
+        Returns the stance legs, the EE goal in the world and whether it was projected.
+        """
+        cfg = self.cfg
+        self._objects_current()
+        if self._path != "reference":
+            self._switch_path("reference")
         self.gait_switch.update(self.v_x, self.yaw_rate, cfg.dt)
         gait = self._scheduler
         base_pl = robot.frame_placement(self.base.frame_id)
         R_base = base_pl.rotation
         yaw = math.atan2(R_base[1, 0], R_base[0, 0])
-        ref = self.base_ref.update(
+        ref = self._base_ref.update(
             cfg.dt,
             v_x=self.v_x,
             yaw_rate=self.yaw_rate,
             measured_position=base_pl.translation,
             measured_yaw=yaw,
         )
-        self.ref_xy, self.ref_yaw = np.asarray(ref.position[:2], float), float(ref.yaw)
-        self.frame.integrate(self.v_x, self.yaw_rate, cfg.dt)
+        self._ref_xy, self._ref_yaw = np.asarray(ref.position[:2], float), float(ref.yaw)
+        self._frame.integrate(self.v_x, self.yaw_rate, cfg.dt)
         if self.gait_switch.standing:
             # Standing: anchor the base over the feet. The walking reference follows the
             # measured base (anti-windup), which would let a reaching arm drag the base
             # forward until the robot tips over its front feet.
             feet = robot.frame_poses()[self._foot_rows, 9:11]
-            self.ref_xy = self.base_ref.anchor(feet)
+            self._ref_xy = self._base_ref.anchor(feet)
             if self._walking:
                 # just stopped: the command frame (the EE target's) settles where the
                 # robot stands, not where the walk's reference ended up
-                self.frame.move_to(self.ref_xy, self.ref_yaw)
+                self._frame.move_to(self._ref_xy, self._ref_yaw)
             self._apply_base_weights(False)
         else:
             # Walking: the command frame, integrated open loop, is held near the base
             # reference (itself held near the measured base), so the EE target fixed in
             # it stays in reach of a base that lags (a push, turning while walking back).
-            self.frame.hold_near(self.ref_xy, self.ref_yaw, *cfg.command_frame_max_error)
+            self._frame.hold_near(self._ref_xy, self._ref_yaw, *cfg.command_frame_max_error)
             self._apply_base_weights(True)
         height = cfg.base_height + self.ground
         if self._se3_views:
             # written in place into the controller's own target (a few scalar writes
             # against ~15 us for a new SE3 and its arrays)
-            c, s = math.cos(self.ref_yaw), math.sin(self.ref_yaw)
+            c, s = math.cos(self._ref_yaw), math.sin(self._ref_yaw)
             R, p, vel = self._base_R, self._base_p, self._base_v
             R[0, 0], R[0, 1], R[1, 0], R[1, 1] = c, -s, s, c
-            p[0], p[1], p[2] = self.ref_xy[0], self.ref_xy[1], height
+            p[0], p[1], p[2] = self._ref_xy[0], self._ref_xy[1], height
             vel[0], vel[1], vel[5] = ref.velocity[0], ref.velocity[1], ref.yaw_rate
             self.base.target = self._base_target
             self.base.target_velocity_world = vel
         else:
             # set_target's own copies are not needed: both values are new every tick
             self.base.target = pin.SE3(
-                _rz(self.ref_yaw), np.array([self.ref_xy[0], self.ref_xy[1], height])
+                _rz(self._ref_yaw), np.array([self._ref_xy[0], self._ref_xy[1], height])
             )
             self.base.target_velocity_world = np.array(
                 [ref.velocity[0], ref.velocity[1], 0.0, 0.0, 0.0, ref.yaw_rate]
@@ -620,13 +657,13 @@ class LeggedManipulatorController:
         for leg in self.legs:
             task = self.feet[leg]
             if leg in stance:
-                self.swings.pop(leg, None)
+                self._swings.pop(leg, None)
                 if task.enabled:
                     task.set_weight(0.0)
                 self.qp.contacts[leg].set_force_scale(gait.force_scale(leg))
                 continue
             phase = gait.swing_phase(leg)
-            if leg not in self.swings or replan:
+            if leg not in self._swings or replan:
                 kw = dict(
                     base_position=base_pl.translation,
                     base_yaw=yaw,
@@ -636,21 +673,217 @@ class LeggedManipulatorController:
                     time_to_touchdown=gait.time_to_touchdown(leg),
                     stance_duration=gait.gait.stance_duration,
                 )
-                if leg not in self.swings:
+                if leg not in self._swings:
                     self.planner.reset()
                     start = robot.frame_placement(task.frame_id).translation.copy()
                     target = self.planner.plan(leg, **kw).position
-                    self.swings[leg] = SwingTrajectory(start, target, swing_T, cfg.swing_height)
+                    self._swings[leg] = SwingTrajectory(start, target, swing_T, cfg.swing_height)
                 else:
-                    self.swings[leg].retarget(self.planner.target(leg, phase, **kw).position, phase)
-            s = self.swings[leg].evaluate(phase)
+                    foothold = self.planner.target(leg, phase, **kw)
+                    self._swings[leg].retarget(foothold.position, phase)
+            s = self._swings[leg].evaluate(phase)
             task.set_target_position(s.position)
             task.target_velocity = s.velocity
             task.target_acceleration = s.acceleration
             if not task.enabled:
                 task.set_weight(cfg.swing.weight)
-        # end effector and gripper
         ee_world, projected = self._ee_tick(robot)
+        return stance, ee_world, projected
+
+    def _walk_arrays(self) -> dict:
+        """Return the compiled tick's arrays (:mod:`wbc_qp.locomotion._walk_core`)."""
+        cfg, robot, planner, ref = self.cfg, self.robot, self.planner, self._base_ref
+        n = len(self.legs)
+        prm = np.zeros(wc.PRM_SIZE)
+        ranges = ref._ranges
+        max_yaw = ref._max_yaw_error
+        prm[wc.P_DT], prm[wc.P_MAX_POS] = cfg.dt, ref.max_position_error
+        prm[wc.P_MAX_YAW] = math.nan if max_yaw is None else max_yaw
+        prm[wc.P_VX_LO : wc.P_WZ_HI + 1] = (*ranges["v_x"], *ranges["v_y"], *ranges["yaw_rate"])
+        prm[wc.P_FRAME_DIST], prm[wc.P_FRAME_YAW] = cfg.command_frame_max_error
+        prm[wc.P_BASE_Z] = cfg.base_height + self.ground
+        prm[wc.P_REPLAN], prm[wc.P_SWING_H] = cfg.foothold_replan_period, cfg.swing_height
+        prm[wc.P_KV], prm[wc.P_MAX_STEP] = planner._k_v, planner.max_step
+        prm[wc.P_GROUND], prm[wc.P_FOOT_H] = self.ground, planner.foot_height
+        prm[wc.P_FREEZE] = planner.freeze_fraction
+        prm[wc.P_EE_MAX_P] = cfg.ee_max_speed * cfg.dt
+        prm[wc.P_EE_MAX_R] = cfg.ee_max_angular_speed * cfg.dt
+        prm[wc.P_KI], prm[wc.P_KI_LIMIT] = cfg.ee_ki, cfg.ee_integral_limit
+        bf = np.zeros(wc.BF_SIZE)
+        bf[wc.PLAN_VX] = bf[wc.PLAN_WZ] = math.nan
+        bf[wc.PLAN_AT] = -math.inf
+        foot_v, foot_a = np.zeros((n, 3)), np.zeros((n, 3))
+        return {
+            "prm": prm,
+            "bf": bf,
+            "hips": np.array([planner.hip_offset(leg) for leg in self.legs]),
+            "swm": np.zeros((n, wc.SWM_SIZE)),
+            "swh": np.zeros((n, 13)),
+            "swv": np.zeros((n, 2, 7)),
+            "foot_p": np.zeros((n, 3)),
+            "foot_v": foot_v,
+            "foot_a": foot_a,
+            "rows_v": list(foot_v),
+            "rows_a": list(foot_a),
+            "tasks": [self.feet[leg] for leg in self.legs],
+            "contacts": [self.qp.contacts[leg] for leg in self.legs],
+            "base_fid": self.base.frame_id,
+            "ee_fid": self.ee.frame_id,
+            "fids": self._foot_rows,
+            "robot": robot,
+            "key": None,
+            "mask": -1,
+            "foot_on": [task.enabled for task in (self.feet[leg] for leg in self.legs)],
+            "static": None,
+            "table": None,
+        }
+
+    def _switch_path(self, path: str) -> None:
+        """Hand the swing and re-plan state between the compiled tick and the classes.
+
+        The swing curves live in one or the other; on a change of path the legs in swing
+        start new curves from where their feet are (as after a lift-off).
+        """
+        w = self._walk
+        if w is not None:
+            bf = w["bf"]
+            if path == "compiled":
+                bf[wc.PLAN_VX], bf[wc.PLAN_WZ] = self._planned_command
+                bf[wc.PLAN_AT] = self._planned_at
+            else:
+                self._planned_command = (float(bf[wc.PLAN_VX]), float(bf[wc.PLAN_WZ]))
+                self._planned_at = float(bf[wc.PLAN_AT])
+            w["swm"][:, wc.S_ACTIVE] = 0.0
+            w["foot_on"] = [task.enabled for task in w["tasks"]]
+            w["mask"] = -1
+        self._swings.clear()
+        self.planner.reset()
+        self._path = path
+
+    def _walk_tick(self, robot: RobotModel, v: np.ndarray) -> tuple[tuple[str, ...], pin.SE3, bool]:
+        """:meth:`_reference_tick` compiled: one kernel over arrays, the same numbers."""
+        w = self._walk
+        if w is None or w["robot"] is not robot:
+            w = self._walk = self._walk_arrays()
+            self._path = "reference"
+        if self._path != "compiled":
+            self._switch_path("compiled")
+        bf, frame = w["bf"], self._frame
+        if self._owner == "objects":
+            # the base reference's and command frame's state in: they were handed out
+            # (or ran the reference path) since the last compiled tick
+            target = self._base_ref.target
+            if target is None:
+                bf[wc.B_HAS] = 0.0
+            else:
+                bf[wc.B_X], bf[wc.B_Y] = target.position.tolist()
+                bf[wc.B_YAW], bf[wc.B_HAS] = target.yaw, 1.0
+            bf[wc.F_X], bf[wc.F_Y] = frame.xy.tolist()
+            bf[wc.F_YAW], bf[wc.F_GROUND] = frame.yaw, frame.ground
+            self._owner = "arrays"
+        # the anchor offset is read every tick (set_anchor rebinds it, cheap to copy)
+        bf[wc.B_OX], bf[wc.B_OY] = self._base_ref._anchor_offset.tolist()
+        bf[wc.WALKING] = 1.0 if self._walking else 0.0
+        g = self._scheduler
+        rel = frame.ee_rel
+        ee = self.ee
+        static = w["static"]
+        key = w["key"]
+        if (
+            key is None
+            or key[0] is not self._reach_buf
+            or key[1] is not ee.target_acceleration
+            or key[2] is not self.ee_integral
+        ):
+            # (re)bind the unchanging arguments: arrays the set-up or a user may rebind
+            static = w["static"] = (
+                self.gait_switch._sw,
+                g._s,
+                g._leg,
+                g._par,
+                g._off,
+                g._wait,
+                bf,
+                w["prm"],
+                w["hips"],
+                w["fids"],
+                w["swm"],
+                w["swh"],
+                w["swv"],
+                w["foot_p"],
+                w["foot_v"],
+                w["foot_a"],
+                self._base_R,
+                self._base_p,
+                self._base_v,
+                self._reach_buf,
+                self._ref_p,
+                self._ref_R,
+                self.ee_integral,
+                self._target_p,
+                self._target_R,
+                self._target_v,
+                ee.target_acceleration,
+                self._goal,
+                self._goal_p,
+                self._goal_R,
+                w["base_fid"],
+                w["ee_fid"],
+            )
+            w["key"] = (self._reach_buf, ee.target_acceleration, self.ee_integral)
+            w["table"] = _kernels.pack(wc.WALK_TICK_SPEC, static)
+        per_tick = (
+            robot.frame_poses(),
+            robot.frame_jacobian(w["base_fid"]),
+            v,
+            rel.translation,
+            rel.rotation,
+            self.v_x,
+            self.yaw_rate,
+        )
+        if w["table"] is not None:
+            flags = wc.walk_tick_packed(w["table"], *per_tick)
+        else:
+            flags = wc.walk_tick(*static, *per_tick)
+        walking = bool(flags & 1)
+        if walking is not self._walking:
+            self._apply_base_weights(walking)
+        self.base.target = self._base_target
+        self.base.target_velocity_world = self._base_v
+        ee.target = self._ee_target
+        ee.target_velocity = self._target_v
+        # the feet: the foot tasks on and off at contact changes, the force ramps, the
+        # swing feet's targets
+        mask = int(g._s[gc.MASK])
+        tasks, on = w["tasks"], w["foot_on"]
+        if mask != w["mask"]:
+            weight = self.cfg.swing.weight
+            for i, task in enumerate(tasks):
+                swing = not mask >> i & 1
+                if swing is not on[i]:
+                    task.set_weight(weight if swing else 0.0)
+                    on[i] = swing
+            w["mask"] = mask
+        forces, foot_p = g._leg[:, gc.FORCE].tolist(), w["foot_p"]
+        contacts, rows_v, rows_a = w["contacts"], w["rows_v"], w["rows_a"]
+        for i, task in enumerate(tasks):
+            if mask >> i & 1:
+                contacts[i].force_scale = forces[i]  # in [0, 1] (set_force_scale's clip)
+            else:
+                task.target.translation = foot_p[i]
+                task.target_velocity = rows_v[i]
+                task.target_acceleration = rows_a[i]
+        return g.stance_legs(), self._goal_se3.copy(), bool(flags & 2)
+
+    def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
+        """Return the torques for state ``(q, v)`` (Pinocchio conventions)."""
+        robot, cfg = self.robot, self.cfg
+        robot.update(q, v)
+        if _compiled.ENABLED and self._se3_views:
+            stance, ee_world, projected = self._walk_tick(robot, v)
+        else:
+            stance, ee_world, projected = self._reference_tick(robot)
+        # gripper
         if cfg.gripper_joints:
             grip = cfg.gripper_closed if self.gripper_closed else cfg.gripper_open
             qt = self.posture.target

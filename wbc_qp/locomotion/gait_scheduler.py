@@ -7,13 +7,15 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
+import numpy as np
+
+from wbc_qp import _compiled
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.locomotion import _checks
+from wbc_qp.locomotion import _gait_core as core
 from wbc_qp.locomotion.gait import Gait
 
 __all__ = ["Gait", "GaitScheduler", "GaitSchedulerState"]
-
-_EPS = 1e-9  # [s] and phase: tolerance on coinciding instants
 
 
 @dataclass(frozen=True)
@@ -99,18 +101,25 @@ class GaitScheduler:
                 )
             self._gaits[gait.name] = gait
         initial = self._own("initial", initial)
-        self._ramp = _checks.non_negative("ramp_duration", ramp_duration)
+        ramp = _checks.non_negative("ramp_duration", ramp_duration)
         self._legs = next(iter(self._gaits.values())).legs
-        self._time = 0.0
-        self._contact_start: dict[str, float | None] = dict.fromkeys(self._legs, -math.inf)
-        self._pending: Gait | None = None
-        self._cutoff = math.inf
-        #: every leg's contact, phase and next lift-off at the current time, gait and
-        #: request (:meth:`_table`; None: to compute), and its force scales (None: to
-        #: compute; they also depend on the touch-down times)
-        self._tab: tuple | None = None
-        self._forces: dict[str, float] | None = None
-        self._enter(initial)
+        self._index = {leg: i for i, leg in enumerate(self._legs)}
+        order = list(self._gaits.values())
+        self._order = order
+        self._number = {gait.name: k for k, gait in enumerate(order)}
+        #: the state and the per-gait constants, laid out as :mod:`._gait_core` says;
+        #: written in place only (a compiled caller holds them)
+        self._par = np.array([(g.duty, g.period, _entry_phase(g, ramp)) for g in order])
+        self._off = np.array([[g.offsets[leg] for leg in self._legs] for g in order])
+        self._wait = np.array([[_first_wait(g, leg, ramp) for leg in self._legs] for g in order])
+        self._s = np.zeros(8)
+        self._s[[core.PENDING, core.CUTOFF, core.RAMP]] = -1.0, math.inf, ramp
+        self._leg = np.zeros((len(self._legs), 6))
+        self._leg[:, core.START] = -math.inf
+        self._stance: dict[int, tuple[tuple[str, ...], tuple[str, ...]]] = {}
+        k = self._number[initial.name]
+        _compiled.pick(core.enter)(self._s, self._leg, self._par, self._off, self._wait, k)
+        _compiled.pick(core.forces)(self._s, self._leg)
 
     # ----------------------------------------------------------------------- state
     @property
@@ -144,27 +153,32 @@ class GaitScheduler:
     @property
     def gait(self) -> Gait:
         """The gait running now."""
-        return self._gait
+        return self._order[int(self._s[core.GAIT])]
 
     @property
     def pending(self) -> Gait | None:
         """The requested gait not yet switched to, or ``None``."""
-        return self._pending
+        k = int(self._s[core.PENDING])
+        return None if k < 0 else self._order[k]
 
     @property
     def time(self) -> float:
         """Time since construction in [s]."""
-        return self._time
+        return float(self._s[core.TIME])
 
     @property
     def ramp_duration(self) -> float:
         """Duration of the force ramps in [s]."""
-        return self._ramp
+        return float(self._s[core.RAMP])
 
     @property
     def phase(self) -> float:
         """Phase in [0, 1) of the running gait's clock (leg ``i`` is at ``phase - offset_i``)."""
-        return self._clock() % 1.0
+        s = self._s
+        period = float(self._par[int(s[core.GAIT]), 1])
+        return (
+            float(s[core.ENTRY_PHASE]) + (float(s[core.TIME]) - float(s[core.ENTRY_TIME])) / period
+        ) % 1.0
 
     # --------------------------------------------------------------------- control
     def update(self, dt: float) -> None:
@@ -174,18 +188,7 @@ class GaitScheduler:
         below the ramp and swing durations (one control tick).
         """
         dt = _checks.positive("dt", dt)
-        before = (self._tab or self._table())[0]
-        self._time += dt
-        self._tab = self._forces = None
-        contact, phase = self._table()[:2]
-        start, period = self._contact_start, self._gait.period
-        for leg in self._legs:
-            if not contact[leg]:
-                start[leg] = None
-            elif not before[leg] or start[leg] is None:
-                # touch-down at the leg's phase 0, phase * period ago
-                start[leg] = self._time - phase[leg] * period
-        self._switch_if_ready()
+        _compiled.pick(core.update)(self._s, self._leg, self._par, self._off, self._wait, dt)
 
     def request_gait(self, gait: Gait) -> None:
         """Ask for ``gait``; it starts at the next safe moment (see the class doc).
@@ -194,27 +197,28 @@ class GaitScheduler:
             ConfigurationError: if ``gait`` is not one of :attr:`gaits` (a name is not a
                 gait: look it up with :meth:`gait_named`).
         """
-        gait = self._own("gait", gait)
-        if self._pending is None:
-            if gait is self._gait:
-                return
-            self._cutoff = self._time + self._ramp
-        self._pending = gait
-        self._tab = self._forces = None
-        self._switch_if_ready()
+        k = self._number[self._own("gait", gait).name]
+        _compiled.pick(core.request)(self._s, self._leg, self._par, self._off, self._wait, k)
 
     def state(self) -> GaitSchedulerState:
         """Return the schedule's state as a value (see :meth:`restore`)."""
+        s, leg = self._s.tolist(), self._leg.tolist()
+        starts = {
+            name: (None if math.isnan(row[core.START]) else row[core.START])
+            for name, row in zip(self._legs, leg, strict=True)
+        }
         return GaitSchedulerState(
-            time=self._time,
-            gait=self._gait,
-            pending=self._pending,
-            cutoff=self._cutoff,
-            entry_time=self._entry_time,
-            entry_phase=self._entry_phase,
-            ramp_duration=self._ramp,
-            contact_start=MappingProxyType(dict(self._contact_start)),
-            first_liftoff=MappingProxyType(dict(self._first_liftoff)),
+            time=s[core.TIME],
+            gait=self.gait,
+            pending=self.pending,
+            cutoff=s[core.CUTOFF],
+            entry_time=s[core.ENTRY_TIME],
+            entry_phase=s[core.ENTRY_PHASE],
+            ramp_duration=s[core.RAMP],
+            contact_start=MappingProxyType(starts),
+            first_liftoff=MappingProxyType(
+                {name: row[core.FIRST] for name, row in zip(self._legs, leg, strict=True)}
+            ),
         )
 
     def restore(self, state: GaitSchedulerState) -> None:
@@ -231,9 +235,9 @@ class GaitScheduler:
             raise ConfigurationError(f"state must be a GaitSchedulerState; got {state!r}")
         gait = self._own("state.gait", state.gait)
         pending = None if state.pending is None else self._own("state.pending", state.pending)
-        if state.ramp_duration != self._ramp:
+        if state.ramp_duration != self.ramp_duration:
             raise ConfigurationError(
-                f"state.ramp_duration must be this scheduler's {self._ramp}; "
+                f"state.ramp_duration must be this scheduler's {self.ramp_duration}; "
                 f"got {state.ramp_duration}"
             )
         legs = set(self._legs)
@@ -243,28 +247,48 @@ class GaitScheduler:
                     f"state.{name} must hold the legs {list(self._legs)}; "
                     f"got {list(getattr(state, name))}"
                 )
-        self._time, self._gait, self._pending = state.time, gait, pending
-        self._cutoff = state.cutoff
-        self._entry_time, self._entry_phase = state.entry_time, state.entry_phase
-        self._contact_start = {leg: state.contact_start[leg] for leg in self._legs}
-        self._first_liftoff = {leg: state.first_liftoff[leg] for leg in self._legs}
-        self._tab = self._forces = None
+        s, leg = self._s, self._leg
+        s[core.TIME] = state.time
+        s[core.GAIT] = self._number[gait.name]
+        s[core.PENDING] = -1 if pending is None else self._number[pending.name]
+        s[core.CUTOFF] = state.cutoff
+        s[core.ENTRY_TIME], s[core.ENTRY_PHASE] = state.entry_time, state.entry_phase
+        for i, name in enumerate(self._legs):
+            start = state.contact_start[name]
+            leg[i, core.START] = math.nan if start is None else start
+            leg[i, core.FIRST] = state.first_liftoff[name]
+        _compiled.pick(core.table)(s, leg, self._par, self._off)
+        _compiled.pick(core.forces)(s, leg)
 
     # --------------------------------------------------------------------- queries
+    def _row(self, leg: str) -> int:
+        i = self._index.get(leg)
+        if i is None:
+            raise ConfigurationError(f"leg must be one of {list(self._legs)}; got {leg!r}")
+        return i
+
     def in_contact(self, leg: str) -> bool:
         """Return whether ``leg`` is scheduled in contact (stance) now."""
-        known = (self._tab or self._table())[0].get(leg)
-        if known is None:
-            self._check_leg(leg)
-        return known
+        return bool(self._leg[self._row(leg), core.CONTACT])
+
+    def _split(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        mask = int(self._s[core.MASK])
+        split = self._stance.get(mask)
+        if split is None:
+            legs = self._legs
+            split = self._stance[mask] = (
+                tuple(leg for i, leg in enumerate(legs) if mask >> i & 1),
+                tuple(leg for i, leg in enumerate(legs) if not mask >> i & 1),
+            )
+        return split
 
     def stance_legs(self) -> tuple[str, ...]:
         """Return the legs in contact now, in :attr:`legs` order."""
-        return (self._tab or self._table())[3]
+        return self._split()[0]
 
     def swing_legs(self) -> tuple[str, ...]:
         """Return the legs in swing now, in :attr:`legs` order."""
-        return (self._tab or self._table())[4]
+        return self._split()[1]
 
     def time_to_liftoff(self, leg: str) -> float:
         """Return the time in [s] until ``leg`` lifts off.
@@ -272,22 +296,25 @@ class GaitScheduler:
         ``inf`` when no lift-off is scheduled (standing, or a gait change pending); 0 for a
         leg in swing.
         """
-        if not self.in_contact(leg):
+        row = self._leg[self._row(leg)]
+        if not row[core.CONTACT]:
             return 0.0
-        return self._tab[2][leg] - self._time
+        return float(row[core.NEXT] - self._s[core.TIME])
 
     def time_to_touchdown(self, leg: str) -> float:
         """Return the time in [s] until ``leg``'s swing ends; 0 for a leg in contact."""
-        if self.in_contact(leg):
+        row = self._leg[self._row(leg)]
+        if row[core.CONTACT]:
             return 0.0
-        return (1.0 - self._tab[1][leg]) * self._gait.period
+        return float((1.0 - row[core.PHASE]) * self._par[int(self._s[core.GAIT]), 1])
 
     def swing_phase(self, leg: str) -> float:
         """Return the progress through the current swing in [0, 1]; 0 for a leg in contact."""
-        if self.in_contact(leg):
+        row = self._leg[self._row(leg)]
+        if row[core.CONTACT]:
             return 0.0
-        duty = self._gait.duty
-        return min(1.0, max(0.0, (self._tab[1][leg] - duty) / (1 - duty)))
+        duty = float(self._par[int(self._s[core.GAIT]), 0])
+        return min(1.0, max(0.0, (float(row[core.PHASE]) - duty) / (1 - duty)))
 
     def stance_phase(self, leg: str) -> float:
         """Return the progress through the current stance in [0, 1].
@@ -301,7 +328,7 @@ class GaitScheduler:
         remaining = self.time_to_liftoff(leg)
         if math.isinf(remaining):
             return 0.0
-        return min(1.0, max(0.0, 1.0 - remaining / self._gait.stance_duration))
+        return min(1.0, max(0.0, 1.0 - remaining / self.gait.stance_duration))
 
     def force_scale(self, leg: str) -> float:
         """Return the weight in [0, 1] to multiply ``leg``'s normal-force limit by.
@@ -311,35 +338,7 @@ class GaitScheduler:
         lift-off (shorter only for a lift-off closer than that to a gait change); the
         smaller of the two when they overlap.
         """
-        forces = self._forces
-        if forces is None:
-            forces = self._forces = self._force_scales()
-        known = forces.get(leg)
-        if known is None:
-            self._check_leg(leg)
-        return known
-
-    def _force_scales(self) -> dict[str, float]:
-        """:meth:`force_scale` of every leg, in one pass."""
-        contact, _, next_liftoff = (self._tab or self._table())[:3]
-        ramp, time, entry = self._ramp, self._time, self._entry_time
-        forces = {}
-        for leg in self._legs:
-            if not contact[leg]:
-                forces[leg] = 0.0
-                continue
-            if ramp == 0.0:
-                forces[leg] = 1.0
-                continue
-            start = self._contact_start[leg]
-            up = 1.0 if start is None else _smoothstep((time - start) / ramp)
-            liftoff = next_liftoff[leg]
-            down = 1.0
-            if math.isfinite(liftoff):
-                window = min(ramp, liftoff - entry)
-                down = _smoothstep((liftoff - time) / window) if window > 0 else 0.0
-            forces[leg] = min(up, down)
-        return forces
+        return float(self._leg[self._row(leg), core.FORCE])
 
     # -------------------------------------------------------------------- internals
     def _own(self, argument: str, gait: Gait) -> Gait:
@@ -352,86 +351,19 @@ class GaitScheduler:
             )
         return own
 
-    def _check_leg(self, leg: str) -> None:
-        if leg not in self._first_liftoff:
-            raise ConfigurationError(f"leg must be one of {list(self._legs)}; got {leg!r}")
 
-    def _clock(self) -> float:
-        return self._entry_phase + (self._time - self._entry_time) / self._gait.period
+def _first_wait(gait: Gait, leg: str, ramp_duration: float) -> float:
+    """Periods from entering ``gait`` to ``leg``'s first lift-off, by rule 3 of the class doc.
 
-    def _table(self) -> tuple:
-        """Compute every leg's state now, in one pass, and keep it until the next change.
-
-        ``(contact, phase, next_liftoff, stance legs, swing legs)``: per leg whether it is
-        in contact, its phase in [0, 1), and for a leg in contact the absolute time of its
-        next lift-off (``inf`` if none is scheduled; ``None`` in swing). A leg is in
-        contact while the gait never lifts a foot, before its first lift-off in this gait,
-        in its stance phase, or in a swing that begins at or after the cut-off of a
-        pending change (suppressed); the same lift-off rule suppresses a later lift-off.
-        """
-        gait = self._gait
-        duty, period, offsets = gait.duty, gait.period, gait.offsets
-        time = self._time
-        clock = self._entry_phase + (time - self._entry_time) / period
-        cut = self._cutoff - _EPS if self._pending is not None else math.inf
-        contact: dict[str, bool] = {}
-        phase: dict[str, float] = {}
-        next_liftoff: dict[str, float | None] = {}
-        for leg in self._legs:
-            phi = phase[leg] = (clock - offsets[leg]) % 1.0
-            if duty >= 1.0:
-                contact[leg], next_liftoff[leg] = True, math.inf
-                continue
-            first = self._first_liftoff[leg]
-            if time < first or phi < duty:
-                liftoff = first if time < first else time + (duty - phi) * period
-                contact[leg] = True
-                next_liftoff[leg] = math.inf if liftoff >= cut else liftoff
-                continue
-            # in its swing phase: in contact only if that swing is suppressed, and then
-            # every later lift-off is too
-            suppressed = time - (phi - duty) * period >= cut
-            contact[leg] = suppressed
-            next_liftoff[leg] = math.inf if suppressed else None
-        legs = self._legs
-        tab = self._tab = (
-            contact,
-            phase,
-            next_liftoff,
-            tuple(leg for leg in legs if contact[leg]),
-            tuple(leg for leg in legs if not contact[leg]),
-        )
-        return tab
-
-    def _switch_if_ready(self) -> None:
-        if self._pending is None:
-            return
-        contact, _, next_liftoff = (self._tab or self._table())[:3]
-        if all(contact[leg] and math.isinf(next_liftoff[leg]) for leg in self._legs):
-            gait = self._pending
-            self._pending, self._cutoff = None, math.inf
-            self._enter(gait)
-
-    def _enter(self, gait: Gait) -> None:
-        """Start ``gait`` now (every leg in contact), by rule 3 of the class doc."""
-        self._gait, self._entry_time = gait, self._time
-        self._tab = self._forces = None
-        self._entry_phase = _entry_phase(gait, self._ramp)
-        self._first_liftoff = {}
-        for leg in self._legs:
-            if gait.duty >= 1.0:
-                self._first_liftoff[leg] = math.inf
-                continue
-            wait = (_liftoff_clock_phase(gait, leg) - self._entry_phase) % 1.0
-            if wait < _EPS or wait > 1.0 - _EPS:  # at its lift-off instant: skip this swing
-                wait = 1.0
-            self._first_liftoff[leg] = self._time + wait * gait.period
-
-
-def _smoothstep(x: float) -> float:
-    """Return ``3 x^2 - 2 x^3`` for ``x`` clipped to [0, 1] (zero slope at both ends)."""
-    x = min(1.0, max(0.0, x))
-    return x * x * (3.0 - 2.0 * x)
+    A leg at its lift-off instant skips that swing (a full period); ``inf`` for a gait that
+    never lifts a foot.
+    """
+    if gait.duty >= 1.0:
+        return math.inf
+    wait = (_liftoff_clock_phase(gait, leg) - _entry_phase(gait, ramp_duration)) % 1.0
+    if wait < core.EPS or wait > 1.0 - core.EPS:
+        wait = 1.0
+    return wait
 
 
 def _liftoff_clock_phase(gait: Gait, leg: str) -> float:
@@ -452,7 +384,7 @@ def _entry_phase(gait: Gait, ramp_duration: float) -> float:
     gaps = [(phase - phases[k - 1]) % 1.0 or 1.0 for k, phase in enumerate(phases)]
     best = 0
     for k in range(1, len(phases)):
-        if gaps[k] > gaps[best] + _EPS:
+        if gaps[k] > gaps[best] + core.EPS:
             best = k
     lead = min(ramp_duration / gait.period, gaps[best])
     return (phases[best] - lead) % 1.0

@@ -5,8 +5,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
+from wbc_qp import _compiled
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.locomotion import _checks
+from wbc_qp.locomotion import _gait_core as core
 from wbc_qp.locomotion.gait import Gait
 from wbc_qp.locomotion.gait_scheduler import GaitScheduler, GaitSchedulerState
 
@@ -69,9 +73,17 @@ class GaitSwitch:
         self._stand, self._walk = stand, walk
         gaits = [stand] if walk is None else [stand, walk]
         self._scheduler = GaitScheduler(gaits, stand, ramp_duration=ramp_duration)
-        self._moving_threshold = _checks.positive("moving_threshold", moving_threshold)
-        self._idle_duration = _checks.non_negative("idle_duration", idle_duration)
-        self._idle_time = 0.0
+        scheduler = self._scheduler
+        #: idle time, threshold, idle duration, walk and stand gaits (:mod:`._gait_core`)
+        self._sw = np.array(
+            [
+                0.0,
+                _checks.positive("moving_threshold", moving_threshold),
+                _checks.non_negative("idle_duration", idle_duration),
+                -1.0 if walk is None else scheduler._number[walk.name],
+                scheduler._number[stand.name],
+            ]
+        )
 
     # ----------------------------------------------------------------------- state
     @property
@@ -92,23 +104,23 @@ class GaitSwitch:
     @property
     def moving_threshold(self) -> float:
         """Command magnitude above which the robot walks, [m/s] and [rad/s]."""
-        return self._moving_threshold
+        return float(self._sw[core.THRESHOLD])
 
     @property
     def idle_duration(self) -> float:
         """Time in [s] without a moving command before it stands."""
-        return self._idle_duration
+        return float(self._sw[core.IDLE_DURATION])
 
     @property
     def idle_time(self) -> float:
         """Time in [s] since the last moving command."""
-        return self._idle_time
+        return float(self._sw[core.IDLE])
 
     @property
     def standing(self) -> bool:
         """Whether the stand gait runs with no change pending (the base may be anchored)."""
-        scheduler = self._scheduler
-        return scheduler.gait is self._stand and scheduler.pending is None
+        s = self._scheduler._s
+        return s[core.GAIT] == self._sw[core.STAND] and s[core.PENDING] < 0
 
     # --------------------------------------------------------------------- control
     def update(self, v_x: float, yaw_rate: float, dt: float) -> None:
@@ -126,20 +138,16 @@ class GaitSwitch:
             raise ConfigurationError(f"v_x must be finite; got {v_x}")
         if not math.isfinite(yaw_rate):
             raise ConfigurationError(f"yaw_rate must be finite; got {yaw_rate}")
-        scheduler, threshold = self._scheduler, self._moving_threshold
-        moving = abs(v_x) > threshold or abs(yaw_rate) > threshold
-        self._idle_time = 0.0 if moving else self._idle_time + dt
-        gait = scheduler.gait
-        if moving and self._walk is not None and gait is not self._walk:
-            scheduler.request_gait(self._walk)
-        elif self._idle_time > self._idle_duration and gait is not self._stand:
-            scheduler.request_gait(self._stand)
-        scheduler.update(dt)
+        dt = _checks.positive("dt", dt)
+        g = self._scheduler
+        _compiled.pick(core.switch_update)(
+            self._sw, g._s, g._leg, g._par, g._off, g._wait, v_x, yaw_rate, dt
+        )
 
     # ------------------------------------------------------------------ handovers
     def state(self) -> GaitSwitchState:
         """Return the schedule and the idle time as a value (see :meth:`restore`)."""
-        return GaitSwitchState(self._scheduler.state(), self._idle_time)
+        return GaitSwitchState(self._scheduler.state(), self.idle_time)
 
     def restore(self, state: GaitSwitchState) -> None:
         """Continue from ``state``, taken from this switch or one with the same gaits.
@@ -153,7 +161,7 @@ class GaitSwitch:
             raise ConfigurationError(f"state must be a GaitSwitchState; got {state!r}")
         idle_time = _checks.non_negative("state.idle_time", state.idle_time)
         self._scheduler.restore(state.schedule)
-        self._idle_time = idle_time
+        self._sw[core.IDLE] = idle_time
 
     def take_over(self, other: GaitSwitch) -> None:
         """Continue ``other``'s schedule and idle time (``other`` is left as it is).
