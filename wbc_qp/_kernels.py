@@ -1337,6 +1337,67 @@ if _PACKABLE:
 
         return _types.voidptr(addr), codegen
 
+    @_intrinsic
+    def _call_c3(typingctx, fn, a, b, c):  # noqa: ARG001 - numba's intrinsic signature
+        """Call the C function at address ``fn``, ``void f(int64, int64, int64)``."""
+        from llvmlite import ir as _ir
+
+        def codegen(context, builder, signature, args):  # noqa: ARG001
+            i64 = _ir.IntType(64)
+            fnty = _ir.FunctionType(_ir.VoidType(), [i64, i64, i64])
+            builder.call(builder.inttoptr(args[0], fnty.as_pointer()), args[1:])
+            return context.get_dummy_value()
+
+        return _types.none(fn, a, b, c), codegen
+
+    @njit
+    def daqp_direct(
+        quadprog: int,
+        prob: np.ndarray,
+        res: np.ndarray,
+        H: np.ndarray,
+        g: np.ndarray,
+        A: np.ndarray,
+        b: np.ndarray,
+        C: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        lb: np.ndarray,
+        ub: np.ndarray,
+        big: float,
+        S: np.ndarray,
+        upper: np.ndarray,
+        lower: np.ndarray,
+        sense: np.ndarray,
+        x: np.ndarray,
+    ) -> float:
+        """Stack, solve with DAQP's C ``daqp_quadprog`` (at ``quadprog``), check; one call.
+
+        ``prob`` (int64, >= 16) and ``res`` (int64, >= 8) are the C structs
+        ``DAQPProblem`` and ``DAQPResult`` as raw memory: the problem's sizes and array
+        addresses are written in the layout DAQP has had since its first releases (the
+        fields after ``sense`` zero: no hierarchy, a plain QP), default settings. The
+        answer goes to ``x``; ``res`` holds DAQP's exit flag and iterations (int32 words 8
+        and 9). Returns the constraint violation of ``x`` (:func:`violation`), inf when
+        DAQP did not report optimal.
+        """
+        daqp_stack(A, b, C, lo, hi, lb, ub, big, S, upper, lower)
+        n, m = x.shape[0], upper.shape[0]
+        for i in range(prob.shape[0]):
+            prob[i] = 0
+        for i in range(res.shape[0]):
+            res[i] = 0
+        words = prob.view(np.int32)
+        words[0], words[1], words[2] = n, m, n
+        prob[2], prob[3] = H.ctypes.data, g.ctypes.data
+        prob[4], prob[5], prob[6] = S.ctypes.data, upper.ctypes.data, lower.ctypes.data
+        prob[7] = sense.ctypes.data
+        res[0] = x.ctypes.data  # the dual answer is not asked for (lam NULL)
+        _call_c3(quadprog, res.ctypes.data, prob.ctypes.data, 0)
+        if res.view(np.int32)[8] != 1:
+            return math.inf
+        return violation(A, b, C, lo, hi, lb, ub, x)
+
     @njit
     def _d1(t: np.ndarray, k: int) -> np.ndarray:
         return _numba.carray(_ptr(t[_SLOT * k]), (t[_SLOT * k + 1],), np.float64)

@@ -5,6 +5,7 @@ import pinocchio as pin
 import pytest
 
 from robots import b1z1
+from wbc_qp import _compiled
 from wbc_qp.constraints.base_bounds import BaseBounds
 from wbc_qp.constraints.support_polygon import SupportPolygon
 from wbc_qp.exceptions import ConfigurationError
@@ -195,9 +196,36 @@ def test_daqp_solver_keeps_daqps_own_report_of_the_last_solve():
     solver = DaqpSolver()
     assert solver.last_info == {}
     sol = solver.solve(_random_qp(1))
+    assert sol.ok and solver.last_info["iterations"] == sol.iterations
+    with _compiled.reference_path():  # through DAQP's Python wrapper: its timings too
+        sol = solver.solve(_random_qp(1))
     info = solver.last_info
     assert sol.ok and info["iterations"] == sol.iterations
     assert info["setup_time"] >= 0.0 and info["solve_time"] >= 0.0
+
+
+@pytest.mark.skipif(not _compiled.AVAILABLE, reason="numba is not installed")
+def test_daqp_direct_call_gives_the_python_wrappers_answers():
+    """The C call from a kernel and daqp.solve: the same x to the bit, the same verdicts."""
+    from wbc_qp.solvers import daqp_solver
+
+    assert daqp_solver._direct_ok()
+    solver = DaqpSolver()
+    for seed in range(20):
+        p = _random_qp(seed)
+        if seed % 5 == 4:
+            p.l[1], p.u[1] = 1.0, 0.0  # infeasible
+        direct = solver.solve(p)
+        with _compiled.reference_path():
+            wrapped = solver.solve(p)
+        assert (direct.ok, direct.status, direct.iterations) == (
+            wrapped.ok,
+            wrapped.status,
+            wrapped.iterations,
+        )
+        if direct.ok:
+            np.testing.assert_array_equal(direct.x, wrapped.x)
+        assert seed % 5 != 4 or not direct.ok
 
 
 def test_daqp_solver_reports_an_infeasible_qp_without_an_answer():

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import ctypes
+import math
+
 import daqp
 import numpy as np
 
@@ -25,6 +28,60 @@ _STATUS = {
 }
 
 
+def _quadprog_address() -> int:
+    """Return the address of DAQP's C ``daqp_quadprog`` in its Python module, else 0."""
+    try:
+        return int(ctypes.cast(ctypes.CDLL(daqp.__file__).daqp_quadprog, ctypes.c_void_p).value)
+    except (OSError, AttributeError, TypeError):  # pragma: no cover - another packaging
+        return 0
+
+
+#: 1 when the direct C call gave daqp.solve's answers on a test problem, 0 when it did not
+#: (or cannot run), None before the check (made on first use)
+_DIRECT: int | None = None
+
+
+def _direct_ok() -> bool:
+    """Check once per process that the direct call answers as ``daqp.solve`` does."""
+    global _DIRECT
+    if _DIRECT is None:
+        _DIRECT = 0
+        address = _quadprog_address() if _kernels._PACKABLE else 0
+        if address:
+            rng = np.random.default_rng(0)
+            n = 6
+            L = rng.normal(size=(n, n))
+            p = QPProblem(
+                H=L @ L.T + n * np.eye(n),
+                g=rng.normal(size=n),
+                A=rng.normal(size=(1, n)),
+                b=np.array([0.3]),
+                C=rng.normal(size=(3, n)),
+                l=np.full(3, -np.inf),
+                u=np.full(3, -0.1),
+                lb=np.full(n, -1.0),
+                ub=np.full(n, 0.2),
+            )
+            stack = _Stack(p)
+            stack.fill(p)
+            x_ref, _, flag_ref, info = daqp.solve(
+                p.H, p.g, stack.A, stack.upper, stack.lower, stack.sense
+            )
+            x = np.zeros(n)
+            _kernels.daqp_direct(
+                address, stack.prob, stack.res, p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb,
+                p.ub, _INF, stack.A, stack.upper, stack.lower, stack.sense, x,
+            )  # fmt: skip
+            words = stack.res.view(np.int32)
+            if (
+                int(flag_ref) == int(words[8]) == 1
+                and int(info["iterations"]) == int(words[9])
+                and np.array_equal(x, x_ref)
+            ):
+                _DIRECT = address
+    return bool(_DIRECT)
+
+
 class _Stack:
     """DAQP's stacked form of one problem structure: ``lower <= [I; A; C] x <= upper``.
 
@@ -33,7 +90,7 @@ class _Stack:
     and refilled in place.
     """
 
-    __slots__ = ("A", "upper", "lower", "sense", "n_eq")
+    __slots__ = ("A", "upper", "lower", "sense", "n_eq", "prob", "res")
 
     def __init__(self, p: QPProblem) -> None:
         n, n_eq, n_in = p.n, p.A.shape[0], p.C.shape[0]
@@ -43,6 +100,9 @@ class _Stack:
         self.lower = np.empty(n + n_eq + n_in)
         self.sense = np.zeros(n + n_eq + n_in, dtype=np.int32)
         self.sense[n : n + n_eq] = _EQUALITY
+        #: DAQP's problem and result structs as raw memory, for the direct C call
+        self.prob = np.zeros(16, dtype=np.int64)
+        self.res = np.zeros(8, dtype=np.int64)
 
     def fill(self, p: QPProblem) -> None:
         if _compiled.ENABLED:
@@ -72,6 +132,12 @@ class DaqpSolver:
     violation must be at most ``check_tolerance``; otherwise ``ok=False`` and no ``x``.
     ``H`` must be positive definite (the formulations add a Tikhonov term).
 
+    With the compiled kernels on and DAQP's default settings (``primal_tol`` 1e-6,
+    ``iter_limit`` 1000) the problem is stacked, solved by DAQP's C ``daqp_quadprog`` and
+    checked in one kernel, without the Python wrapper (~15 us less per solve on the B1+Z1
+    walking QPs); the direct call is used only after it gave ``daqp.solve``'s answer, to
+    the bit, on a test problem in this process.
+
     Args:
         primal_tol: DAQP's primal feasibility tolerance.
         iter_limit: DAQP's iteration limit (active-set changes).
@@ -90,8 +156,9 @@ class DaqpSolver:
         self.iter_limit = int(iter_limit)
         self.check_tolerance = float(check_tolerance)
         self.cold_retries = 0
-        #: DAQP's own report of the last solve: ``setup_time`` and ``solve_time`` [s] (its
-        #: set-up of the problem, then the active-set iterations) and ``iterations``
+        #: DAQP's own report of the last solve: ``iterations``, and through its Python
+        #: wrapper (the direct C call leaves them out) ``setup_time`` and ``solve_time``
+        #: [s] (its set-up of the problem, then the active-set iterations)
         self.last_info: dict = {}
         self._stacks: dict[tuple, _Stack] = {}
 
@@ -105,6 +172,28 @@ class DaqpSolver:
         stack = self._stacks.get(key)
         if stack is None:
             stack = self._stacks[key] = _Stack(p)
+        if (
+            _compiled.ENABLED
+            and self.primal_tol == 1e-6
+            and self.iter_limit == 1000
+            and p.H.flags.c_contiguous
+            and _direct_ok()
+        ):
+            x = np.empty(p.n)
+            viol = _kernels.daqp_direct(
+                _DIRECT, stack.prob, stack.res, p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb,
+                p.ub, _INF, stack.A, stack.upper, stack.lower, stack.sense, x,
+            )  # fmt: skip
+            words = stack.res.view(np.int32)
+            flag, iters = int(words[8]), int(words[9])
+            self.last_info = {"iterations": iters}
+            if flag != 1:
+                return QPSolution(
+                    None, False, _STATUS.get(flag) or f"DAQP_{flag}", iters, False, math.inf
+                )
+            if not viol <= self.check_tolerance:
+                return QPSolution(None, False, "INACCURATE", iters, False, viol)
+            return QPSolution(x, True, "SOLVED", iters, False, viol)
         stack.fill(p)
         x, _, flag, info = daqp.solve(
             p.H,
