@@ -1427,6 +1427,28 @@ if _PACKABLE:
         return _numba.carray(_ptr(t[s]), (t[s + 1], t[s + 2]), np.int64)
 
     @njit
+    def positive_mask(t: np.ndarray) -> int:
+        """Bit ``k`` set when the ``k``-th vector packed in ``t`` has an entry > 0."""
+        mask = 0
+        for k in range(t.shape[0] // _SLOT):
+            a = _d1(t, k)
+            for i in range(a.shape[0]):
+                if a[i] > 0:
+                    mask |= 1 << k
+                    break
+        return mask
+
+    @njit
+    def gather(t: np.ndarray, out: np.ndarray) -> None:
+        """Concatenate the float64 vectors packed in ``t`` (all ``d1``) into ``out``."""
+        pos = 0
+        for k in range(t.shape[0] // _SLOT):
+            a = _d1(t, k)
+            for i in range(a.shape[0]):
+                out[pos + i] = a[i]
+            pos += a.shape[0]
+
+    @njit
     def _n(t: np.ndarray, k: int) -> int:
         return t[_SLOT * k]
 

@@ -460,3 +460,45 @@ def test_switching_paths_mid_walk_keeps_walking():
         mujoco.mj_step(model, data)
     assert data.qpos[2] > 0.4 and np.hypot(*data.qpos[:2]) > 0.5
     assert wbc.controller._path == "compiled"
+
+
+def test_enabled_tasks_and_gathered_parameters_follow_changes_in_place_and_rebinds():
+    """The packed weight mask and the parameter gather see every way a task can change.
+
+    Checked against each task's own ``enabled`` and, for the gathered parameters, against
+    the QP the reference path builds from the same state.
+    """
+    from wbc_qp.tasks import FramePositionTask
+
+    model, data = _scene()
+    fast, ref = B1Z1WholeBodyController(model), B1Z1WholeBodyController(model)
+    for wbc in (fast, ref):
+        wbc.step(data)
+    qp = fast.controller.qp
+
+    def expected():
+        return tuple(t for t in qp.tasks if t.enabled)
+
+    def same_qp(change):
+        for wbc in (fast, ref):
+            change(wbc.controller)
+        problems = []
+        for wbc, path in ((fast, _nullcontext()), (ref, _compiled.reference_path())):
+            with path:
+                problems.append(wbc.controller.qp.build(None, copy=True))
+        for f in dataclasses.fields(problems[0]):
+            x, y = getattr(problems[0], f.name), getattr(problems[1], f.name)
+            if isinstance(x, np.ndarray):
+                np.testing.assert_allclose(x, y, atol=1e-9, err_msg=f.name)
+        assert qp._enabled_tasks() == expected()
+
+    same_qp(lambda c: None)
+    same_qp(lambda c: c.posture.weight.__setitem__(slice(None), 0.0))  # in place: off
+    same_qp(lambda c: c.posture.set_weight(0.3))  # rebound: on again
+    same_qp(lambda c: c.ee.target_velocity.__setitem__(0, 0.2))  # in place
+    same_qp(lambda c: setattr(c.ee, "target_velocity", np.full(6, -0.1)))  # rebound
+    same_qp(lambda c: setattr(c.ee, "target_acceleration", np.full(6, 0.5)))
+    extra = FramePositionTask(fast.robot, fast.controller.cfg.ee_frame, 1.0)
+    extra.set_target_from_robot(fast.robot)
+    fast.controller.qp.tasks.append(extra)  # a task added to the list counts
+    assert qp._enabled_tasks() == expected() and extra in qp._enabled_tasks()

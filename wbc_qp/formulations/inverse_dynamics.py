@@ -13,6 +13,7 @@ variables: joint accelerations and the world-axes forces of the active contacts.
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -150,6 +151,10 @@ class _Fused:
         self.kinds = tuple(kinds)
         self.tasks = tuple(tasks)
         self.params = np.zeros(off)
+        #: the arrays :meth:`gather` copied last tick and their packed table
+        self._parts: list | None = None
+        self._gather_table: np.ndarray | None = None
+        self._misses = 0
         #: frames whose batched Jacobian and drift the kernel reads
         self.fids = np.array(
             [r[1] for r in rows if r[0] in (1, 2)] + [c.frame_id for c in contacts],
@@ -280,7 +285,12 @@ class _Fused:
         return self.static
 
     def gather(self) -> None:
-        """Copy the tasks' parameters into :attr:`params` (see ``id_assemble``)."""
+        """Copy the tasks' parameters into :attr:`params` (see ``id_assemble``).
+
+        The same arrays as last tick (the usual case: targets and gains are written in
+        place) are copied by one kernel from a table of their addresses; otherwise by
+        ``np.concatenate``, and the table is made for the next tick.
+        """
         parts = []
         for t, kind in zip(self.tasks, self.kinds, strict=True):
             parts += (t.weight, t.kp, t.kd, t.target_velocity, t.target_acceleration)
@@ -288,7 +298,19 @@ class _Fused:
                 parts += t._target_flat()
             elif kind == 2:
                 parts += (*t._target_flat(), t.target_velocity_world)
+        last = self._parts
+        if last is not None and len(last) == len(parts) and all(map(operator.is_, parts, last)):
+            _kernels.gather(self._gather_table, self.params)
+            self._misses = 0
+            return
         np.concatenate(parts, out=self.params)
+        self._misses += 1
+        if self._misses > 3:  # new arrays every tick: packing them would only cost
+            self._parts = None
+            return
+        table = _kernels.pack(" ".join(["d1"] * len(parts)), tuple(parts))
+        # the table holds addresses: keep the arrays it points to
+        self._parts, self._gather_table = (None, None) if table is None else (parts, table)
 
 
 class InverseDynamicsQP:
@@ -332,6 +354,12 @@ class InverseDynamicsQP:
         self.regularization = float(regularization)
         self.inequalities = list(inequalities)
         self._contact_sets: dict[tuple[str, ...] | None, tuple[PointContact, ...]] = {}
+        #: :meth:`_enabled_tasks`' cache: the task list it is for, the enabled tuple per
+        #: weight mask, the weight arrays and their packed table
+        self._enabled_of: tuple = ()
+        self._enabled_sets: dict[int, tuple[Task, ...]] = {}
+        self._weights: list | None = None
+        self._weights_table: np.ndarray | None = None
         self._workspaces: dict[tuple, _Workspace] = {}
 
     def _active(self, active: Sequence[str] | None) -> tuple[PointContact, ...]:
@@ -350,6 +378,34 @@ class InverseDynamicsQP:
             contacts = tuple(self.contacts[a] for a in key)
         self._contact_sets[key] = contacts
         return contacts
+
+    def _enabled_tasks(self) -> tuple[Task, ...]:
+        """Return the tasks with a positive weight, in order.
+
+        Compiled: one kernel over the weights' addresses while they are the same arrays
+        as last tick (a weight changed in place counts too), instead of each task's
+        ``enabled`` (~0.8 us each).
+        """
+        tasks = tuple(self.tasks)  # a list: a caller may change it
+        if not _compiled.ENABLED or not _kernels._PACKABLE or len(tasks) > 62:
+            return tuple(t for t in tasks if t.enabled)
+        if tasks != self._enabled_of:
+            self._enabled_of, self._enabled_sets, self._weights = tasks, {}, None
+        weights = [t.weight for t in tasks]
+        last = self._weights
+        if last is None or not all(map(operator.is_, weights, last)):
+            table = _kernels.pack(" ".join(["d1"] * len(weights)), tuple(weights))
+            if table is None:
+                self._weights = None
+                return tuple(t for t in tasks if t.enabled)
+            self._weights, self._weights_table = weights, table
+        mask = _kernels.positive_mask(self._weights_table)
+        enabled = self._enabled_sets.get(mask)
+        if enabled is None:
+            enabled = self._enabled_sets[mask] = tuple(
+                t for k, t in enumerate(tasks) if mask >> k & 1
+            )
+        return enabled
 
     def build(
         self, active: Sequence[str] | None = None, copy: bool = True, relax: int = 0
@@ -376,7 +432,7 @@ class InverseDynamicsQP:
         nv, nb = robot.nv, robot.n_base
         contacts = self._active(active)
         nc = len(contacts)
-        tasks = tuple(t for t in self.tasks if t.enabled)
+        tasks = self._enabled_tasks()
         # extra inequalities: a constraint with fill_rows writes in place; others' rows
         # are computed here (their count is part of the structure)
         extra = []
@@ -593,7 +649,11 @@ class InverseDynamicsQP:
             sp_h,
         )
         if fused.base is not None:
-            fused.base.target_velocity = fused.base_vt.copy()
+            vt = fused.base.target_velocity
+            if type(vt) is np.ndarray and vt.shape == (6,) and vt.dtype == np.float64:
+                vt[:] = fused.base_vt  # in place: gather's table keeps pointing at it
+            else:
+                fused.base.target_velocity = fused.base_vt.copy()
         return True
 
     def _finish(self, ws: _Workspace, extra: list, relax: int, copy: bool) -> QPProblem:
