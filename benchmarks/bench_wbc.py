@@ -479,9 +479,6 @@ def solver_replay(problems: list[QPProblem], eps_abs: float) -> dict:
 
     def daqp_direct(i: int) -> tuple[np.ndarray | None, bool]:
         sol = direct.solve(problems[i])
-        info = direct.last_info
-        split = (info.get("setup_time", 0.0), info.get("solve_time", 0.0), sol.iterations)
-        daqp_split.append(split)
         return sol.x, sol.ok
 
     cases: dict[str, Callable[[int], tuple[np.ndarray | None, bool]]] = {
@@ -533,6 +530,13 @@ def solver_replay(problems: list[QPProblem], eps_abs: float) -> dict:
             max_violation=float(max((p.violation(x) for p, x, _ in pairs), default=np.nan)),
         )
     sizes = sorted({(p.n, p.A.shape[0], p.C.shape[0]) for p in problems})
+    # DAQP's own clock, which only its Python wrapper reports (DaqpSolver calls DAQP's C
+    # function directly when the kernels run): the same QPs once more through the wrapper
+    with _compiled.reference_path():
+        for p in problems:
+            sol = direct.solve(p)
+            info = direct.last_info
+            daqp_split.append((info["setup_time"], info["solve_time"], sol.iterations))
     split = np.array(daqp_split, dtype=float).reshape(-1, 3)
     return {
         "problems": len(problems),
@@ -1043,9 +1047,10 @@ def markdown(r: dict) -> str:
     if split.get("setup_median_us") is not None:
         lines += [
             "",
-            f"DaqpSolver by DAQP's own clock: {split['setup_median_us']:.1f} us (median) setting "
-            f"the problem up, {split['solve_mean_us']:.1f} us (mean) in its active-set "
-            f"iterations ({split['iterations_mean']:.1f} per QP on average); the rest of its "
+            f"DAQP by its own clock (the same QPs through its Python wrapper, which reports "
+            f"it): {split['setup_median_us']:.1f} us (median) setting the problem up, "
+            f"{split['solve_mean_us']:.1f} us (mean) in its active-set iterations "
+            f"({split['iterations_mean']:.1f} per QP on average); the rest of DaqpSolver's "
             "time above is the stacking, the call and the answer's check.",
         ]
     arm = r["arms"]
