@@ -8,8 +8,9 @@ worktrees and runs ``benchmarks/bench_train.py`` of each in turn (base, new, bas
 (the tree is the first entry of ``sys.path``). The table gives every row's mean over the
 rounds per commit and the ratio new / base.
 
-Usage: ``python benchmarks/bench_train_ab.py --base REV [--new REV] [--rounds 2] [--full]``;
-writes ``benchmarks/results/train_throughput_ab.json`` and ``.md``. Both commits must
+Usage: ``python benchmarks/bench_train_ab.py --base REV [--new REV] [--rounds 2] [--full]
+[--name NAME]``; writes ``benchmarks/results/NAME.json`` and ``.md`` (default NAME
+``train_throughput_ab``). Both commits must
 have ``benchmarks/bench_train.py`` writing ``benchmarks/results/train_throughput.json``.
 """
 
@@ -87,7 +88,12 @@ def main() -> None:
     parser.add_argument("--new", default="HEAD", help="the commit compared with it")
     parser.add_argument("--rounds", type=int, default=2, help="runs of each commit (>= 1)")
     parser.add_argument("--full", action="store_true", help="bench_train without --quick")
+    parser.add_argument(
+        "--name", default="train_throughput_ab", help="results file name (without .json/.md)"
+    )
     args = parser.parse_args()
+    if not args.name or "/" in args.name or args.name.startswith("."):
+        parser.error(f"--name must be a plain file name; got {args.name!r}")
     if args.rounds < 1:
         parser.error(f"--rounds must be >= 1; got {args.rounds}")
     try:
@@ -105,10 +111,12 @@ def main() -> None:
     bench = "python benchmarks/bench_train.py" + ("" if args.full else " --quick")
     command = f"python benchmarks/bench_train_ab.py --base {args.base} --new {args.new}"
     command += f" --rounds {args.rounds}" + (" --full" if args.full else "")
+    if args.name != "train_throughput_ab":
+        command += f" --name {args.name}"
     machine = machine_info(load_start)
     doc = {"command": command, "bench": bench, "commits": revs, "machine": machine, "rows": rows}
     RESULTS.mkdir(exist_ok=True)
-    atomic_write_json(RESULTS / "train_throughput_ab.json", doc)
+    atomic_write_json(RESULTS / f"{args.name}.json", doc)
     md = [
         "# Training throughput, two commits side by side",
         "",
@@ -126,7 +134,7 @@ def main() -> None:
             f" | {r['new_env_steps_per_s']:.0f} ({r['new_env_steps_per_cpu_s']:.0f})"
             f" | {r['ratio']:.2f} ({r['ratio_cpu']:.2f}) |"
         )
-    atomic_write_bytes(RESULTS / "train_throughput_ab.md", ("\n".join(md) + "\n").encode())
+    atomic_write_bytes(RESULTS / f"{args.name}.md", ("\n".join(md) + "\n").encode())
     print("\n".join(md))
 
 

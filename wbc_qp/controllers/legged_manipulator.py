@@ -764,6 +764,7 @@ class LeggedManipulatorController:
         """:meth:`_reference_tick` compiled: one kernel over arrays, the same numbers."""
         w = self._walk
         if w is None or w["robot"] is not robot:
+            self._objects_current()  # (the old arrays' state, before they go)
             w = self._walk = self._walk_arrays()
             self._path = "reference"
         if self._path != "compiled":
