@@ -1373,7 +1373,8 @@ if _PACKABLE:
     ) -> float:
         """Stack, solve with DAQP's C ``daqp_quadprog`` (at ``quadprog``), check; one call.
 
-        ``prob`` (int64, >= 16) and ``res`` (int64, >= 8) are the C structs
+        ``prob`` (int64, >= 16) and ``res`` (int64, >= 8; more leaves room for fields a
+        later DAQP may add) are the C structs
         ``DAQPProblem`` and ``DAQPResult`` as raw memory: the problem's sizes and array
         addresses are written in the layout DAQP has had since its first releases (the
         fields after ``sense`` zero: no hierarchy, a plain QP), default settings. The

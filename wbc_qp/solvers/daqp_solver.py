@@ -101,8 +101,9 @@ class _Stack:
         self.sense = np.zeros(n + n_eq + n_in, dtype=np.int32)
         self.sense[n : n + n_eq] = _EQUALITY
         #: DAQP's problem and result structs as raw memory, for the direct C call
-        self.prob = np.zeros(16, dtype=np.int64)
-        self.res = np.zeros(8, dtype=np.int64)
+        # (room beyond the fields used: DAQP writes its whole result struct)
+        self.prob = np.zeros(32, dtype=np.int64)
+        self.res = np.zeros(32, dtype=np.int64)
 
     def fill(self, p: QPProblem) -> None:
         if _compiled.ENABLED:
