@@ -19,26 +19,25 @@ _spec.loader.exec_module(bench)
 def test_breakdown_parts_cover_the_tick_and_the_timers_are_removed():
     from wbc_qp.controllers import legged_manipulator as lm
 
-    originals = {a: vars(lm.SwingTrajectory)[a] for a in ("evaluate", "retarget", "__init__")}
+    walk_tick = vars(lm.LeggedManipulatorController)["_walk_tick"]
     finish = lm._kernels.finish_torques
     r = bench.breakdown_tick(warmup=300, ticks=200)  # the walk starts at 0.5 s: a trot
     parts = r["parts"]
     assert list(parts) == [p[0] for p in bench.BREAKDOWN_PARTS]
     for label in (
         "Pinocchio update",
-        "gait schedule",
+        "locomotion reference and EE target",
         "QP build",
         "solve",
         "torques",
         "bridge",
     ):
         assert parts[label]["mean_us"] > 0, label
-    # swing feet while trotting: the swing curves are evaluated every tick
-    assert parts["footholds and swing curves"]["calls_per_tick"] >= 2
+    # one compiled locomotion tick per controller tick
+    assert parts["locomotion reference and EE target"]["calls_per_tick"] == 1
     assert parts["solve"]["calls_per_tick"] >= 1
     total = sum(p["mean_us"] for p in parts.values())
     np.testing.assert_allclose(total, r["step_with_timers"]["mean_us"], rtol=1e-9)
     # class-level and module-level timers restored: later code in the process untouched
-    for attr, fn in originals.items():
-        assert vars(lm.SwingTrajectory)[attr] is fn, attr
+    assert vars(lm.LeggedManipulatorController)["_walk_tick"] is walk_tick
     assert lm._kernels.finish_torques is finish

@@ -1031,6 +1031,24 @@ def frame_jacobians(
 
 
 @njit
+def frame_batches(
+    Jw: np.ndarray,
+    dJ: np.ndarray,
+    poses: np.ndarray,
+    jac_fids: np.ndarray,
+    jac_masks: np.ndarray,
+    jac_out: np.ndarray,
+    drift_fids: np.ndarray,
+    drift_masks: np.ndarray,
+    v: np.ndarray,
+    drift_out: np.ndarray,
+) -> None:
+    """:func:`frame_jacobians` and :func:`frame_drifts` in one call (one dispatch less)."""
+    frame_jacobians(Jw, poses, jac_fids, jac_masks, jac_out)
+    frame_drifts(Jw, dJ, poses, drift_fids, drift_masks, v, drift_out)
+
+
+@njit
 def frame_drifts(
     Jw: np.ndarray,
     dJ: np.ndarray,

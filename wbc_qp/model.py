@@ -102,9 +102,13 @@ class RobotModel:
         self._scalar_q = np.array([p[1] for p in pairs], dtype=int)
         #: counts calls to :meth:`update`; tasks use it to cache per-tick values
         self.tick = 0
-        self._jac: dict[int, np.ndarray] = {}
+        #: this update's frame Jacobians and drifts: the batches' own dicts (read only)
+        #: or the ``_extra`` ones, which cache what Pinocchio computes outside a batch
+        self._jac_extra: dict[int, np.ndarray] = {}
+        self._drift_extra: dict[int, np.ndarray] = {}
+        self._jac: dict[int, np.ndarray] = self._jac_extra
         self._frame_ids: dict[str, int] = {}
-        self._drift: dict[int, np.ndarray] = {}
+        self._drift: dict[int, np.ndarray] = self._drift_extra
         self._com_drift: np.ndarray | None = None
         self._masks: dict[int, np.ndarray] = {}
         self._dJ_tick = -1
@@ -239,33 +243,42 @@ class RobotModel:
     def _batch(self, drifts: bool) -> None:
         """Reset the per-tick caches; compute the batched frames' Jacobians (and drifts).
 
-        Compiled only: one kernel each from Pinocchio's joint Jacobians (and their time
+        Compiled only: one kernel (for both) from Pinocchio's joint Jacobians (and their time
         derivative) for every frame asked for before, instead of one Pinocchio call per
         frame and tick; a frame asked for the first time is computed by Pinocchio and
         joins the batch from the next update on.
         """
         jac, drift = self._batch_jac, self._batch_drift
+        self._jac_extra.clear()
+        self._drift_extra.clear()
+        self._jac, self._drift = self._jac_extra, self._drift_extra
         if not _compiled.ENABLED:
-            self._jac.clear()
-            self._drift.clear()
             self._batched = (False, False)
             return
         if jac.pending:
             jac.grow(self)
         # a batch pays for itself from a few frames on: below, one Pinocchio call each
         jac_ok = jac.size >= self._batch_min[0]
-        if jac_ok:
-            _kernels.frame_jacobians(self.data.J, self._poses, jac.fids, jac.masks, jac.values)
-            self._jac = jac.views.copy()
-        else:
-            self._jac.clear()
-        if not drifts:
-            self._drift.clear()
-            self._batched = (jac_ok, False)
-            return
-        if drift.pending:
+        if drifts and drift.pending:
             drift.grow(self)
-        if drift.size >= self._batch_min[1]:  # (the joint Jacobians' rates are one more pass)
+        # (the joint Jacobians' rates are one more pass)
+        drift_ok = drifts and drift.size >= self._batch_min[1]
+        if jac_ok and drift_ok:  # one kernel for both
+            _kernels.frame_batches(
+                self.data.J,
+                self.joint_jacobian_rates(),
+                self._poses,
+                jac.fids,
+                jac.masks,
+                jac.values,
+                drift.fids,
+                drift.masks,
+                self.v,
+                drift.values,
+            )
+        elif jac_ok:
+            _kernels.frame_jacobians(self.data.J, self._poses, jac.fids, jac.masks, jac.values)
+        elif drift_ok:
             _kernels.frame_drifts(
                 self.data.J,
                 self.joint_jacobian_rates(),
@@ -275,11 +288,11 @@ class RobotModel:
                 self.v,
                 drift.values,
             )
-            self._drift = drift.views.copy()
-            self._batched = (jac_ok, True)
-        else:
-            self._drift.clear()
-            self._batched = (jac_ok, False)
+        if jac_ok:
+            self._jac = jac.views
+        if drift_ok:
+            self._drift = drift.views
+        self._batched = (jac_ok, drift_ok)
 
     def _frame_batches(self) -> tuple | None:
         """Return this update's batched Jacobians and drifts for a fused kernel, or None.
@@ -394,10 +407,12 @@ class RobotModel:
         """
         J = self._jac.get(fid)
         if J is None:
-            J = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
-            self._jac[fid] = J
-            if fid not in self._batch_jac.views:
-                self._batch_jac.pending.add(fid)
+            J = self._jac_extra.get(fid)
+            if J is None:
+                J = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+                self._jac_extra[fid] = J
+                if fid not in self._batch_jac.views:
+                    self._batch_jac.pending.add(fid)
         return J
 
     def frame_drift(self, fid: int) -> np.ndarray:
@@ -407,6 +422,8 @@ class RobotModel:
         """
         a = self._drift.get(fid)
         if a is None:
+            a = self._drift_extra.get(fid)
+        if a is None:
             if self._kinematics_only:
                 raise ConfigurationError(
                     "frame_drift needs update(q, v): the last update was update_kinematics"
@@ -414,7 +431,7 @@ class RobotModel:
             a = pin.getFrameClassicalAcceleration(
                 self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED
             ).vector
-            self._drift[fid] = a
+            self._drift_extra[fid] = a
             if fid not in self._batch_drift.views:
                 self._batch_drift.pending.add(fid)
         return a
