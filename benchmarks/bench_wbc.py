@@ -362,6 +362,7 @@ def breakdown_tick(warmup: int, ticks: int) -> dict:
     timed(qp, "torques", "torques")
     timed(ctl, "_arm_friction_feedforward", "torques")
     timed(lm._kernels, "finish_torques", "torques")
+    timed(lm._kernels, "legged_torques", "torques")
     timed(ctl, "compute", "compute's own glue", nested=True)
     per_tick: dict[str, list[int]] = {k: [] for k in names}
     counts = dict.fromkeys(names, 0)

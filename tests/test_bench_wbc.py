@@ -20,7 +20,7 @@ def test_breakdown_parts_cover_the_tick_and_the_timers_are_removed():
     from wbc_qp.controllers import legged_manipulator as lm
 
     walk_tick = vars(lm.LeggedManipulatorController)["_walk_tick"]
-    finish = lm._kernels.finish_torques
+    finish, fused = lm._kernels.finish_torques, lm._kernels.legged_torques
     r = bench.breakdown_tick(warmup=300, ticks=200)  # the walk starts at 0.5 s: a trot
     parts = r["parts"]
     assert list(parts) == [p[0] for p in bench.BREAKDOWN_PARTS]
@@ -40,4 +40,4 @@ def test_breakdown_parts_cover_the_tick_and_the_timers_are_removed():
     np.testing.assert_allclose(total, r["step_with_timers"]["mean_us"], rtol=1e-9)
     # class-level and module-level timers restored: later code in the process untouched
     assert vars(lm.LeggedManipulatorController)["_walk_tick"] is walk_tick
-    assert lm._kernels.finish_torques is finish
+    assert lm._kernels.finish_torques is finish and lm._kernels.legged_torques is fused

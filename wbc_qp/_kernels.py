@@ -790,6 +790,36 @@ def finish_torques(
 
 
 @njit
+def legged_torques(
+    M: np.ndarray,
+    nle: np.ndarray,
+    Jc: np.ndarray,
+    x: np.ndarray,
+    act: np.ndarray,
+    Jf: np.ndarray,
+    cols: np.ndarray,
+    vt: np.ndarray,
+    friction: np.ndarray,
+    eps: float,
+    ff: np.ndarray,
+    ff_idx: np.ndarray,
+    damping: np.ndarray,
+    v: np.ndarray,
+    tau_max: np.ndarray,
+    tau: np.ndarray,
+) -> None:
+    """:func:`id_torques`, :func:`arm_friction` into ``ff`` and :func:`finish_torques`, one call.
+
+    The walking controller's torques from the QP answer ``x``: inverse dynamics, the arm's
+    friction feed-forward (``ff``'s entries off the arm stay as they are, zero), damping
+    and the clip.
+    """
+    id_torques(M, nle, Jc, x, act, tau)
+    arm_friction(Jf, cols, vt, friction, eps, ff, ff_idx)
+    finish_torques(tau, damping, v, act, ff, tau_max)
+
+
+@njit
 def all_finite2(a: np.ndarray, b: np.ndarray) -> bool:
     """Whether every entry of the 1-D arrays ``a`` and ``b`` is finite."""
     for i in range(a.shape[0]):

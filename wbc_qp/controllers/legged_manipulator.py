@@ -904,14 +904,31 @@ class LeggedManipulatorController:
             return ControlOutput(
                 self.safe_torques(), "qp_failed", stance, ee_world, projected, True, relaxed
             )
-        tau = self.qp.torques(sol.x)
         idx = robot.actuated_v
         if _compiled.ENABLED:
-            # + simulated viscous joint damping + arm friction feed-forward, clipped
-            _kernels.finish_torques(
-                tau, robot.model.damping, v, idx, self._arm_friction_feedforward(), robot.tau_max
+            # inverse dynamics + simulated viscous joint damping + arm friction
+            # feed-forward (see _arm_friction_feedforward), clipped: one kernel
+            tau = np.empty(idx.shape[0])
+            _kernels.legged_torques(
+                robot.M,
+                robot.nle,
+                self.qp.last_contact_jacobian,
+                sol.x,
+                idx,
+                robot.frame_jacobian(self.ee.frame_id),
+                self._arm_v,
+                self.ee.target_velocity,
+                self._arm_friction,
+                1e-3,
+                self._friction_out,
+                self._arm_a,
+                robot.model.damping,
+                v,
+                robot.tau_max,
+                tau,
             )
         else:
+            tau = self.qp.torques(sol.x)
             tau = tau + robot.model.damping[idx] * v[idx]  # simulated viscous joint damping
             tau = tau + self._arm_friction_feedforward()
             tau = np.clip(tau, -robot.tau_max[idx], robot.tau_max[idx])

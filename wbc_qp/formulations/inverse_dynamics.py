@@ -666,6 +666,11 @@ class InverseDynamicsQP:
             self._extra_rows(ws, extra, relax, r0, skip=(bb, sp))
         return self._problem(ws, fused.contacts, copy)
 
+    @property
+    def last_contact_jacobian(self) -> np.ndarray:
+        """The stacked Jacobian (3 nc x nv) of the last built QP's contacts (its buffer)."""
+        return self._last[1]
+
     def torques(self, x: np.ndarray) -> np.ndarray:
         """Return only :meth:`recover`'s ``tau`` (na,) for the solution ``x``: no copies."""
         robot = self.robot
