@@ -291,6 +291,8 @@ class LeggedManipulatorController:
             robot.frame_placement(self.ee.frame_id),
         )
         self.ee_ref_rel = self._frame.ee_rel
+        #: the stance feet's frame names per stance (the support polygon's)
+        self._stance_frames: dict[tuple[str, ...], list[str]] = {}
         #: the compiled tick's arrays (made on its first tick) and which path ran last
         self._walk: dict | None = None
         self._path = "reference"
@@ -732,6 +734,8 @@ class LeggedManipulatorController:
             "fids": self._foot_rows,
             "robot": robot,
             "key": None,
+            "offset": None,
+            "rel": None,
             "mask": -1,
             "foot_on": [task.enabled for task in (self.feet[leg] for leg in self.legs)],
             "static": None,
@@ -782,11 +786,15 @@ class LeggedManipulatorController:
             bf[wc.F_X], bf[wc.F_Y] = frame.xy.tolist()
             bf[wc.F_YAW], bf[wc.F_GROUND] = frame.yaw, frame.ground
             self._owner = "arrays"
-        # the anchor offset is read every tick (set_anchor rebinds it, cheap to copy)
-        bf[wc.B_OX], bf[wc.B_OY] = self._base_ref._anchor_offset.tolist()
+        offset = self._base_ref._anchor_offset
+        if offset is not w["offset"]:  # set_anchor and take_over rebind it
+            bf[wc.B_OX], bf[wc.B_OY] = offset.tolist()
+            w["offset"] = offset
         bf[wc.WALKING] = 1.0 if self._walking else 0.0
         g = self._scheduler
         rel = frame.ee_rel
+        if rel is not w["rel"]:  # the commanded target's views, made once per SE3
+            w["rel"], w["rel_p"], w["rel_R"] = rel, rel.translation, rel.rotation
         ee = self.ee
         static = w["static"]
         key = w["key"]
@@ -837,8 +845,8 @@ class LeggedManipulatorController:
             robot.frame_poses(),
             robot.frame_jacobian(w["base_fid"]),
             v,
-            rel.translation,
-            rel.rotation,
+            w["rel_p"],
+            w["rel_R"],
             self.v_x,
             self.yaw_rate,
         )
@@ -890,7 +898,10 @@ class LeggedManipulatorController:
             qt = self.posture.target
             for i_q, val in zip(self._grip_q, grip, strict=True):
                 qt[i_q] = val
-        self.support.set_stance(robot, [cfg.feet[leg] for leg in stance])
+        frames = self._stance_frames.get(stance)
+        if frames is None:
+            frames = self._stance_frames[stance] = [cfg.feet[leg] for leg in stance]
+        self.support.set_stance(robot, frames)
         problem = self.qp.build(stance, copy=False)
         sol = self.solver.solve(problem)
         relaxed = 0
