@@ -1361,6 +1361,7 @@ _PACK_SPECS = {
     "d3": (np.float64, 3, "C"),
     "i1": (np.int64, 1, "C"),
     "iC": (np.int64, 2, "C"),
+    "i4": (np.int32, 1, "C"),
 }
 _SLOT = 4  # int64 entries per packed argument: address (or the int), then up to 3 dims
 
@@ -1476,6 +1477,10 @@ if _PACKABLE:
         return _numba.carray(_ptr(t[s]), (t[s + 1], t[s + 2]), np.int64)
 
     @njit
+    def _i4(t: np.ndarray, k: int) -> np.ndarray:
+        return _numba.carray(_ptr(t[_SLOT * k]), (t[_SLOT * k + 1],), np.int32)
+
+    @njit
     def positive_mask(t: np.ndarray) -> int:
         """Bit ``k`` set when the ``k``-th vector packed in ``t`` has an entry > 0."""
         mask = 0
@@ -1486,6 +1491,33 @@ if _PACKABLE:
                     mask |= 1 << k
                     break
         return mask
+
+    #: the kinds of :func:`daqp_direct`'s arguments but ``big`` (:func:`daqp_direct_packed`)
+    DAQP_DIRECT_SPEC = "n i1 i1 dC d1 dC d1 dC d1 d1 d1 d1 dC d1 d1 i4"
+
+    @njit
+    def daqp_direct_packed(t: np.ndarray, big: float, x: np.ndarray) -> float:
+        """:func:`daqp_direct` with its arguments but ``big`` and ``x`` in the table ``t``."""
+        return daqp_direct(
+            t[0],
+            _i1(t, 1),
+            _i1(t, 2),
+            _dC(t, 3),
+            _d1(t, 4),
+            _dC(t, 5),
+            _d1(t, 6),
+            _dC(t, 7),
+            _d1(t, 8),
+            _d1(t, 9),
+            _d1(t, 10),
+            _d1(t, 11),
+            big,
+            _dC(t, 12),
+            _d1(t, 13),
+            _d1(t, 14),
+            _i4(t, 15),
+            x,
+        )
 
     @njit
     def gather(t: np.ndarray, out: np.ndarray) -> None:

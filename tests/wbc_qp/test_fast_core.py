@@ -285,3 +285,25 @@ def test_without_a_view_of_pinocchios_poses_a_copy_gives_the_same_rows(monkeypat
     assert copied.frame_poses() is not view.frame_poses()
     for a, b in zip(rows[0], rows[1], strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.skipif(not _compiled.AVAILABLE, reason="numba is not installed")
+def test_daqp_packed_direct_call_follows_the_problems_arrays():
+    """The table of a problem's array addresses is remade when the arrays are new ones.
+
+    The same problem object again and again (a formulation's buffers), then copies (new
+    arrays every solve: after a few, passed one by one), then the buffers changed in
+    place: every answer is the wrapper's.
+    """
+    solver = DaqpSolver()
+    p = _random_qp(3)
+    with _compiled.reference_path():
+        ref = solver.solve(p).x
+    for k in range(12):
+        q = p if k < 4 or k >= 8 else QPProblem(*(np.array(a) for a in (
+            p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub)))  # fmt: skip
+        np.testing.assert_array_equal(solver.solve(q).x, ref)
+    p.g[:] += 1.0  # in place: the packed table reads the new numbers
+    with _compiled.reference_path():
+        ref = solver.solve(p).x
+    np.testing.assert_array_equal(solver.solve(p).x, ref)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import operator
 
 import daqp
 import numpy as np
@@ -90,7 +91,19 @@ class _Stack:
     and refilled in place.
     """
 
-    __slots__ = ("A", "upper", "lower", "sense", "n_eq", "prob", "res")
+    __slots__ = (
+        "A",
+        "upper",
+        "lower",
+        "sense",
+        "n_eq",
+        "prob",
+        "res",
+        "words",
+        "bound",
+        "table",
+        "misses",
+    )
 
     def __init__(self, p: QPProblem) -> None:
         n, n_eq, n_in = p.n, p.A.shape[0], p.C.shape[0]
@@ -104,6 +117,11 @@ class _Stack:
         # (room beyond the fields used: DAQP writes its whole result struct)
         self.prob = np.zeros(32, dtype=np.int64)
         self.res = np.zeros(32, dtype=np.int64)
+        self.words = self.res.view(np.int32)
+        #: the problem arrays the packed table of the direct call points to, and the table
+        self.bound: tuple | None = None
+        self.table: np.ndarray | None = None
+        self.misses = 0
 
     def fill(self, p: QPProblem) -> None:
         if _compiled.ENABLED:
@@ -181,11 +199,29 @@ class DaqpSolver:
             and _direct_ok()
         ):
             x = np.empty(p.n)
-            viol = _kernels.daqp_direct(
-                _DIRECT, stack.prob, stack.res, p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb,
-                p.ub, _INF, stack.A, stack.upper, stack.lower, stack.sense, x,
-            )  # fmt: skip
-            words = stack.res.view(np.int32)
+            args = (p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub)
+            bound = stack.bound
+            if bound is not None and all(map(operator.is_, args, bound)):
+                stack.misses = 0
+            else:
+                # the problem's arrays (a formulation's buffers, the same every tick)
+                # and the stack's, as one table of addresses (None: not packable); new
+                # arrays every solve (copies) are passed one by one instead
+                stack.misses += 1
+                stack.table = None if stack.misses > 3 else _kernels.pack(
+                    _kernels.DAQP_DIRECT_SPEC,
+                    (_DIRECT, stack.prob, stack.res, *args, stack.A, stack.upper,
+                     stack.lower, stack.sense),
+                )  # fmt: skip
+                stack.bound = args  # (the table's arrays, kept alive)
+            if stack.table is not None:
+                viol = _kernels.daqp_direct_packed(stack.table, _INF, x)
+            else:
+                viol = _kernels.daqp_direct(
+                    _DIRECT, stack.prob, stack.res, p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb,
+                    p.ub, _INF, stack.A, stack.upper, stack.lower, stack.sense, x,
+                )  # fmt: skip
+            words = stack.words
             flag, iters = int(words[8]), int(words[9])
             self.last_info = {"iterations": iters}
             if flag != 1:
