@@ -33,6 +33,7 @@ from wbc_qp import _kernels
 from wbc_qp._compiled import njit
 from wbc_qp._kernels import ee_step
 from wbc_qp.locomotion import _gait_core as gc
+from wbc_qp.locomotion import _planar
 
 # bf
 B_X, B_Y, B_YAW, B_VX, B_VY, B_WZ, B_HAS, B_OX, B_OY = range(9)
@@ -79,21 +80,9 @@ S_ACTIVE, S_START, S_TARGET, S_FROZEN, S_FROZEN_P, S_DURATION, S_NV, S_APEX = (
 SWM_SIZE = 14
 
 
-@njit
-def integrate_twist_xy(
-    yaw: float, v_x: float, v_y: float, yaw_rate: float, duration: float
-) -> tuple[float, float]:
-    """``_planar.integrate_twist_xy``: the world displacement of a constant body twist."""
-    angle = yaw_rate * duration
-    if abs(angle) < 1e-6:
-        along = duration * (1.0 - angle * angle / 6.0)
-        across = duration * (angle / 2.0 - angle**3 / 24.0)
-    else:
-        along = math.sin(angle) / yaw_rate
-        across = (1.0 - math.cos(angle)) / yaw_rate
-    bx, by = along * v_x - across * v_y, across * v_x + along * v_y
-    c, s = math.cos(yaw), math.sin(yaw)
-    return c * bx - s * by, s * bx + c * by
+#: ``_planar.integrate_twist_xy`` (the world displacement of a constant body twist),
+#: its own source compiled
+integrate_twist_xy = njit(_planar.integrate_twist_xy)
 
 
 @njit
