@@ -832,6 +832,33 @@ def all_finite2(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 @njit
+def pose_check(p: np.ndarray, R: np.ndarray, tol: float) -> int:
+    """0 if ``p`` (3,) and ``R`` (3, 3) are finite and ``R`` a proper rotation, else 1.
+
+    A proper rotation: ``max |R^T R - I| <= tol`` and ``det R > 0``.
+    """
+    for i in range(3):
+        if not math.isfinite(p[i]):
+            return 1
+        for j in range(3):
+            if not math.isfinite(R[i, j]):
+                return 1
+    for i in range(3):
+        for j in range(3):
+            s = -1.0 if i == j else 0.0
+            for k in range(3):
+                s += R[k, i] * R[k, j]
+            if abs(s) > tol:
+                return 1
+    det = (
+        R[0, 0] * (R[1, 1] * R[2, 2] - R[1, 2] * R[2, 1])
+        - R[0, 1] * (R[1, 0] * R[2, 2] - R[1, 2] * R[2, 0])
+        + R[0, 2] * (R[1, 0] * R[2, 1] - R[1, 1] * R[2, 0])
+    )
+    return 0 if det > 0 else 1
+
+
+@njit
 def point_drift_z(
     dJ: np.ndarray, Jw: np.ndarray, masks: np.ndarray, P: np.ndarray, v: np.ndarray, out: np.ndarray
 ) -> None:

@@ -502,3 +502,40 @@ def test_enabled_tasks_and_gathered_parameters_follow_changes_in_place_and_rebin
     extra.set_target_from_robot(fast.robot)
     fast.controller.qp.tasks.append(extra)  # a task added to the list counts
     assert qp._enabled_tasks() == expected() and extra in qp._enabled_tasks()
+
+
+def test_arm_set_target_in_place_gives_the_checked_paths_torques():
+    """ArmController.set_target's compiled path writes the EE target in place.
+
+    The EE task keeps its arrays (so the QP build's packed table holds); the torques are
+    those of a controller whose targets go through the checked numpy path; bad input
+    still raises, naming the argument.
+    """
+    from robots import arms
+    from wbc_qp.controllers import ArmController
+    from wbc_qp.exceptions import ConfigurationError
+    from wbc_qp.model import RobotModel
+
+    q0 = arms.ready_configuration("ur5")
+    ctls = [
+        ArmController(RobotModel(arms.load_pinocchio("ur5")), arms.arm_info("ur5").ee_frame, q0)
+        for _ in range(2)
+    ]
+    for c in ctls:
+        c.robot.update(q0, np.zeros(c.robot.nv))
+    start = ctls[0].robot.frame_placement(ctls[0].ee.frame_id).copy()
+    v = np.zeros(ctls[0].robot.nv)
+    fast, slow = ctls
+    velocity_array = fast.ee.target_velocity
+    for i in range(40):
+        p = start.translation + 0.03 * np.array([np.sin(0.1 * i), 0.0, np.cos(0.1 * i) - 1])
+        pose, vel = pin.SE3(start.rotation, p), np.r_[0.01 * i, 0.0, 0.0, 0.0, 0.0, 0.0]
+        fast.set_target(pose, vel)
+        with _compiled.reference_path():
+            slow.set_target(pose, vel)
+        np.testing.assert_array_equal(fast.compute(q0, v), slow.compute(q0, v))
+    assert fast.ee.target_velocity is velocity_array
+    with pytest.raises(ConfigurationError, match="pose"):
+        fast.set_target(pin.SE3(2.0 * np.eye(3), np.zeros(3)))
+    with pytest.raises(ConfigurationError, match="velocity"):
+        fast.set_target(start, np.full(6, np.nan))

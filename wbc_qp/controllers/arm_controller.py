@@ -191,6 +191,27 @@ class ArmController:
         Raises:
             ConfigurationError: naming the invalid argument; nothing is changed then.
         """
+        if _compiled.ENABLED:
+            # the common case, checked by one kernel and written in place: the EE task's
+            # target, velocity and feed-forward stay the same arrays, so the QP build's
+            # table of their addresses holds (~10 us against ~60 for new ones)
+            vel = self._fast_twist(velocity)
+            acc = self._fast_twist(acceleration)
+            if (
+                isinstance(pose, pin.SE3)
+                and vel is not None
+                and acc is not None
+                and _kernels.pose_check(pose.translation, pose.rotation, ROTATION_TOLERANCE) == 0
+            ):
+                target = self.ee.target
+                target.translation, target.rotation = pose.translation, pose.rotation
+                tv = self.ee.target_velocity
+                if type(tv) is np.ndarray and tv.shape == (6,) and tv.dtype == np.float64:
+                    tv[:] = vel
+                else:
+                    self.ee.target_velocity = np.array(vel, dtype=float)
+                self._feedforward[:] = acc
+                return
         _check_pose(pose)
         vel = np.zeros(6) if velocity is None else _check_twist("velocity", velocity, "m/s, rad/s")
         acc = (
@@ -201,6 +222,23 @@ class ArmController:
         self.ee.set_target(pose)
         self.ee.target_velocity = vel
         self._feedforward = acc
+
+    _ZERO6 = np.zeros(6)
+    _ZERO6.flags.writeable = False
+
+    @classmethod
+    def _fast_twist(cls, value: object) -> np.ndarray | None:
+        """``value`` as a finite float (6,) array when it plainly is one (None: zero), else None."""
+        if value is None:
+            return cls._ZERO6
+        if (
+            type(value) is np.ndarray
+            and value.shape == (6,)
+            and value.dtype == np.float64
+            and _kernels.all_finite2(value, value)
+        ):
+            return value
+        return None
 
     def compute(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """Return the actuated torques (na,) in [N m] for state ``(q, v)``, never NaN.
