@@ -209,6 +209,8 @@ def test_daqp_direct_call_gives_the_python_wrappers_answers():
     """The C call from a kernel and daqp.solve: the same x to the bit, the same verdicts."""
     from wbc_qp.solvers import daqp_solver
 
+    if not daqp_solver._quadprog_address():
+        pytest.skip("the direct call is off for this DAQP release (daqp.solve serves)")
     assert daqp_solver._direct_ok()
     solver = DaqpSolver()
     for seed in range(20):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import importlib.metadata
 import math
 import operator
 
@@ -29,8 +30,22 @@ _STATUS = {
 }
 
 
+#: DAQP releases whose C structs the direct call was checked against (others: the wrapper)
+_DIRECT_VERSIONS = ("0.11",)
+
+
 def _quadprog_address() -> int:
-    """Return the address of DAQP's C ``daqp_quadprog`` in its Python module, else 0."""
+    """Return the address of DAQP's C ``daqp_quadprog`` in its Python module, else 0.
+
+    0 as well for a DAQP release other than :data:`_DIRECT_VERSIONS`: a struct laid out
+    otherwise could make the call read the wrong memory before any check could tell.
+    """
+    try:
+        version = importlib.metadata.version("daqp")
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover - odd packaging
+        return 0
+    if ".".join(version.split(".")[:2]) not in _DIRECT_VERSIONS:
+        return 0
     try:
         return int(ctypes.cast(ctypes.CDLL(daqp.__file__).daqp_quadprog, ctypes.c_void_p).value)
     except (OSError, AttributeError, TypeError):  # pragma: no cover - another packaging
@@ -154,8 +169,9 @@ class DaqpSolver:
     With the compiled kernels on and DAQP's default settings (``primal_tol`` 1e-6,
     ``iter_limit`` 1000) the problem is stacked, solved by DAQP's C ``daqp_quadprog`` and
     checked in one kernel, without the Python wrapper (~15 us less per solve on the B1+Z1
-    walking QPs); the direct call is used only after it gave ``daqp.solve``'s answer, to
-    the bit, on a test problem in this process.
+    walking QPs); the direct call is used only with a DAQP release it was checked against
+    (0.11) and after it gave ``daqp.solve``'s answer, to the bit, on a test problem in
+    this process.
 
     Args:
         primal_tol: DAQP's primal feasibility tolerance.
