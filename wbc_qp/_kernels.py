@@ -10,6 +10,7 @@ vectors are ``log3`` of a rotation matrix, as Pinocchio's.
 from __future__ import annotations
 
 import math
+import operator
 
 import numpy as np
 
@@ -1154,31 +1155,31 @@ def frame_drifts(
 
 
 @njit
+def horner(c: np.ndarray, tau: float) -> tuple[float, float, float]:
+    """Position, velocity and acceleration at ``tau`` of the quintic ``c`` (6,).
+
+    The Horner forms of ``_quintic.evaluate_columns``.
+    """
+    a0, a1, a2, a3, a4, a5 = c[0], c[1], c[2], c[3], c[4], c[5]
+    p = a0 + tau * (a1 + tau * (a2 + tau * (a3 + tau * (a4 + tau * a5))))
+    v = a1 + tau * (2.0 * a2 + tau * (3.0 * a3 + tau * (4.0 * a4 + tau * 5.0 * a5)))
+    a = 2.0 * a2 + tau * (6.0 * a3 + tau * (12.0 * a4 + tau * 20.0 * a5))
+    return p, v, a
+
+
+@njit
 def _piece_eval(starts: np.ndarray, coefs: np.ndarray, t: float, out: np.ndarray, c0: int) -> None:
     """Evaluate the piecewise quintic columns ``coefs`` (k, cols, 6) at ``t`` into ``out``.
 
     The piece is the last one starting at or before ``t`` (the first one before them
-    all); column ``c`` goes to ``out[:, c0 + c]`` (position, velocity, acceleration), in
-    the same Horner forms as ``_quintic.evaluate_columns``.
+    all); column ``c`` goes to ``out[:, c0 + c]`` (position, velocity, acceleration).
     """
     k = starts.shape[0] - 1
     while k > 0 and starts[k] > t:
         k -= 1
     tau = t - starts[k]
     for c in range(coefs.shape[1]):
-        a0, a1, a2, a3, a4, a5 = (
-            coefs[k, c, 0],
-            coefs[k, c, 1],
-            coefs[k, c, 2],
-            coefs[k, c, 3],
-            coefs[k, c, 4],
-            coefs[k, c, 5],
-        )
-        out[0, c0 + c] = a0 + tau * (a1 + tau * (a2 + tau * (a3 + tau * (a4 + tau * a5))))
-        out[1, c0 + c] = a1 + tau * (
-            2.0 * a2 + tau * (3.0 * a3 + tau * (4.0 * a4 + tau * 5.0 * a5))
-        )
-        out[2, c0 + c] = 2.0 * a2 + tau * (6.0 * a3 + tau * (12.0 * a4 + tau * 20.0 * a5))
+        out[0, c0 + c], out[1, c0 + c], out[2, c0 + c] = horner(coefs[k, c], tau)
 
 
 @njit
@@ -1592,6 +1593,51 @@ def pack(spec: str, values: tuple) -> np.ndarray | None:
         tab[s] = val.ctypes.data
         tab[s + 1 : s + 1 + ndim] = val.shape
     return tab
+
+
+class PackedTable:
+    """A :func:`pack` table kept while its values stay the same objects.
+
+    For a kernel that reads arrays through their addresses: :meth:`get` returns the table
+    of ``values``, made again when one of them is another object than last call, or None
+    (the caller passes them one by one) when they do not pack, or when they were new at
+    each of the last ``max_misses`` calls (copies every call: packing would only cost).
+
+    Args:
+        spec: :func:`pack`'s codes; None: every value a float vector (``d1``).
+        max_misses: calls in a row with new values after which none is packed until the
+            values stay the same again.
+    """
+
+    __slots__ = ("_spec", "_values", "_table", "_misses", "_unpackable", "max_misses")
+
+    def __init__(self, spec: str | None = None, max_misses: int = 3) -> None:
+        self._spec, self.max_misses = spec, max_misses
+        self._values: tuple | list | None = None
+        self._table: np.ndarray | None = None
+        self._misses = 0
+        self._unpackable = False
+
+    def get(self, values: tuple | list) -> np.ndarray | None:
+        """Return the table for ``values`` (it keeps them alive), or None (see the class)."""
+        last = self._values
+        if last is not None and len(last) == len(values) and all(map(operator.is_, values, last)):
+            self._misses = 0
+            if self._table is None and not self._unpackable:
+                self._pack(values)
+            return self._table
+        self._values = values
+        self._misses += 1
+        if self._misses > self.max_misses:
+            self._table = None
+        else:
+            self._pack(values)
+        return self._table
+
+    def _pack(self, values: tuple | list) -> None:
+        spec = self._spec or " ".join(["d1"] * len(values))
+        self._table = pack(spec, tuple(values))
+        self._unpackable = self._table is None
 
 
 #: the kinds of ``id_assemble``'s arguments up to ``Jcom`` (:func:`id_assemble_packed`'s table)

@@ -954,23 +954,10 @@ class LeggedManipulatorController:
         (damped pseudo-inverse of the arm columns of the EE Jacobian): built from the
         reference, not the measurement, so it does not chatter. It lets the arm break
         away from its simulated dry friction (1-2 N m on the Z1) when the target moves.
+        The reference path's; the compiled tick computes it in ``_kernels.legged_torques``.
         """
         robot = self.robot
         cols = self._arm_v
-        if _compiled.ENABLED:
-            # a zero reference velocity gives tanh(0) = 0 exactly: no early return needed;
-            # the entries off the arm are never written and stay zero
-            out = self._friction_out
-            _kernels.arm_friction(
-                robot.frame_jacobian(self.ee.frame_id),
-                cols,
-                self.ee.target_velocity,
-                self._arm_friction,
-                1e-3,
-                out,
-                self._arm_a,
-            )
-            return out
         out = np.zeros(robot.na)
         if not np.any(self.ee.target_velocity):
             return out

@@ -13,7 +13,6 @@ variables: joint accelerations and the world-axes forces of the active contacts.
 
 from __future__ import annotations
 
-import operator
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -151,10 +150,8 @@ class _Fused:
         self.kinds = tuple(kinds)
         self.tasks = tuple(tasks)
         self.params = np.zeros(off)
-        #: the arrays :meth:`gather` copied last tick and their packed table
-        self._parts: list | None = None
-        self._gather_table: np.ndarray | None = None
-        self._misses = 0
+        #: the packed table of the arrays :meth:`gather` copies
+        self._gather_table = _kernels.PackedTable()
         #: frames whose batched Jacobian and drift the kernel reads
         self.fids = np.array(
             [r[1] for r in rows if r[0] in (1, 2)] + [c.frame_id for c in contacts],
@@ -287,9 +284,9 @@ class _Fused:
     def gather(self) -> None:
         """Copy the tasks' parameters into :attr:`params` (see ``id_assemble``).
 
-        The same arrays as last tick (the usual case: targets and gains are written in
-        place) are copied by one kernel from a table of their addresses; otherwise by
-        ``np.concatenate``, and the table is made for the next tick.
+        One kernel copies them from a table of their addresses (``_kernels.PackedTable``:
+        made again when one is a new array; the usual case is the same arrays, written in
+        place); ``np.concatenate`` when they do not pack or are new every tick.
         """
         parts = []
         for t, kind in zip(self.tasks, self.kinds, strict=True):
@@ -298,19 +295,11 @@ class _Fused:
                 parts += t._target_flat()
             elif kind == 2:
                 parts += (*t._target_flat(), t.target_velocity_world)
-        last = self._parts
-        if last is not None and len(last) == len(parts) and all(map(operator.is_, parts, last)):
-            _kernels.gather(self._gather_table, self.params)
-            self._misses = 0
-            return
-        np.concatenate(parts, out=self.params)
-        self._misses += 1
-        if self._misses > 3:  # new arrays every tick: packing them would only cost
-            self._parts = None
-            return
-        table = _kernels.pack(" ".join(["d1"] * len(parts)), tuple(parts))
-        # the table holds addresses: keep the arrays it points to
-        self._parts, self._gather_table = (None, None) if table is None else (parts, table)
+        table = self._gather_table.get(parts)
+        if table is not None:
+            _kernels.gather(table, self.params)
+        else:
+            np.concatenate(parts, out=self.params)
 
 
 class InverseDynamicsQP:
@@ -355,11 +344,10 @@ class InverseDynamicsQP:
         self.inequalities = list(inequalities)
         self._contact_sets: dict[tuple[str, ...] | None, tuple[PointContact, ...]] = {}
         #: :meth:`_enabled_tasks`' cache: the task list it is for, the enabled tuple per
-        #: weight mask, the weight arrays and their packed table
+        #: weight mask, the weights' packed table
         self._enabled_of: tuple = ()
         self._enabled_sets: dict[int, tuple[Task, ...]] = {}
-        self._weights: list | None = None
-        self._weights_table: np.ndarray | None = None
+        self._weights = _kernels.PackedTable()
         self._workspaces: dict[tuple, _Workspace] = {}
 
     def _active(self, active: Sequence[str] | None) -> tuple[PointContact, ...]:
@@ -390,16 +378,12 @@ class InverseDynamicsQP:
         if not _compiled.ENABLED or not _kernels._PACKABLE or len(tasks) > 62:
             return tuple(t for t in tasks if t.enabled)
         if tasks != self._enabled_of:
-            self._enabled_of, self._enabled_sets, self._weights = tasks, {}, None
-        weights = [t.weight for t in tasks]
-        last = self._weights
-        if last is None or not all(map(operator.is_, weights, last)):
-            table = _kernels.pack(" ".join(["d1"] * len(weights)), tuple(weights))
-            if table is None:
-                self._weights = None
-                return tuple(t for t in tasks if t.enabled)
-            self._weights, self._weights_table = weights, table
-        mask = _kernels.positive_mask(self._weights_table)
+            self._enabled_of, self._enabled_sets = tasks, {}
+            self._weights = _kernels.PackedTable()
+        table = self._weights.get([t.weight for t in tasks])
+        if table is None:
+            return tuple(t for t in tasks if t.enabled)
+        mask = _kernels.positive_mask(table)
         enabled = self._enabled_sets.get(mask)
         if enabled is None:
             enabled = self._enabled_sets[mask] = tuple(

@@ -31,7 +31,7 @@ import numpy as np
 
 from wbc_qp import _kernels
 from wbc_qp._compiled import njit
-from wbc_qp._kernels import ee_step
+from wbc_qp._kernels import ee_step, horner
 from wbc_qp.locomotion import _gait_core as gc
 from wbc_qp.locomotion import _planar
 
@@ -100,27 +100,17 @@ def _quintic(
 
 
 @njit
-def _horner(c: np.ndarray, tau: float) -> tuple[float, float, float]:
-    """Position, velocity, acceleration of the quintic ``c`` (6,) at ``tau``."""
-    a0, a1, a2, a3, a4, a5 = c[0], c[1], c[2], c[3], c[4], c[5]
-    p = a0 + tau * (a1 + tau * (a2 + tau * (a3 + tau * (a4 + tau * a5))))
-    v = a1 + tau * (2.0 * a2 + tau * (3.0 * a3 + tau * (4.0 * a4 + tau * 5.0 * a5)))
-    a = 2.0 * a2 + tau * (6.0 * a3 + tau * (12.0 * a4 + tau * 20.0 * a5))
-    return p, v, a
-
-
-@njit
 def _swing_eval(
     swm: np.ndarray, swh: np.ndarray, swv: np.ndarray, i: int, t: float, out: np.ndarray
 ):
     """Leg ``i``'s swing at time ``t`` [s]: rows position, velocity, acceleration of ``out``."""
     tau = t - swh[i, 0]
-    out[0, 0], out[1, 0], out[2, 0] = _horner(swh[i, 1:7], tau)
-    out[0, 1], out[1, 1], out[2, 1] = _horner(swh[i, 7:13], tau)
+    out[0, 0], out[1, 0], out[2, 0] = horner(swh[i, 1:7], tau)
+    out[0, 1], out[1, 1], out[2, 1] = horner(swh[i, 7:13], tau)
     k = int(swm[i, S_NV]) - 1
     while k > 0 and swv[i, k, 0] > t:
         k -= 1
-    out[0, 2], out[1, 2], out[2, 2] = _horner(swv[i, k, 1:7], t - swv[i, k, 0])
+    out[0, 2], out[1, 2], out[2, 2] = horner(swv[i, k, 1:7], t - swv[i, k, 0])
 
 
 @njit

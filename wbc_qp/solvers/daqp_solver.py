@@ -5,7 +5,6 @@ from __future__ import annotations
 import ctypes
 import importlib.metadata
 import math
-import operator
 
 import daqp
 import numpy as np
@@ -115,9 +114,7 @@ class _Stack:
         "prob",
         "res",
         "words",
-        "bound",
-        "table",
-        "misses",
+        "packed",
     )
 
     def __init__(self, p: QPProblem) -> None:
@@ -133,10 +130,10 @@ class _Stack:
         self.prob = np.zeros(32, dtype=np.int64)
         self.res = np.zeros(32, dtype=np.int64)
         self.words = self.res.view(np.int32)
-        #: the problem arrays the packed table of the direct call points to, and the table
-        self.bound: tuple | None = None
-        self.table: np.ndarray | None = None
-        self.misses = 0
+        #: the direct call's arguments as one table (``_kernels.PackedTable``)
+        self.packed = _kernels.PackedTable(
+            _kernels.DAQP_DIRECT_SPEC if _kernels._PACKABLE else None
+        )
 
     def fill(self, p: QPProblem) -> None:
         if _compiled.ENABLED:
@@ -215,23 +212,14 @@ class DaqpSolver:
             and _direct_ok()
         ):
             x = np.empty(p.n)
-            args = (p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub)
-            bound = stack.bound
-            if bound is not None and all(map(operator.is_, args, bound)):
-                stack.misses = 0
-            else:
-                # the problem's arrays (a formulation's buffers, the same every tick)
-                # and the stack's, as one table of addresses (None: not packable); new
-                # arrays every solve (copies) are passed one by one instead
-                stack.misses += 1
-                stack.table = None if stack.misses > 3 else _kernels.pack(
-                    _kernels.DAQP_DIRECT_SPEC,
-                    (_DIRECT, stack.prob, stack.res, *args, stack.A, stack.upper,
-                     stack.lower, stack.sense),
-                )  # fmt: skip
-                stack.bound = args  # (the table's arrays, kept alive)
-            if stack.table is not None:
-                viol = _kernels.daqp_direct_packed(stack.table, _INF, x)
+            # the problem's arrays (a formulation's buffers, the same every tick) and the
+            # stack's as one table of addresses; copies every solve go one by one
+            table = stack.packed.get(
+                (_DIRECT, stack.prob, stack.res, p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb,
+                 p.ub, stack.A, stack.upper, stack.lower, stack.sense)
+            )  # fmt: skip
+            if table is not None:
+                viol = _kernels.daqp_direct_packed(table, _INF, x)
             else:
                 viol = _kernels.daqp_direct(
                     _DIRECT, stack.prob, stack.res, p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb,
