@@ -133,6 +133,9 @@ class BenchConfig:
     baseline: str | None = None
     """A commit (hash, tag, branch) whose walking tick to time in the same run, e.g. the
     code before a speed-up; its ``benchmarks/bench_wbc.py`` must have ``id_tick``."""
+    arm_baseline: str | None = None
+    """A commit whose fixed-base arm ticks (part 5, DAQP) to time in the same run; its
+    ``benchmarks/bench_wbc.py`` must have ``arm_tick``."""
 
 
 # --------------------------------------------------------------------------- helpers
@@ -413,18 +416,16 @@ print("BASELINE " + json.dumps({{k: r[k]["median_us"] for k in keys}}))
 """
 
 
-def baseline_tick(rev: str, warmup: int, ticks: int, repeats: int = 3) -> dict:
-    """Time commit ``rev``'s walking tick and this checkout's, alternately, in subprocesses.
+def _alternate(rev: str, script: str, what: str, repeats: int) -> tuple[str, dict]:
+    """Run ``script`` in commit ``rev``'s tree and in this checkout's, taking turns.
 
-    The same script (each tree's own ``id_tick``, at its defaults) runs ``repeats`` times
-    per tree, the two trees taking turns, so both see the same machine load. Returns
-    per tree the medians [us] of the parts, each the lowest of its runs.
+    ``repeats`` times per tree; each run prints one ``BASELINE <json>`` line of figures.
+    Returns the commit and, per tree (``"baseline"``, ``"ours"``), each figure's lowest.
     """
     commit = resolve(rev, "baseline")
     runs: dict[str, list[dict]] = {"baseline": [], "ours": []}
     root = Path(__file__).resolve().parents[1]
     with checkouts({"baseline": commit}, "bench_wbc_") as trees:
-        script = _BASELINE_SCRIPT.format(warmup=warmup, ticks=ticks)
         for _ in range(repeats):
             for who, tree in (("ours", root), ("baseline", trees["baseline"])):
                 done = subprocess.run(
@@ -437,9 +438,45 @@ def baseline_tick(rev: str, warmup: int, ticks: int, repeats: int = 3) -> dict:
                 )
                 lines = [x for x in done.stdout.splitlines() if x.startswith("BASELINE ")]
                 if done.returncode or not lines:
-                    raise RuntimeError(f"{who} walking tick failed: {done.stderr[-2000:]}")
+                    raise RuntimeError(f"{who} {what} failed: {done.stderr[-2000:]}")
                 runs[who].append(json.loads(lines[-1].split(" ", 1)[1]))
-    best = {who: {k: min(r[k] for r in rs) for k in rs[0]} for who, rs in runs.items()}
+    return commit, {who: {k: min(r[k] for r in rs) for k in rs[0]} for who, rs in runs.items()}
+
+
+def baseline_tick(rev: str, warmup: int, ticks: int, repeats: int = 3) -> dict:
+    """Time commit ``rev``'s walking tick and this checkout's, alternately, in subprocesses.
+
+    The same script (each tree's own ``id_tick``, at its defaults) runs ``repeats`` times
+    per tree, the two trees taking turns, so both see the same machine load. Returns
+    per tree the medians [us] of the parts, each the lowest of its runs.
+    """
+    script = _BASELINE_SCRIPT.format(warmup=warmup, ticks=ticks)
+    commit, best = _alternate(rev, script, "walking tick", repeats)
+    return {
+        "rev": rev,
+        "commit": commit,
+        "repeats": repeats,
+        "median_us": best["baseline"],
+        "ours_median_us": best["ours"],
+    }
+
+
+_ARMS_SCRIPT = """
+import json, sys
+sys.path.insert(0, "benchmarks")
+import bench_wbc as b
+r = {{n: b.arm_tick(n, "daqp", {ticks}, {warmup})["compute"]["median_us"] for n in {arms!r}}}
+print("BASELINE " + json.dumps(r))
+"""
+
+
+def baseline_arms(rev: str, ticks: int = 2500, warmup: int = 500, repeats: int = 3) -> dict:
+    """:func:`baseline_tick` for part 5: every arm's ``compute`` (DAQP), both trees.
+
+    Commit ``rev``'s ``benchmarks/bench_wbc.py`` must have ``arm_tick``.
+    """
+    script = _ARMS_SCRIPT.format(ticks=ticks, warmup=warmup, arms=ARMS)
+    commit, best = _alternate(rev, script, "arm ticks", repeats)
     return {
         "rev": rev,
         "commit": commit,
@@ -905,6 +942,22 @@ def _baseline_lines(r: dict) -> list[str]:
     ]
 
 
+def _arm_baseline_lines(base: dict | None) -> list[str]:
+    """Return the lines on the arms' speed-up over ``--arm-baseline`` (none without)."""
+    if not base:
+        return []
+    ours, theirs = base["ours_median_us"], base["median_us"]
+    rows = ", ".join(
+        f"{n} {ours[n]:,.1f} vs {theirs[n]:,.1f} us ({theirs[n] / ours[n]:.2f}x)" for n in ours
+    )
+    return [
+        "",
+        f"Against `{base['rev']}` (commit {base['commit'][:10]}), same run (both in "
+        f"subprocesses taking turns, lowest of {base['repeats']} medians each), `compute` "
+        f"with DAQP: {rows}.",
+    ]
+
+
 def _breakdown_lines(b: dict | None) -> list[str]:
     """Render the walking tick's parts (``b``: :func:`breakdown_tick`'s) as a table."""
     if not b:
@@ -1073,6 +1126,7 @@ def markdown(r: dict) -> str:
         f"Target: `compute` <= {arm['target_us']:.0f} us with the default solver (daqp) on "
         f"every arm (worst {arm['worst_default_us']:.1f}): "
         f"**{'met' if arm['met'] else 'not met'}**.",
+        *_arm_baseline_lines(arm.get("baseline")),
     ]
     lines += [
         "",
@@ -1139,6 +1193,8 @@ def main(cfg: BenchConfig) -> dict:
     base = None
     if cfg.baseline is not None:  # (no OtherLoad: its subprocess is the load)
         base = baseline_tick(cfg.baseline, cfg.walk_warmup, cfg.walk_ticks)
+    if cfg.arm_baseline is not None:
+        arm["baseline"] = baseline_arms(cfg.arm_baseline)
     walk_us = walking["update_build_solve"]["median_us"]
     stand_us = standing["update_build_solve"]["median_us"]
     result = {

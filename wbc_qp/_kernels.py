@@ -1704,3 +1704,93 @@ if _PACKABLE:
             _dF(t, 45),
             *per_tick,
         )
+
+    #: the kinds of :func:`arm_tick`'s torque table: ``M``, ``nle``, the contact rows, the
+    #: actuated dofs, the EE Jacobian, its columns, the EE target velocity, the joint
+    #: friction, the feed-forward and its dofs
+    ARM_TAIL_SPEC = "dF d1 dC i1 dC i1 d1 d1 d1 i1"
+
+    #: the kinds of :func:`frame_batches`' arguments but ``v`` (:func:`frame_batches_packed`)
+    FRAME_BATCHES_SPEC = "dF dF dC i1 dC d3 i1 dC dC"
+
+    @njit
+    def frame_batches_packed(t: np.ndarray, v: np.ndarray) -> None:
+        """:func:`frame_batches` with its arguments but ``v`` in the table ``t``."""
+        frame_batches(
+            _dF(t, 0), _dF(t, 1), _dC(t, 2), _i1(t, 3), _dC(t, 4), _d3(t, 5), _i1(t, 6),
+            _dC(t, 7), v, _dC(t, 8),
+        )  # fmt: skip
+
+    @njit
+    def arm_tick(
+        t_fb: np.ndarray,
+        t_w: np.ndarray,
+        mask: int,
+        t_gather: np.ndarray,
+        params: np.ndarray,
+        t_asm: np.ndarray,
+        v: np.ndarray,
+        q: np.ndarray,
+        post_q: np.ndarray,
+        tau_max: np.ndarray,
+        reg: float,
+        jl: np.ndarray,
+        jl_on: bool,
+        horizon: float,
+        dt: float,
+        t_daqp: np.ndarray,
+        big: float,
+        x: np.ndarray,
+        t_tail: np.ndarray,
+        damping: np.ndarray,
+        friction_on: bool,
+        friction_velocity: float,
+        tau_qp: np.ndarray,
+        tau: np.ndarray,
+    ) -> float:
+        """Run a fixed-base arm's whole compiled tick after the Pinocchio update, one call.
+
+        The kernels the tick otherwise calls one by one, in the same order on the same
+        arrays (so the same numbers): the robot's deferred :func:`frame_batches_packed`
+        (``t_fb``; empty: none), the enabled-task check (returns -1 when
+        :func:`positive_mask` of the weights ``t_w`` is not ``mask``: the caller builds
+        the QP itself then), :func:`gather` of the tasks' parameters, the
+        joint-limit box's per-tick entries, :func:`id_assemble_packed` (no contacts, no
+        extra rows), :func:`daqp_direct_packed` into ``x``, then, when DAQP reported
+        optimal, :func:`id_torques` into ``tau_qp``, :func:`arm_friction` (or zero) into
+        the feed-forward and :func:`finish_torques` of a copy into ``tau``. Returns
+        :func:`daqp_direct`'s violation (inf: DAQP did not report optimal; the torques are
+        then not computed).
+        """
+        if t_fb.shape[0]:
+            frame_batches_packed(t_fb, v)
+        if positive_mask(t_w) != mask:
+            return -1.0
+        gather(t_gather, params)
+        nv = v.shape[0]
+        if jl_on:
+            jl[3 * nv], jl[3 * nv + 1], jl[3 * nv + 2] = horizon, dt, 1.0
+        else:
+            jl[3 * nv + 2] = 0.0
+        no_q = np.zeros(0)
+        id_assemble_packed(
+            t_asm, v, q, post_q, tau_max, reg, -1.0, 0.0, no_q, no_q, 1.0,
+            np.zeros(0, dtype=np.int64), np.zeros((0, 2)), 0.0, 1.0,
+        )  # fmt: skip
+        viol = daqp_direct_packed(t_daqp, big, x)
+        if viol == math.inf:
+            return viol
+        act, ff = _i1(t_tail, 3), _d1(t_tail, 8)
+        id_torques(_dF(t_tail, 0), _d1(t_tail, 1), _dC(t_tail, 2), x, act, tau_qp)
+        if friction_on:
+            arm_friction(
+                _dC(t_tail, 4), _i1(t_tail, 5), _d1(t_tail, 6), _d1(t_tail, 7), 1e-4, ff,
+                _i1(t_tail, 9), friction_velocity,
+            )  # fmt: skip
+        else:
+            for i in range(ff.shape[0]):
+                ff[i] = 0.0
+        for i in range(tau.shape[0]):
+            tau[i] = tau_qp[i]
+        finish_torques(tau, damping, v, act, ff, tau_max)
+        return viol

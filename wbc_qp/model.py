@@ -126,6 +126,11 @@ class RobotModel:
         self._batch_drift = _FrameBatch(self.nv, model.nframes, jacobians=False)
         #: whether the last update filled the batches (Jacobians, drifts)
         self._batched = (False, False)
+        #: the deferred frame batches' packed table (:meth:`_batches_table`), and the views
+        #: of Pinocchio's joint Jacobians and their rates it points to
+        self._batch_table: tuple[tuple | None, np.ndarray | None] = (None, None)
+        self._joint_views: tuple[np.ndarray, np.ndarray] | None = None
+        self._dynamics_views = (self.data.M, self.data.nle)
         #: batch sizes from which the batches are computed (a fused kernel lowers them to 1)
         self._batch_min = (_BATCH_JACOBIANS, _BATCH_DRIFTS)
 
@@ -197,20 +202,35 @@ class RobotModel:
         placements. Frame accelerations read afterwards are therefore at zero joint
         acceleration: the Jacobian drift terms ``dJ/dt v`` the tasks need.
         """
+        self._update(q, v, False)
+
+    def _update(self, q: np.ndarray, v: np.ndarray, defer: bool) -> np.ndarray | None:
+        """:meth:`update`; with ``defer``, maybe all of it but the frame batches' kernel.
+
+        Deferred (``defer`` and both batches run as one ``frame_batches`` call whose
+        arguments pack): returns that call's packed table (``_kernels.FRAME_BATCHES_SPEC``,
+        the velocity left out) for a caller's kernel to run first thing, or for
+        :meth:`_fill_batches`; until then the batched Jacobians and drifts are stale.
+        Otherwise the update is complete and the result None.
+        """
         q, v = self.check_state(q, v)
         self.q, self.v = q, v
         m, d = self.model, self.data
         pin.computeAllTerms(m, d, q, v)
         pin.updateFramePlacements(m, d)
-        self.M = d.M
-        self.nle = d.nle
+        # views of Pinocchio's storage, written in place by every pass (~1.4 us a fetch)
+        self.M, self.nle = self._dynamics_views
         self.tick += 1
         self._com_drift = None
         self._dJ_tick = -1
         self._kinematics_only = False
         if self._poses_copied:
             self._copy_poses()
-        self._batch(drifts=True)
+        return self._batch(drifts=True, defer=defer)
+
+    def _fill_batches(self, table: np.ndarray) -> None:
+        """Run the frame batches' kernel that :meth:`_update` deferred as ``table``."""
+        _kernels.frame_batches_packed(table, self.v)
 
     def update_kinematics(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
         """Compute frame placements and Jacobians only, at ``q`` (for differential IK).
@@ -240,21 +260,22 @@ class RobotModel:
             row[:9] = placement.rotation.ravel(order="F")
             row[9:] = placement.translation
 
-    def _batch(self, drifts: bool) -> None:
+    def _batch(self, drifts: bool, defer: bool = False) -> np.ndarray | None:
         """Reset the per-tick caches; compute the batched frames' Jacobians (and drifts).
 
         Compiled only: one kernel (for both) from Pinocchio's joint Jacobians (and their time
         derivative) for every frame asked for before, instead of one Pinocchio call per
         frame and tick; a frame asked for the first time is computed by Pinocchio and
-        joins the batch from the next update on.
+        joins the batch from the next update on. ``defer``: see :meth:`_update`.
         """
         jac, drift = self._batch_jac, self._batch_drift
+        deferred = None
         self._jac_extra.clear()
         self._drift_extra.clear()
         self._jac, self._drift = self._jac_extra, self._drift_extra
         if not _compiled.ENABLED:
             self._batched = (False, False)
-            return
+            return None
         if jac.pending:
             jac.grow(self)
         # a batch pays for itself from a few frames on: below, one Pinocchio call each
@@ -263,7 +284,11 @@ class RobotModel:
             drift.grow(self)
         # (the joint Jacobians' rates are one more pass)
         drift_ok = drifts and drift.size >= self._batch_min[1]
-        if jac_ok and drift_ok:  # one kernel for both
+        if jac_ok and drift_ok and defer:
+            deferred = self._batches_table(jac, drift)
+        if deferred is not None:
+            pass
+        elif jac_ok and drift_ok:  # one kernel for both
             _kernels.frame_batches(
                 self.data.J,
                 self.joint_jacobian_rates(),
@@ -293,6 +318,31 @@ class RobotModel:
         if drift_ok:
             self._drift = drift.views
         self._batched = (jac_ok, drift_ok)
+        return deferred
+
+    def _batches_table(self, jac: _FrameBatch, drift: _FrameBatch) -> np.ndarray | None:
+        """``frame_batches_packed``'s table for this update (None: it does not pack)."""
+        if not _kernels._PACKABLE:
+            return None
+        views = self._joint_views
+        if views is None:
+            # Pinocchio's joint Jacobians and their rates as views kept (its storage is
+            # written in place by every pass, never moved): the table holds across ticks
+            d = self.data
+            views = self._joint_views = (d.J, d.dJ)
+            if _address(views[0]) != _address(d.J) or _address(views[1]) != _address(d.dJ):
+                return None  # pragma: no cover - not views on this Pinocchio build
+        self.joint_jacobian_rates()  # into data.dJ, which the kernel reads
+        # the batches' arrays change with their epochs only; the views and poses never
+        epoch = (jac.epoch, drift.epoch)
+        if self._batch_table[0] != epoch:
+            table = _kernels.pack(
+                _kernels.FRAME_BATCHES_SPEC,
+                (*views, self._poses, jac.fids, jac.masks, jac.values, drift.fids,
+                 drift.masks, drift.values),
+            )  # fmt: skip
+            self._batch_table = (epoch, table)
+        return self._batch_table[1]
 
     def _frame_batches(self) -> tuple | None:
         """Return this update's batched Jacobians and drifts for a fused kernel, or None.

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 import pinocchio as pin
 
@@ -10,6 +12,7 @@ from wbc_qp.constraints.joint_limits import JointLimits
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.formulations.inverse_dynamics import InverseDynamicsQP, InverseDynamicsResult
 from wbc_qp.model import RobotModel
+from wbc_qp.solvers.daqp_solver import _INF as _DAQP_INF
 from wbc_qp.solvers.daqp_solver import DaqpSolver
 from wbc_qp.solvers.proxqp_solver import ProxQPSolver
 from wbc_qp.tasks.frame_task import FrameTask
@@ -156,6 +159,12 @@ class ArmController:
         self._last_x: np.ndarray | None = None
         self._last_tau: np.ndarray | None = None
         self._last: InverseDynamicsResult | None = None
+        #: whether a plain tick may run as one kernel (:class:`_ArmLane`; off: the
+        #: kernels one by one, for the tests that compare the two), the lane, and the
+        #: ticks until the next try to make one
+        self._lane = True
+        self._arm_lane: _ArmLane | None = None
+        self._lane_wait = self._lane_backoff = 1
         self.status = "ok"
         self.fallbacks = 0
         self.cold_retry = False
@@ -258,7 +267,9 @@ class ArmController:
                 (nothing is changed then).
         """
         robot = self.robot
-        robot.update(q, v)
+        lane = self._arm_lane if self._lane and _compiled.ENABLED else None
+        # with a lane, the frame batches' kernel may be left to it (deferred: t_fb)
+        t_fb = robot._update(q, v, lane is not None)
         q, v = robot.q, robot.v
         if self.ee_ki > 0 and _compiled.ENABLED and self.ee.dim == 6:
             p_t, R_t = self.ee._target_flat()
@@ -282,7 +293,19 @@ class ArmController:
             self.ee.target_acceleration = self._feedforward + self.ee_ki * self.integral
         else:
             self.ee.target_acceleration = self._feedforward  # (set_target's own array)
-        sol = self.solver.solve(self.qp.build(copy=False))
+        fast = None
+        if lane is not None:
+            if lane.holds(self):
+                fast = lane.run(self, t_fb)
+                t_fb = None  # (the kernel ran the batches)
+            if fast is None:
+                self._arm_lane = None
+        if t_fb is not None:
+            robot._fill_batches(t_fb)
+        if fast is None:
+            sol = self.solver.solve(self.qp.build(copy=False))
+        else:
+            sol = fast[0]
         idx = robot.actuated_v
         self.cold_retry = bool(sol.cold_retry)
         self._last = None
@@ -296,9 +319,20 @@ class ArmController:
             )
             return np.minimum(np.maximum(tau, -self._tau_max), self._tau_max)
         self.status = "ok"
+        if fast is not None:
+            self._last_x, self._last_tau = sol.x, fast[1]
+            return fast[2]
         tau_qp = self.qp.torques(sol.x)
         self._last_x, self._last_tau = sol.x, tau_qp
         if _compiled.ENABLED and self._all_actuated:
+            if self._lane and self._arm_lane is None:
+                self._lane_wait -= 1
+                if self._lane_wait <= 0:
+                    self._arm_lane = _ArmLane.make(self)
+                    # not a plain structure (yet): try again after 1, 2, 4 ... 64 ticks
+                    made = self._arm_lane is not None
+                    self._lane_backoff = 1 if made else min(2 * self._lane_backoff, 64)
+                    self._lane_wait = self._lane_backoff
             ff = self._friction_tau
             if self.friction_feedforward:
                 _kernels.arm_friction(
@@ -329,3 +363,111 @@ class ArmController:
             tau = tau + robot.model.friction[idx] * np.tanh(v_ref[idx] / self.friction_velocity)
         # np.minimum/maximum: the same numbers as np.clip at a third of its cost
         return np.minimum(np.maximum(tau, -self._tau_max), self._tau_max)
+
+
+class _ArmLane:
+    """An :class:`ArmController` tick as one kernel (``_kernels.arm_tick``).
+
+    Made after a tick whose QP build was a plain one (``InverseDynamicsQP._lane``: no
+    contacts, no extra rows, tasks the fused kernel fills itself), solved by DAQP's direct
+    call, with every table packed. It keeps those tables and every object they point to
+    that a caller may replace (the solver, the joint limits, the task list, each task's
+    weight, gains, targets); it holds while all of these are still the controller's, by
+    identity, and the robot's frame batches are the ones it was made with. Arrays changed
+    in place need no check: the kernel reads them as the separate kernels do, except
+    the task weights, whose enabled set the kernel checks itself. The numbers are those
+    of the kernels one by one (a test runs both).
+    """
+
+    __slots__ = (
+        "keys", "epoch", "static", "mask", "t_w", "t_gather", "params", "t_asm", "post_q",
+        "jl", "stack", "t_daqp", "tail", "Jc", "n", "na", "no_fb", "damping",
+    )  # fmt: skip
+
+    @staticmethod
+    def sources(ctl: ArmController) -> tuple:
+        """Return the objects the lane's tables depend on that a caller may replace."""
+        qp, ee, post = ctl.qp, ctl.ee, ctl.posture
+        return (
+            ctl.solver, qp.joint_limits, qp.force_task, qp._weights, *qp.tasks,
+            *qp.inequalities, *qp.contacts.values(), ee.weight, ee.kp, ee.kd,
+            ee.target_velocity, ee.target_acceleration, ee._target, post.weight, post.kp,
+            post.kd, post.target_velocity, post.target_acceleration, post.target,
+        )  # fmt: skip
+
+    @classmethod
+    def make(cls, ctl: ArmController) -> _ArmLane | None:
+        """Return the lane for ``ctl``'s structure after a tick of the separate kernels, or None."""
+        robot, qp, solver = ctl.robot, ctl.qp, ctl.solver
+        if (
+            type(solver) is not DaqpSolver
+            or ctl.ee.dim != 6
+            or robot._batched != (True, True)
+            or qp._weights._table is None
+        ):
+            return None
+        plain = qp._lane()
+        if plain is None:
+            return None
+        ws, fused, t_gather, post_q = plain
+        direct = solver._direct_lane(ws.problem)
+        jac = robot._batch_jac.views.get(ctl.ee.frame_id)
+        if direct is None or jac is None:
+            return None
+        tail = _kernels.pack(
+            _kernels.ARM_TAIL_SPEC,
+            (fused.static[0], fused.static[1], ws.Jc, robot.actuated_v, jac, ctl._all_v,
+             ctl.ee.target_velocity, ctl._friction, ctl._friction_tau, ctl._all_v),
+        )  # fmt: skip
+        if tail is None:
+            return None
+        lane = cls()
+        lane.keys = cls.sources(ctl)
+        lane.epoch = (robot._batch_jac.epoch, robot._batch_drift.epoch)
+        lane.static = fused.static  # (keeps the arrays fused.table points to alive)
+        lane.t_w = qp._weights._table
+        lane.mask = int(_kernels.positive_mask(lane.t_w))
+        lane.t_gather, lane.params, lane.t_asm = t_gather, fused.params, fused.table
+        lane.post_q, lane.jl = post_q, fused.jl
+        lane.stack, lane.t_daqp = direct
+        lane.tail, lane.Jc = tail, ws.Jc
+        lane.n, lane.na = ws.problem.n, robot.actuated_v.shape[0]
+        lane.no_fb = np.zeros(0, dtype=np.int64)
+        # a view of the model's own storage (assignments to it write in place)
+        lane.damping = robot.model.damping
+        return lane
+
+    def holds(self, ctl: ArmController) -> bool:
+        """Whether the lane's tables still describe ``ctl``'s tick (see the class)."""
+        robot, keys = ctl.robot, self.keys
+        cur = self.sources(ctl)
+        return (
+            (robot._batch_jac.epoch, robot._batch_drift.epoch) == self.epoch
+            and robot._batched == (True, True)
+            and len(cur) == len(keys)
+            and all(map(operator.is_, cur, keys))
+            and ctl.solver.primal_tol == 1e-6
+            and ctl.solver.iter_limit == 1000
+        )
+
+    def run(self, ctl: ArmController, t_fb: np.ndarray | None) -> tuple | None:
+        """Run the tick's kernel: ``(solution, QP torques, torques)``, or None.
+
+        ``t_fb``: the robot update's deferred frame batches (None: it ran them). None
+        when the enabled tasks changed (the batches are filled then; the caller builds).
+        """
+        robot, qp, limits = ctl.robot, ctl.qp, self.keys[1]
+        x, tau_qp, tau = np.empty(self.n), np.empty(self.na), np.empty(self.na)
+        viol = _kernels.arm_tick(
+            self.no_fb if t_fb is None else t_fb, self.t_w, self.mask, self.t_gather,
+            self.params, self.t_asm, robot.v, robot.q, self.post_q, robot.tau_max,
+            qp.regularization, self.jl, limits is not None,
+            limits.horizon if limits is not None else 0.0,
+            limits.dt if limits is not None else 0.0, self.t_daqp, _DAQP_INF, x, self.tail,
+            self.damping if ctl.compensate_damping else ctl._no_damping,
+            ctl.friction_feedforward, ctl.friction_velocity, tau_qp, tau,
+        )  # fmt: skip
+        if viol == -1.0:
+            return None
+        qp._last = ((), self.Jc)  # what InverseDynamicsQP.torques and recover read
+        return ctl.solver._direct_result(self.stack, x, viol), tau_qp, tau

@@ -288,6 +288,14 @@ class _Fused:
         made again when one is a new array; the usual case is the same arrays, written in
         place); ``np.concatenate`` when they do not pack or are new every tick.
         """
+        table, parts = self.gather_table()
+        if table is not None:
+            _kernels.gather(table, self.params)
+        else:
+            np.concatenate(parts, out=self.params)
+
+    def gather_table(self) -> tuple[np.ndarray | None, list]:
+        """Return :meth:`gather`'s packed table (None: it does not pack) and its arrays."""
         parts = []
         for t, kind in zip(self.tasks, self.kinds, strict=True):
             parts += (t.weight, t.kp, t.kd, t.target_velocity, t.target_acceleration)
@@ -295,11 +303,7 @@ class _Fused:
                 parts += t._target_flat()
             elif kind == 2:
                 parts += (*t._target_flat(), t.target_velocity_world)
-        table = self._gather_table.get(parts)
-        if table is not None:
-            _kernels.gather(table, self.params)
-        else:
-            np.concatenate(parts, out=self.params)
+        return self._gather_table.get(parts), parts
 
 
 class InverseDynamicsQP:
@@ -639,6 +643,39 @@ class InverseDynamicsQP:
             else:
                 fused.base.target_velocity = fused.base_vt.copy()
         return True
+
+    def _lane(self) -> tuple | None:
+        """Return the fused kernel's tables for this tick's build if it is a plain one, else None.
+
+        Plain: no contacts, no extra inequalities, every enabled task one the kernel
+        fills itself, a posture of 1-dof joints, the robot's frame batches unchanged
+        since the kernel's arguments were bound and every table packed: then a caller
+        (:class:`~wbc_qp.controllers.ArmController`) may run the build inside a kernel of
+        its own (``_kernels.arm_tick``) instead of :meth:`build`, with the same numbers.
+        Returns ``(workspace, fused, gather table, posture target)``; it sets what
+        :meth:`torques` reads as :meth:`build` does.
+        """
+        if self.contacts or self.inequalities:
+            return None
+        ws = self._workspaces.get(((), self._enabled_tasks(), ()))
+        fused = None if ws is None else ws.fused
+        if (
+            fused is None
+            or fused.generic
+            or not fused.scalar_posture
+            or fused.base is not None
+            or fused.static is None
+            or fused.table is None
+            or fused.ready(self.robot) is None
+            or fused.static is None  # (ready() found new batches: build rebinds)
+        ):
+            return None
+        table = fused.gather_table()[0]
+        if table is None:
+            return None
+        self._last = ((), ws.Jc)
+        post_q = fused.posture.target if fused.posture is not None else fused.no_q
+        return ws, fused, table, post_q
 
     def _finish(self, ws: _Workspace, extra: list, relax: int, copy: bool) -> QPProblem:
         """Fill the other extra inequalities' rows after the fused kernel; return the QP."""

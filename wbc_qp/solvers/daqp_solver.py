@@ -198,26 +198,62 @@ class DaqpSolver:
         """Forget the per-structure buffers (there is no warm start to forget)."""
         self._stacks.clear()
 
+    def _direct(self, p: QPProblem) -> bool:
+        """Whether ``p`` is solved by the direct C call (see the class doc)."""
+        return (
+            _compiled.ENABLED
+            and self.primal_tol == 1e-6
+            and self.iter_limit == 1000
+            and p.H.flags.c_contiguous
+            and _direct_ok()
+        )
+
+    @staticmethod
+    def _direct_table(stack: _Stack, p: QPProblem) -> np.ndarray | None:
+        """``daqp_direct_packed``'s table for ``p`` and its stack (None: they do not pack)."""
+        return stack.packed.get(
+            (_DIRECT, stack.prob, stack.res, p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb,
+             p.ub, stack.A, stack.upper, stack.lower, stack.sense)
+        )  # fmt: skip
+
+    def _direct_lane(self, p: QPProblem) -> tuple[_Stack, np.ndarray] | None:
+        """Return the stack and packed table a caller's kernel solves ``p`` with, or None.
+
+        For a caller that runs ``daqp_direct_packed`` inside its own kernel (``_kernels.
+        arm_tick``) and hands the answer to :meth:`_direct_result`: the same numbers as
+        :meth:`solve`. None when :meth:`solve` would not take the direct call or the
+        problem's arrays do not pack.
+        """
+        stack = self._stacks.get((p.n, p.A.shape[0], p.C.shape[0]))
+        if stack is None or not self._direct(p):
+            return None
+        table = self._direct_table(stack, p)
+        return None if table is None else (stack, table)
+
+    def _direct_result(self, stack: _Stack, x: np.ndarray, viol: float) -> QPSolution:
+        """Return the checked :class:`QPSolution` of a direct call's answer ``x`` (see solve)."""
+        words = stack.words
+        flag, iters = int(words[8]), int(words[9])
+        self.last_info = {"iterations": iters}
+        if flag != 1:
+            return QPSolution(
+                None, False, _STATUS.get(flag) or f"DAQP_{flag}", iters, False, math.inf
+            )
+        if not viol <= self.check_tolerance:
+            return QPSolution(None, False, "INACCURATE", iters, False, viol)
+        return QPSolution(x, True, "SOLVED", iters, False, viol)
+
     def solve(self, p: QPProblem) -> QPSolution:
         """Solve ``p`` from scratch (checked; see the class doc)."""
         key = (p.n, p.A.shape[0], p.C.shape[0])
         stack = self._stacks.get(key)
         if stack is None:
             stack = self._stacks[key] = _Stack(p)
-        if (
-            _compiled.ENABLED
-            and self.primal_tol == 1e-6
-            and self.iter_limit == 1000
-            and p.H.flags.c_contiguous
-            and _direct_ok()
-        ):
+        if self._direct(p):
             x = np.empty(p.n)
             # the problem's arrays (a formulation's buffers, the same every tick) and the
             # stack's as one table of addresses; copies every solve go one by one
-            table = stack.packed.get(
-                (_DIRECT, stack.prob, stack.res, p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb,
-                 p.ub, stack.A, stack.upper, stack.lower, stack.sense)
-            )  # fmt: skip
+            table = self._direct_table(stack, p)
             if table is not None:
                 viol = _kernels.daqp_direct_packed(table, _INF, x)
             else:
@@ -225,16 +261,7 @@ class DaqpSolver:
                     _DIRECT, stack.prob, stack.res, p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb,
                     p.ub, _INF, stack.A, stack.upper, stack.lower, stack.sense, x,
                 )  # fmt: skip
-            words = stack.words
-            flag, iters = int(words[8]), int(words[9])
-            self.last_info = {"iterations": iters}
-            if flag != 1:
-                return QPSolution(
-                    None, False, _STATUS.get(flag) or f"DAQP_{flag}", iters, False, math.inf
-                )
-            if not viol <= self.check_tolerance:
-                return QPSolution(None, False, "INACCURATE", iters, False, viol)
-            return QPSolution(x, True, "SOLVED", iters, False, viol)
+            return self._direct_result(stack, x, viol)
         stack.fill(p)
         x, _, flag, info = daqp.solve(
             p.H,
