@@ -279,11 +279,11 @@ class RobotModel:
         if jac.pending:
             jac.grow(self)
         # a batch pays for itself from a few frames on: below, one Pinocchio call each
-        jac_ok = jac.size >= self._batch_min[0]
+        jac_ok = jac.fids.shape[0] >= self._batch_min[0]
         if drifts and drift.pending:
             drift.grow(self)
         # (the joint Jacobians' rates are one more pass)
-        drift_ok = drifts and drift.size >= self._batch_min[1]
+        drift_ok = drifts and drift.fids.shape[0] >= self._batch_min[1]
         if jac_ok and drift_ok and defer:
             deferred = self._batches_table(jac, drift)
         if deferred is not None:
@@ -332,7 +332,9 @@ class RobotModel:
             views = self._joint_views = (d.J, d.dJ)
             if _address(views[0]) != _address(d.J) or _address(views[1]) != _address(d.dJ):
                 return None  # pragma: no cover - not views on this Pinocchio build
-        self.joint_jacobian_rates()  # into data.dJ, which the kernel reads
+        # into data.dJ, which the kernel reads (joint_jacobian_rates less its return)
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, self.q, self.v)
+        self._dJ_tick = self.tick
         # the batches' arrays change with their epochs only; the views and poses never
         epoch = (jac.epoch, drift.epoch)
         if self._batch_table[0] != epoch:

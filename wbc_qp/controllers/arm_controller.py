@@ -380,17 +380,20 @@ class _ArmLane:
     """
 
     __slots__ = (
-        "keys", "epoch", "static", "mask", "t_w", "t_gather", "params", "t_asm", "post_q",
+        "keys", "tasks", "epoch", "static", "mask", "t_w", "t_gather", "params", "t_asm", "post_q",
         "jl", "stack", "t_daqp", "tail", "Jc", "n", "na", "no_fb", "damping",
     )  # fmt: skip
 
     @staticmethod
     def sources(ctl: ArmController) -> tuple:
-        """Return the objects the lane's tables depend on that a caller may replace."""
+        """Return the objects the lane's tables depend on that a caller may replace.
+
+        Besides these, the lane holds only while the QP's task list is the one it was
+        made with and it has no contacts and no extra inequalities (:meth:`holds`).
+        """
         qp, ee, post = ctl.qp, ctl.ee, ctl.posture
         return (
-            ctl.solver, qp.joint_limits, qp.force_task, qp._weights, *qp.tasks,
-            *qp.inequalities, *qp.contacts.values(), ee.weight, ee.kp, ee.kd,
+            ctl.solver, qp.joint_limits, qp.force_task, qp._weights, ee.weight, ee.kp, ee.kd,
             ee.target_velocity, ee.target_acceleration, ee._target, post.weight, post.kp,
             post.kd, post.target_velocity, post.target_acceleration, post.target,
         )  # fmt: skip
@@ -423,6 +426,7 @@ class _ArmLane:
             return None
         lane = cls()
         lane.keys = cls.sources(ctl)
+        lane.tasks = list(qp.tasks)
         lane.epoch = (robot._batch_jac.epoch, robot._batch_drift.epoch)
         lane.static = fused.static  # (keeps the arrays fused.table points to alive)
         lane.t_w = qp._weights._table
@@ -439,13 +443,15 @@ class _ArmLane:
 
     def holds(self, ctl: ArmController) -> bool:
         """Whether the lane's tables still describe ``ctl``'s tick (see the class)."""
-        robot, keys = ctl.robot, self.keys
-        cur = self.sources(ctl)
+        robot, qp = ctl.robot, ctl.qp
         return (
-            (robot._batch_jac.epoch, robot._batch_drift.epoch) == self.epoch
+            robot._batch_jac.epoch == self.epoch[0]
+            and robot._batch_drift.epoch == self.epoch[1]
             and robot._batched == (True, True)
-            and len(cur) == len(keys)
-            and all(map(operator.is_, cur, keys))
+            and all(map(operator.is_, self.sources(ctl), self.keys))
+            and qp.tasks == self.tasks  # (tasks compare by identity)
+            and not qp.inequalities
+            and not qp.contacts
             and ctl.solver.primal_tol == 1e-6
             and ctl.solver.iter_limit == 1000
         )
