@@ -1721,71 +1721,87 @@ if _PACKABLE:
             _dC(t, 7), v, _dC(t, 8),
         )  # fmt: skip
 
+    #: the kinds of :func:`arm_tick`'s table: the frame batches' table, the weights', the
+    #: gather table, the parameters, the QP build's table, the joint-limit box, DAQP's
+    #: table, the torque table (:data:`ARM_TAIL_SPEC`), the integral's table
+    #: (:data:`ARM_INTEGRAL_SPEC`)
+    ARM_TICK_SPEC = "i1 i1 i1 d1 i1 d1 i1 i1 i1"
+    #: the kinds of :func:`pose_integral`'s arrays (target position and rotation, the
+    #: poses, the feed-forward, the integral, the acceleration out)
+    ARM_INTEGRAL_SPEC = "d1 d1 dC d1 d1 d1"
+
     @njit
     def arm_tick(
-        t_fb: np.ndarray,
-        t_w: np.ndarray,
+        t: np.ndarray,
+        run_fb: bool,
         mask: int,
-        t_gather: np.ndarray,
-        params: np.ndarray,
-        t_asm: np.ndarray,
         v: np.ndarray,
         q: np.ndarray,
         post_q: np.ndarray,
         tau_max: np.ndarray,
         reg: float,
-        jl: np.ndarray,
         jl_on: bool,
         horizon: float,
-        dt: float,
-        t_daqp: np.ndarray,
+        jl_dt: float,
         big: float,
         x: np.ndarray,
-        t_tail: np.ndarray,
         damping: np.ndarray,
         friction_on: bool,
         friction_velocity: float,
+        ki: float,
+        fid: int,
+        dt: float,
+        limit: float,
         tau_qp: np.ndarray,
         tau: np.ndarray,
     ) -> float:
         """Run a fixed-base arm's whole compiled tick after the Pinocchio update, one call.
 
         The kernels the tick otherwise calls one by one, in the same order on the same
-        arrays (so the same numbers): the robot's deferred :func:`frame_batches_packed`
-        (``t_fb``; empty: none), the enabled-task check (returns -1 when
-        :func:`positive_mask` of the weights ``t_w`` is not ``mask``: the caller builds
-        the QP itself then), :func:`gather` of the tasks' parameters, the
-        joint-limit box's per-tick entries, :func:`id_assemble_packed` (no contacts, no
-        extra rows), :func:`daqp_direct_packed` into ``x``, then, when DAQP reported
-        optimal, :func:`id_torques` into ``tau_qp``, :func:`arm_friction` (or zero) into
-        the feed-forward and :func:`finish_torques` of a copy into ``tau``. Returns
-        :func:`daqp_direct`'s violation (inf: DAQP did not report optimal; the torques are
-        then not computed).
+        arrays (so the same numbers), their arrays in the tables of ``t``
+        (:data:`ARM_TICK_SPEC`): the robot's deferred :func:`frame_batches_packed` (when
+        ``run_fb``), the enabled-task check (returns -1 when :func:`positive_mask` of the
+        weights is not ``mask``: the caller builds the QP itself then; nothing else has
+        run), with ``ki`` > 0 the EE pose integral (:func:`pose_integral`), :func:`gather`
+        of the tasks' parameters, the joint-limit box's per-tick entries, :func:`id_assemble_packed`
+        (no contacts, no extra rows), :func:`daqp_direct_packed` into ``x``, then, when
+        DAQP reported optimal, :func:`id_torques` into ``tau_qp``, :func:`arm_friction`
+        (or zero) into the feed-forward and :func:`finish_torques` of a copy into
+        ``tau``. Returns :func:`daqp_direct`'s violation (inf: DAQP did not report
+        optimal; the torques are then not computed).
         """
-        if t_fb.shape[0]:
-            frame_batches_packed(t_fb, v)
-        if positive_mask(t_w) != mask:
+        if run_fb:
+            frame_batches_packed(_i1(t, 0), v)
+        if positive_mask(_i1(t, 1)) != mask:
             return -1.0
-        gather(t_gather, params)
+        if ki > 0.0:
+            ti = _i1(t, 8)
+            pose_integral(
+                _d1(ti, 0), _d1(ti, 1), _dC(ti, 2), fid, dt, limit, ki, _d1(ti, 3),
+                _d1(ti, 4), _d1(ti, 5),
+            )  # fmt: skip
+        gather(_i1(t, 2), _d1(t, 3))
         nv = v.shape[0]
+        jl = _d1(t, 5)
         if jl_on:
-            jl[3 * nv], jl[3 * nv + 1], jl[3 * nv + 2] = horizon, dt, 1.0
+            jl[3 * nv], jl[3 * nv + 1], jl[3 * nv + 2] = horizon, jl_dt, 1.0
         else:
             jl[3 * nv + 2] = 0.0
         no_q = np.zeros(0)
         id_assemble_packed(
-            t_asm, v, q, post_q, tau_max, reg, -1.0, 0.0, no_q, no_q, 1.0,
+            _i1(t, 4), v, q, post_q, tau_max, reg, -1.0, 0.0, no_q, no_q, 1.0,
             np.zeros(0, dtype=np.int64), np.zeros((0, 2)), 0.0, 1.0,
         )  # fmt: skip
-        viol = daqp_direct_packed(t_daqp, big, x)
+        viol = daqp_direct_packed(_i1(t, 6), big, x)
         if viol == math.inf:
             return viol
-        act, ff = _i1(t_tail, 3), _d1(t_tail, 8)
-        id_torques(_dF(t_tail, 0), _d1(t_tail, 1), _dC(t_tail, 2), x, act, tau_qp)
+        tail = _i1(t, 7)
+        act, ff = _i1(tail, 3), _d1(tail, 8)
+        id_torques(_dF(tail, 0), _d1(tail, 1), _dC(tail, 2), x, act, tau_qp)
         if friction_on:
             arm_friction(
-                _dC(t_tail, 4), _i1(t_tail, 5), _d1(t_tail, 6), _d1(t_tail, 7), 1e-4, ff,
-                _i1(t_tail, 9), friction_velocity,
+                _dC(tail, 4), _i1(tail, 5), _d1(tail, 6), _d1(tail, 7), 1e-4, ff,
+                _i1(tail, 9), friction_velocity,
             )  # fmt: skip
         else:
             for i in range(ff.shape[0]):

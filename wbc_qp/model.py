@@ -285,7 +285,7 @@ class RobotModel:
         # (the joint Jacobians' rates are one more pass)
         drift_ok = drifts and drift.fids.shape[0] >= self._batch_min[1]
         if jac_ok and drift_ok and defer:
-            deferred = self._batches_table(jac, drift)
+            deferred = self._batches_table()
         if deferred is not None:
             pass
         elif jac_ok and drift_ok:  # one kernel for both
@@ -320,21 +320,27 @@ class RobotModel:
         self._batched = (jac_ok, drift_ok)
         return deferred
 
-    def _batches_table(self, jac: _FrameBatch, drift: _FrameBatch) -> np.ndarray | None:
+    def _batches_table(self) -> np.ndarray | None:
         """``frame_batches_packed``'s table for this update (None: it does not pack)."""
         if not _kernels._PACKABLE:
             return None
+        # into data.dJ, which the kernel reads (joint_jacobian_rates less its return)
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, self.q, self.v)
+        self._dJ_tick = self.tick
+        return self._batches_pack()
+
+    def _batches_pack(self) -> np.ndarray | None:
+        """Return the frame batches' packed table (``frame_batches_packed``), or None."""
         views = self._joint_views
         if views is None:
             # Pinocchio's joint Jacobians and their rates as views kept (its storage is
             # written in place by every pass, never moved): the table holds across ticks
             d = self.data
-            views = self._joint_views = (d.J, d.dJ)
+            views = (d.J, d.dJ)
             if _address(views[0]) != _address(d.J) or _address(views[1]) != _address(d.dJ):
                 return None  # pragma: no cover - not views on this Pinocchio build
-        # into data.dJ, which the kernel reads (joint_jacobian_rates less its return)
-        pin.computeJointJacobiansTimeVariation(self.model, self.data, self.q, self.v)
-        self._dJ_tick = self.tick
+            self._joint_views = views
+        jac, drift = self._batch_jac, self._batch_drift
         # the batches' arrays change with their epochs only; the views and poses never
         epoch = (jac.epoch, drift.epoch)
         if self._batch_table[0] != epoch:

@@ -150,7 +150,12 @@ def _no_friction_feedforward(arm):
     arm.ctl.friction_feedforward = False
 
 
-def test_every_change_between_ticks_gives_the_same_torques():
+def _new_integral_gain(arm):
+    arm.ctl.ee_ki = 0.0 if arm.ctl.ee_ki else 3000.0
+
+
+@pytest.mark.parametrize(("name", "ee_ki"), [("ur5", 0.0), ("z1", 5000.0)])
+def test_every_change_between_ticks_gives_the_same_torques(name, ee_ki):
     changes = {
         30: _new_pose_object,
         60: _new_posture,
@@ -166,8 +171,9 @@ def test_every_change_between_ticks_gives_the_same_torques():
         320: _new_solver,
         340: _damping,
         360: _no_friction_feedforward,
+        380: _new_integral_gain,
     }
-    fast, slow = _run("ur5", 0.0, changes)
+    fast, slow = _run(name, ee_ki, changes, ticks=450)
     assert fast.ctl._arm_lane is not None  # remade after the last change
     # one build per tick only where a change made the lane wait for the structure
     assert fast.builds < 0.25 * slow.builds

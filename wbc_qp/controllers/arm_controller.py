@@ -271,7 +271,18 @@ class ArmController:
         # with a lane, the frame batches' kernel may be left to it (deferred: t_fb)
         t_fb = robot._update(q, v, lane is not None)
         q, v = robot.q, robot.v
-        if self.ee_ki > 0 and _compiled.ENABLED and self.ee.dim == 6:
+        fast = None
+        if lane is not None:
+            if lane.holds(self):  # the kernel does the rest, the pose integral included
+                fast = lane.run(self, t_fb)
+                t_fb = None  # (the kernel ran the batches)
+            if fast is None:
+                self._arm_lane = None
+        if t_fb is not None:
+            robot._fill_batches(t_fb)
+        if fast is not None:
+            pass
+        elif self.ee_ki > 0 and _compiled.ENABLED and self.ee.dim == 6:
             p_t, R_t = self.ee._target_flat()
             _kernels.pose_integral(
                 p_t,
@@ -293,15 +304,6 @@ class ArmController:
             self.ee.target_acceleration = self._feedforward + self.ee_ki * self.integral
         else:
             self.ee.target_acceleration = self._feedforward  # (set_target's own array)
-        fast = None
-        if lane is not None:
-            if lane.holds(self):
-                fast = lane.run(self, t_fb)
-                t_fb = None  # (the kernel ran the batches)
-            if fast is None:
-                self._arm_lane = None
-        if t_fb is not None:
-            robot._fill_batches(t_fb)
         if fast is None:
             sol = self.solver.solve(self.qp.build(copy=False))
         else:
@@ -372,16 +374,16 @@ class _ArmLane:
     contacts, no extra rows, tasks the fused kernel fills itself), solved by DAQP's direct
     call, with every table packed. It keeps those tables and every object they point to
     that a caller may replace (the solver, the joint limits, the task list, each task's
-    weight, gains, targets); it holds while all of these are still the controller's, by
-    identity, and the robot's frame batches are the ones it was made with. Arrays changed
-    in place need no check: the kernel reads them as the separate kernels do, except
-    the task weights, whose enabled set the kernel checks itself. The numbers are those
-    of the kernels one by one (a test runs both).
+    weight, gains, targets, the pose integral's arrays); it holds while all of these are
+    still the controller's, by identity, and the robot's frame batches are the ones it
+    was made with. Arrays changed in place need no check: the kernel reads them as the
+    separate kernels do, except the task weights, whose enabled set the kernel checks
+    itself. The numbers are those of the kernels one by one (a test runs both).
     """
 
     __slots__ = (
-        "keys", "tasks", "epoch", "static", "mask", "t_w", "t_gather", "params", "t_asm", "post_q",
-        "jl", "stack", "t_daqp", "tail", "Jc", "n", "na", "no_fb", "damping",
+        "keys", "tasks", "epoch", "static", "mask", "integral", "t_fb", "table", "parts",
+        "post_q", "stack", "Jc", "n", "na", "damping",
     )  # fmt: skip
 
     @staticmethod
@@ -396,47 +398,60 @@ class _ArmLane:
             ctl.solver, qp.joint_limits, qp.force_task, qp._weights, ee.weight, ee.kp, ee.kd,
             ee.target_velocity, ee.target_acceleration, ee._target, post.weight, post.kp,
             post.kd, post.target_velocity, post.target_acceleration, post.target,
+            ctl._feedforward, ctl.integral,
         )  # fmt: skip
 
     @classmethod
     def make(cls, ctl: ArmController) -> _ArmLane | None:
         """Return the lane for ``ctl``'s structure after a tick of the separate kernels, or None."""
-        robot, qp, solver = ctl.robot, ctl.qp, ctl.solver
+        robot, qp, solver, ee = ctl.robot, ctl.qp, ctl.solver, ctl.ee
+        integral = ctl.ee_ki > 0
         if (
             type(solver) is not DaqpSolver
-            or ctl.ee.dim != 6
+            or ee.dim != 6
             or robot._batched != (True, True)
             or qp._weights._table is None
+            # the EE task's feed-forward: the integral's output or set_target's own array
+            or ee.target_acceleration is not (ctl._acc if integral else ctl._feedforward)
         ):
             return None
         plain = qp._lane()
-        if plain is None:
+        t_fb = robot._batches_pack()
+        if plain is None or t_fb is None:
             return None
         ws, fused, t_gather, post_q = plain
         direct = solver._direct_lane(ws.problem)
-        jac = robot._batch_jac.views.get(ctl.ee.frame_id)
+        jac = robot._batch_jac.views.get(ee.frame_id)
         if direct is None or jac is None:
             return None
         tail = _kernels.pack(
             _kernels.ARM_TAIL_SPEC,
             (fused.static[0], fused.static[1], ws.Jc, robot.actuated_v, jac, ctl._all_v,
-             ctl.ee.target_velocity, ctl._friction, ctl._friction_tau, ctl._all_v),
+             ee.target_velocity, ctl._friction, ctl._friction_tau, ctl._all_v),
         )  # fmt: skip
-        if tail is None:
+        p_t, R_t = ee._target_flat()
+        parts = (p_t, R_t, robot.frame_poses(), ctl._feedforward, ctl.integral, ctl._acc)
+        t_int = _kernels.pack(_kernels.ARM_INTEGRAL_SPEC, parts)
+        if tail is None or t_int is None or ee._target_flat()[0] is not p_t:
             return None
+        stack, t_daqp = direct
         lane = cls()
+        lane.table = _kernels.pack(
+            _kernels.ARM_TICK_SPEC,
+            (t_fb, qp._weights._table, t_gather, fused.params, fused.table, fused.jl, t_daqp,
+             tail, t_int),
+        )  # fmt: skip
+        if lane.table is None:  # pragma: no cover - its parts packed
+            return None
         lane.keys = cls.sources(ctl)
         lane.tasks = list(qp.tasks)
         lane.epoch = (robot._batch_jac.epoch, robot._batch_drift.epoch)
-        lane.static = fused.static  # (keeps the arrays fused.table points to alive)
-        lane.t_w = qp._weights._table
-        lane.mask = int(_kernels.positive_mask(lane.t_w))
-        lane.t_gather, lane.params, lane.t_asm = t_gather, fused.params, fused.table
-        lane.post_q, lane.jl = post_q, fused.jl
-        lane.stack, lane.t_daqp = direct
-        lane.tail, lane.Jc = tail, ws.Jc
+        # (keep alive what the tables point to)
+        lane.static, lane.parts = fused.static, (t_fb, t_gather, t_daqp, tail, t_int, parts)
+        lane.mask = int(_kernels.positive_mask(qp._weights._table))
+        lane.integral, lane.t_fb, lane.post_q = integral, t_fb, post_q
+        lane.stack, lane.Jc = stack, ws.Jc
         lane.n, lane.na = ws.problem.n, robot.actuated_v.shape[0]
-        lane.no_fb = np.zeros(0, dtype=np.int64)
         # a view of the model's own storage (assignments to it write in place)
         lane.damping = robot.model.damping
         return lane
@@ -449,6 +464,7 @@ class _ArmLane:
             and robot._batch_drift.epoch == self.epoch[1]
             and robot._batched == (True, True)
             and all(map(operator.is_, self.sources(ctl), self.keys))
+            and (ctl.ee_ki > 0) is self.integral
             and qp.tasks == self.tasks  # (tasks compare by identity)
             and not qp.inequalities
             and not qp.contacts
@@ -463,15 +479,18 @@ class _ArmLane:
         when the enabled tasks changed (the batches are filled then; the caller builds).
         """
         robot, qp, limits = ctl.robot, ctl.qp, self.keys[1]
+        if t_fb is not None and t_fb is not self.t_fb:  # pragma: no cover - same epoch
+            robot._fill_batches(t_fb)
+            t_fb = None
         x, tau_qp, tau = np.empty(self.n), np.empty(self.na), np.empty(self.na)
         viol = _kernels.arm_tick(
-            self.no_fb if t_fb is None else t_fb, self.t_w, self.mask, self.t_gather,
-            self.params, self.t_asm, robot.v, robot.q, self.post_q, robot.tau_max,
-            qp.regularization, self.jl, limits is not None,
+            self.table, t_fb is not None, self.mask, robot.v, robot.q, self.post_q,
+            robot.tau_max, qp.regularization, limits is not None,
             limits.horizon if limits is not None else 0.0,
-            limits.dt if limits is not None else 0.0, self.t_daqp, _DAQP_INF, x, self.tail,
+            limits.dt if limits is not None else 0.0, _DAQP_INF, x,
             self.damping if ctl.compensate_damping else ctl._no_damping,
-            ctl.friction_feedforward, ctl.friction_velocity, tau_qp, tau,
+            ctl.friction_feedforward, ctl.friction_velocity, ctl.ee_ki, ctl.ee.frame_id,
+            ctl.dt, ctl.integral_limit, tau_qp, tau,
         )  # fmt: skip
         if viol == -1.0:
             return None
