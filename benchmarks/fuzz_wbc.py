@@ -69,6 +69,7 @@ from robots import arms, b1z1  # noqa: E402
 from robots.b1z1.wbc import B1Z1WholeBodyController  # noqa: E402
 from wbc_qp.controllers import ArmController, LeggedManipulatorController  # noqa: E402
 from wbc_qp.model import RobotModel  # noqa: E402
+from wbc_qp.solvers.solution import QPSolution  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results"
 #: Most exception messages kept per controller (the counts cover them all).
@@ -141,6 +142,11 @@ class AnswerCheck:
 
     def _checked(self, problem):
         sol = self._solve(problem)
+        self.record(problem, sol)
+        return sol
+
+    def record(self, problem, sol) -> None:
+        """Count one solve of ``problem`` and recheck its answer ``sol`` when ok."""
         t0 = time.perf_counter()
         self.solves += 1
         self.cold += bool(getattr(sol, "cold_retry", False))
@@ -157,7 +163,6 @@ class AnswerCheck:
         else:
             self.failed += 1
         self.seconds += time.perf_counter() - t0
-        return sol
 
     def remove(self) -> None:
         """Put the solver's own ``solve`` back."""
@@ -379,9 +384,19 @@ def fuzz_arm(cfg: FuzzConfig, ticks: int, rng: np.random.Generator) -> dict:
     tally = Tally(robot.tau_max[robot.actuated_v])
     check = AnswerCheck(ctl.solver)
     cold = left = 0
+    lane_ticks = [0]
 
     def compute() -> tuple[np.ndarray, str]:
-        return ctl.compute(q, v), ctl.status
+        before = check.solves
+        out = ctl.compute(q, v), ctl.status
+        lane = ctl._arm_lane
+        if check.solves == before and lane is not None:
+            lane_ticks[0] += 1
+            # the controller's one-kernel tick solved the QP in its own kernel, without
+            # solver.solve: recheck its answer (the last solution, on the lane's problem)
+            ok = ctl.status == "ok"
+            check.record(lane.problem, QPSolution(ctl._last_x if ok else None, ok, ctl.status))
+        return out
 
     for i in range(ticks):
         if left == 0:
@@ -398,6 +413,7 @@ def fuzz_arm(cfg: FuzzConfig, ticks: int, rng: np.random.Generator) -> dict:
         "controller": f"ArmController ({cfg.arm}, fixed base)",
         **counts,
         "fallbacks_counter": ctl.fallbacks,
+        "lane_ticks": lane_ticks[0],
         "fallbacks_counter_agrees": ctl.fallbacks == counts["fallbacks"],
         "outputs_cold_retry": cold,
     }
@@ -498,7 +514,9 @@ def markdown(r: dict) -> str:
         "",
         f"Arm: `ArmController.fallbacks` = {arm['fallbacks_counter']:,} "
         f"(agrees with the `qp_failed` statuses: {arm['fallbacks_counter_agrees']}); "
-        f"ticks whose solve needed a cold retry {arm['outputs_cold_retry']:,}.",
+        f"ticks whose solve needed a cold retry {arm['outputs_cold_retry']:,}; ticks built, "
+        f"solved and turned into torques by the controller's one kernel (its answers "
+        f"rechecked the same way) {arm.get('lane_ticks', 0):,}.",
         "",
         "An *unchecked answer* is a solve returned as ok whose constraint violation, "
         "recomputed here from the solution (`QPProblem.violation`), exceeds the solver's "

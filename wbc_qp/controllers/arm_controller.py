@@ -383,7 +383,7 @@ class _ArmLane:
 
     __slots__ = (
         "keys", "tasks", "epoch", "static", "mask", "integral", "t_fb", "table", "parts",
-        "post_q", "stack", "Jc", "n", "na", "damping",
+        "post_q", "stack", "Jc", "n", "na", "damping", "problem",
     )  # fmt: skip
 
     @staticmethod
@@ -450,7 +450,7 @@ class _ArmLane:
         lane.static, lane.parts = fused.static, (t_fb, t_gather, t_daqp, tail, t_int, parts)
         lane.mask = int(_kernels.positive_mask(qp._weights._table))
         lane.integral, lane.t_fb, lane.post_q = integral, t_fb, post_q
-        lane.stack, lane.Jc = stack, ws.Jc
+        lane.stack, lane.Jc, lane.problem = stack, ws.Jc, ws.problem
         lane.n, lane.na = ws.problem.n, robot.actuated_v.shape[0]
         # a view of the model's own storage (assignments to it write in place)
         lane.damping = robot.model.damping
