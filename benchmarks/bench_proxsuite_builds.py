@@ -69,6 +69,7 @@ def _worker() -> dict:
     ctl = ll.wbc.controller
     ctl.set_command(v_x=0.3, yaw_rate=0.2)
     problems, solve = [], ctl.solver.solve
+    ctl._lane = False  # every QP through solver.solve (a lane solves in its own kernel)
 
     def record(p):
         problems.append(copy.deepcopy(p))

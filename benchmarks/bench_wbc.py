@@ -35,6 +35,7 @@ import dataclasses
 import datetime
 import json
 import logging
+import math
 import os
 import platform
 import shlex
@@ -64,6 +65,7 @@ from robots.bridge import StateBridge  # noqa: E402
 from wbc_qp import _compiled  # noqa: E402
 from wbc_qp.constraints.point_contact import PointContact  # noqa: E402
 from wbc_qp.controllers import ArmController  # noqa: E402
+from wbc_qp.controllers._legged_lane import LeggedLane  # noqa: E402
 from wbc_qp.controllers.legged_config import LeggedManipulatorConfig  # noqa: E402
 from wbc_qp.formulations import DifferentialIKQP  # noqa: E402
 from wbc_qp.formulations.qp_problem import QPProblem  # noqa: E402
@@ -211,6 +213,19 @@ def id_tick(
     iters, stances, statuses = [], [], []
     wall0 = 0.0
     relaxed = 0
+    # per tick: build + solve, either the separate calls or the controller's one-kernel
+    # lane (LeggedLane.run: build, solve and torques), and the ticks in the lane
+    tick_bs, lane_ns, lane_ticks = [], [0], [0]
+    run = LeggedLane.run
+
+    def lane_run(self, ctl, _run=run):
+        t0 = time.perf_counter_ns()
+        try:
+            return _run(self, ctl)
+        finally:
+            lane_ns[0] += time.perf_counter_ns() - t0
+            lane_ticks[0] += 1
+
     for i in range(warmup + ticks):
         if i == warmup:
             wall0 = time.perf_counter()
@@ -230,19 +245,15 @@ def id_tick(
                 wrap_timer(ctl.qp, "build", logs["build"])
                 wrap_timer(ctl.solver, "solve", logs["solve"])
                 wrap_timer(ctl, "compute", logs["compute"])
-                solve = ctl.solver.solve
-
-                def counting(p, _solve=solve):
-                    sol = _solve(p)
-                    iters.append(sol.iterations)
-                    return sol
-
-                ctl.solver.solve = counting
+                LeggedLane.run = lane_run
         command(wbc, i * model.opt.timestep)
+        n_b, n_s, lane_ns[0] = len(logs["build"]), len(logs["solve"]), 0
         t0 = time.perf_counter_ns()
         out = wbc.step(data)
         dt_step = time.perf_counter_ns() - t0
         if timing:
+            tick_bs.append(sum(logs["build"][n_b:]) + sum(logs["solve"][n_s:]) + lane_ns[0])
+            iters.append(int(ctl.solver.last_info.get("iterations", 0)))
             logs["step"].append(dt_step)
             relaxed += out.relaxed > 0
             stances.append(len(out.stance))
@@ -253,30 +264,31 @@ def id_tick(
         if record and len(problems) >= record:
             break
     wall = time.perf_counter() - wall0
+    LeggedLane.run = run
     if record:
         return {"problems": problems, "eps_abs": ctl.solver.eps_abs}
-    names = ("update", "build", "solve")
-    if all(len(logs[k]) == ticks for k in names):  # one call of each per tick: sum per tick
-        ubs = stats(np.sum([logs[k] for k in names], axis=0))
-    else:  # the controller calls them more or less often: sum of the per-call medians
+    if len(logs["update"]) == ticks:  # one update per tick
+        ubs = stats(np.add(logs["update"], tick_bs))
+        rest = np.array(logs["compute"], dtype=float) - logs["update"] - tick_bs
+    else:  # pragma: no cover - a controller that updates more or less often
         ubs = {
-            "median_us": sum(stats(logs[k])["median_us"] for k in names),
+            "median_us": stats(logs["update"])["median_us"] + stats(tick_bs)["median_us"],
             "p99_us": float("nan"),
-            "note": "sum of per-call medians; calls per tick: "
-            + ", ".join(f"{k} {len(logs[k]) / ticks:g}" for k in names),
+            "note": "sum of per-call medians",
         }
+        rest = np.array(logs["compute"], dtype=float)
     n_stance = np.bincount(stances, minlength=5)
-    rest = np.array(logs["compute"], dtype=float)
-    if all(len(logs[k]) == ticks for k in names):
-        rest -= np.sum([logs[k] for k in names], axis=0)
+    empty = {"median_us": float("nan"), "p99_us": float("nan"), "mean_us": float("nan")}
     return {
         "solver": ctl.cfg.solver,
         "realtime_factor": ticks * model.opt.timestep / wall,
         "rest_of_compute": stats(rest),
         "ticks": ticks,
         "update": stats(logs["update"]),
-        "build": stats(logs["build"]),
-        "solve": stats(logs["solve"]),
+        "build": stats(logs["build"]) if logs["build"] else empty,
+        "solve": stats(logs["solve"]) if logs["solve"] else empty,
+        "build_solve": stats(tick_bs),
+        "lane_ticks": int(lane_ticks[0]),
         "update_build_solve": ubs,
         "compute": stats(logs["compute"]),
         "step": stats(logs["step"]),
@@ -308,6 +320,13 @@ BREAKDOWN_PARTS = (
         "SupportPolygon rows, the joint-limit box), the workspace lookup",
     ),
     ("solve", "the solver, its checks included"),
+    (
+        "QP build, solve and torques in one kernel",
+        "LeggedLane.run: a tick whose QP has the structure of an earlier one in its stance; "
+        "the per-tick values the build reads (contact gains and force scales, the bounds' "
+        "limits, the support feet, the CoM drift) and one kernel (parameters, the fused "
+        "build, DAQP, torques); the other ticks take the three rows around it",
+    ),
     ("torques", "recovery from the QP answer, damping, arm friction feed-forward, clip"),
     ("compute's own glue", "compute's remaining lines"),
     ("bridge", "MuJoCo state to Pinocchio's and torques to ctrl (step less compute)"),
@@ -362,6 +381,7 @@ def breakdown_tick(warmup: int, ticks: int) -> dict:
     timed(ctl.support, "set_stance", "support polygon")
     timed(qp, "build", "QP build")
     timed(ctl.solver, "solve", "solve")
+    timed(LeggedLane, "run", "QP build, solve and torques in one kernel")
     timed(qp, "torques", "torques")
     timed(ctl, "_arm_friction_feedforward", "torques")
     timed(lm._kernels, "finish_torques", "torques")
@@ -411,8 +431,8 @@ import json, sys
 sys.path.insert(0, "benchmarks")
 import bench_wbc as b
 r = b.id_tick(b._walk_command, {warmup}, {ticks})
-keys = ("update", "build", "solve", "compute", "step")
-print("BASELINE " + json.dumps({{k: r[k]["median_us"] for k in keys}}))
+keys = ("update", "build", "solve", "update_build_solve", "compute", "step")
+print("BASELINE " + json.dumps({{k: r[k]["median_us"] for k in keys if k in r}}))
 """
 
 
@@ -906,6 +926,8 @@ def _write_atomic(path: Path, text: str) -> None:
 
 
 def _us(s: dict) -> str:
+    if not math.isfinite(s["median_us"]):
+        return "-"
     return f"{s['median_us']:,.1f} / {s['p99_us']:,.1f}"
 
 
@@ -924,14 +946,15 @@ def _baseline_lines(r: dict) -> list[str]:
         f"walking (v_x 0.4, yaw 0.5 after 0.5 s), {r['target']['default_solver']}"
     ]
     b = base["median_us"]
-    ubs = b["update"] + b["build"] + b["solve"]
+    ubs = b.get("update_build_solve", b["update"] + b["build"] + b["solve"])
     ours = base.get("ours_median_us")
     if ours is None:  # an older result: ours from the main timing
         now = walking["compute"]["median_us"]
         now_ubs = walking["update_build_solve"]["median_us"]
         how = f"lowest of {base['repeats']} medians"
     else:
-        now, now_ubs = ours["compute"], ours["update"] + ours["build"] + ours["solve"]
+        now = ours["compute"]
+        now_ubs = ours.get("update_build_solve", ours["update"] + ours["build"] + ours["solve"])
         how = f"both in subprocesses taking turns, lowest of {base['repeats']} medians each"
     return [
         f"Against `{base['rev']}` (commit {base['commit'][:10]}), walking at its defaults, "
@@ -998,19 +1021,25 @@ def markdown(r: dict) -> str:
         "",
         "## 1. Inverse-dynamics tick (LeggedManipulatorController.compute), MuJoCo scene",
         "",
-        "Times in [us], median / p99. `mj_step` runs between ticks, untimed.",
+        "Times in [us], median / p99. `mj_step` runs between ticks, untimed. A tick whose "
+        "QP has the structure of an earlier one in its stance is built, solved and turned "
+        "into torques by one kernel (the controller's lane, `LeggedLane`; *one-kernel "
+        "ticks*); *build* and *solve* time the other ticks' separate calls, *build+solve* "
+        "every tick either way (the lane's torques included).",
         "",
-        "| case | ticks | contacts (ticks) | update | build | solve | update+build+solve "
+        "| case | ticks | contacts (ticks) | update | build | solve | build+solve "
+        "| one-kernel ticks | update+build+solve "
         "| rest of compute (gait, references, recover) | compute (total) "
         "| step (bridge+compute) | solver iters | real-time factor | cold retries "
         "| relaxed ticks |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name, c in r["inverse_dynamics"].items():
         contacts = ", ".join(f"{k}: {n}" for k, n in c["ticks_by_contacts"].items())
         lines.append(
             f"| {name} | {c['ticks']} | {contacts} | {_us(c['update'])} | {_us(c['build'])} | "
-            f"{_us(c['solve'])} | {_us(c['update_build_solve'])} | "
+            f"{_us(c['solve'])} | {_us(c['build_solve'])} | {c['lane_ticks']} | "
+            f"{_us(c['update_build_solve'])} | "
             f"{_us(c['rest_of_compute'])} | {_us(c['compute'])} | "
             f"{_us(c['step'])} | {c['solver_iterations_median']:.0f} | "
             f"{c['realtime_factor']:.1f}x | {c['cold_retries']} | {c['relaxed_ticks']} |"

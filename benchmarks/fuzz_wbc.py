@@ -316,9 +316,18 @@ def fuzz_legged(cfg: FuzzConfig, ticks: int, rng: np.random.Generator) -> dict:
     left = 0
     out = None
 
+    lane_ticks = [0]
+
     def compute() -> tuple[np.ndarray, str]:
         nonlocal out
+        before = {st: lane.solution for st, lane in ctl._lanes.items()}
         out = ctl.compute(q, v)
+        for st, lane in ctl._lanes.items():
+            if lane.solution is not None and lane.solution is not before.get(st):
+                # solved in the controller's one-kernel lane, without solver.solve:
+                # recheck its answer on the lane's problem the same way
+                check.record(lane.problem, lane.solution)
+                lane_ticks[0] += 1
         return out.tau, out.status
 
     for i in range(ticks):
@@ -350,6 +359,7 @@ def fuzz_legged(cfg: FuzzConfig, ticks: int, rng: np.random.Generator) -> dict:
         "ee_targets_projected": projected,
         "ticks_by_contacts": {str(k): n for k, n in sorted(contacts.items())},
         "ticks_by_stance": dict(sorted(stances.items())),
+        "lane_ticks": lane_ticks[0],
     }
 
 
@@ -510,7 +520,9 @@ def markdown(r: dict) -> str:
         f"Legged: relaxed solves by level {_dict(legged['relaxed'])}; outputs with "
         f"`cold_retry` (cold re-solve or relaxed) {legged['outputs_cold_retry_or_relaxed']:,}; "
         f"EE targets projected {legged['ee_targets_projected']:,}; ticks by stance legs "
-        f"{_dict(legged['ticks_by_contacts'])}; by stance set {_dict(legged['ticks_by_stance'])}.",
+        f"{_dict(legged['ticks_by_contacts'])}; by stance set {_dict(legged['ticks_by_stance'])}; "
+        f"QPs built, solved and turned into torques by one of the controller's per-stance "
+        f"kernels (their answers rechecked the same way) {legged.get('lane_ticks', 0):,}.",
         "",
         f"Arm: `ArmController.fallbacks` = {arm['fallbacks_counter']:,} "
         f"(agrees with the `qp_failed` statuses: {arm['fallbacks_counter_agrees']}); "

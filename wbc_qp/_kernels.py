@@ -1810,3 +1810,82 @@ if _PACKABLE:
             tau[i] = tau_qp[i]
         finish_torques(tau, damping, v, act, ff, tau_max)
         return viol
+
+    #: the kinds of :func:`legged_tick`'s table: the weights' table, the gather table,
+    #: the parameters, the QP build's table, the joint-limit box, DAQP's table, the
+    #: torque table (:data:`LEGGED_TAIL_SPEC`), the base task's table (its target
+    #: velocity and the build's, :data:`LEGGED_BASE_SPEC`; empty: no base task)
+    LEGGED_TICK_SPEC = "i1 i1 d1 i1 d1 i1 i1 i1"
+    #: :func:`legged_torques`' arrays but ``x``, ``v``, ``tau_max`` and ``tau``, the
+    #: contact rows as the equality matrix ``A`` and their first row (they are
+    #: ``A[row:, :nv]``)
+    LEGGED_TAIL_SPEC = "dF d1 dC i1 dC i1 d1 d1 d1 i1 d1 n"
+    LEGGED_BASE_SPEC = "d1 d1"
+
+    @njit
+    def legged_tick(
+        t: np.ndarray,
+        mask: int,
+        v: np.ndarray,
+        q: np.ndarray,
+        post_q: np.ndarray,
+        tau_max: np.ndarray,
+        reg: float,
+        force_w: float,
+        force_share: float,
+        bb_lo: np.ndarray,
+        bb_hi: np.ndarray,
+        bb_h: float,
+        sp_fids: np.ndarray,
+        sp_pts: np.ndarray,
+        sp_margin: float,
+        sp_h: float,
+        jl_on: bool,
+        horizon: float,
+        jl_dt: float,
+        big: float,
+        x: np.ndarray,
+        tau: np.ndarray,
+    ) -> float:
+        """Build, solve and turn into torques a legged robot's QP, one call.
+
+        The kernels the walking controller's tick otherwise calls one by one after its
+        locomotion reference, in the same order on the same arrays (so the same
+        numbers), their arrays in the tables of ``t`` (:data:`LEGGED_TICK_SPEC`): the
+        enabled-task check (returns -1 when :func:`positive_mask` of the weights is not
+        ``mask``: the caller builds the QP itself then; nothing else has run),
+        :func:`gather` of the tasks' parameters, the joint-limit box's per-tick entries,
+        :func:`id_assemble_packed` (its per-tick arguments as the build passes them),
+        the base task's velocity target from the build, :func:`daqp_direct_packed` into
+        ``x``, then, when DAQP reported optimal, :func:`legged_torques` into ``tau``.
+        Returns :func:`daqp_direct`'s violation (inf: DAQP did not report optimal).
+        """
+        if positive_mask(_i1(t, 0)) != mask:
+            return -1.0
+        gather(_i1(t, 1), _d1(t, 2))
+        nv = v.shape[0]
+        jl = _d1(t, 4)
+        if jl_on:
+            jl[3 * nv], jl[3 * nv + 1], jl[3 * nv + 2] = horizon, jl_dt, 1.0
+        else:
+            jl[3 * nv + 2] = 0.0
+        id_assemble_packed(
+            _i1(t, 3), v, q, post_q, tau_max, reg, force_w, force_share, bb_lo, bb_hi, bb_h,
+            sp_fids, sp_pts, sp_margin, sp_h,
+        )  # fmt: skip
+        tb = _i1(t, 7)
+        if tb.shape[0]:
+            vt, built = _d1(tb, 0), _d1(tb, 1)
+            for i in range(vt.shape[0]):
+                vt[i] = built[i]
+        viol = daqp_direct_packed(_i1(t, 5), big, x)
+        if viol == math.inf:
+            return viol
+        tail = _i1(t, 6)
+        M = _dF(tail, 0)
+        Jc = _dC(tail, 2)[_n(tail, 11) :, : M.shape[0]]
+        legged_torques(
+            M, _d1(tail, 1), Jc, x, _i1(tail, 3), _dC(tail, 4), _i1(tail, 5), _d1(tail, 6),
+            _d1(tail, 7), 1e-3, _d1(tail, 8), _i1(tail, 9), _d1(tail, 10), v, tau_max, tau,
+        )  # fmt: skip
+        return viol

@@ -12,6 +12,7 @@ from robots import b1z1
 from robots.b1z1.wbc import B1Z1WholeBodyController
 from wbc_qp import _compiled, _kernels
 from wbc_qp.constraints.support_polygon import SupportPolygon, _hull_2d
+from wbc_qp.controllers._legged_lane import LeggedLane
 from wbc_qp.formulations.qp_problem import QPProblem
 
 pytestmark = pytest.mark.skipif(not _compiled.AVAILABLE, reason="numba is not installed")
@@ -25,17 +26,30 @@ def _scene():
     return model, data
 
 
-def _recording(ctl, store: dict, tag: str) -> None:
+def _copy(p: QPProblem) -> list:
+    return [np.array(getattr(p, f.name)) for f in dataclasses.fields(p) if f.name != "key"]
+
+
+def _recording(ctl, store: dict, tag: str, monkeypatch=None) -> None:
+    """Record every QP ``ctl`` builds, by ``build`` or inside one of its lanes' kernel."""
     build = ctl.qp.build
 
     def record(*args, _build=build, **kwargs):
         p = _build(*args, **kwargs)
-        store.setdefault(tag, []).append(
-            [np.array(getattr(p, f.name)) for f in dataclasses.fields(p) if f.name != "key"]
-        )
+        store.setdefault(tag, []).append(_copy(p))
         return p
 
     ctl.qp.build = record
+    if monkeypatch is not None:
+        run = LeggedLane.run
+
+        def lane_run(self, c, _run=run):
+            out = _run(self, c)
+            if out is not None and c is ctl:  # (None: the controller builds the QP itself)
+                store.setdefault(tag, []).append(_copy(self.problem))
+            return out
+
+        monkeypatch.setattr(LeggedLane, "run", lane_run)
 
 
 def _walk(wbc, t):
@@ -58,7 +72,7 @@ def _walk_then_stop(wbc, t):
 @pytest.mark.parametrize(
     ("command", "ticks"), [(_walk, 900), (_reach, 300), (_walk_then_stop, 1400)]
 )
-def test_controller_agrees_with_the_reference_path_in_closed_loop(command, ticks):
+def test_controller_agrees_with_the_reference_path_in_closed_loop(command, ticks, monkeypatch):
     """Two controllers on the same states, one compiled, one on the reference path.
 
     Walking covers standing (4 contacts, the support polygon), the switch to a trot and
@@ -69,7 +83,7 @@ def test_controller_agrees_with_the_reference_path_in_closed_loop(command, ticks
     model, data = _scene()
     fast, ref = B1Z1WholeBodyController(model), B1Z1WholeBodyController(model)
     problems: dict = {}
-    _recording(fast.controller, problems, "fast")
+    _recording(fast.controller, problems, "fast", monkeypatch)
     _recording(ref.controller, problems, "ref")
     stances = set()
     worst_qp = worst_tau = 0.0
@@ -320,7 +334,7 @@ def test_update_kinematics_gives_update_jacobians_and_refuses_drifts():
         kin.update_kinematics(np.full(kin.nq, np.nan))
 
 
-def test_recorded_walking_qps_have_one_answer_whatever_the_solver_history():
+def test_recorded_walking_qps_have_one_answer_whatever_the_solver_history(monkeypatch):
     """The ID QP is strictly convex: its answer does not depend on who solved what before.
 
     Two ProxQP instances, one warm-started through every tick and one through every
@@ -332,7 +346,7 @@ def test_recorded_walking_qps_have_one_answer_whatever_the_solver_history():
     model, data = _scene()
     wbc = B1Z1WholeBodyController(model)
     problems: dict = {}
-    _recording(wbc.controller, problems, "walk")
+    _recording(wbc.controller, problems, "walk", monkeypatch)
     for i in range(700):
         _walk(wbc, i * model.opt.timestep)
         wbc.step(data)
@@ -352,6 +366,7 @@ def test_recorded_walking_qps_have_one_answer_whatever_the_solver_history():
         worst = max(worst, np.abs(a.x - b.x).max(), np.abs(a.x - c.x).max())
     assert worst < 1e-6
     assert {len(p.b) for p in recorded} >= {6 + 12, 6 + 6}  # four and two feet down
+    assert len(recorded) >= 700
 
 
 def test_swing_evaluation_kernel_matches_the_reference_through_retargets():

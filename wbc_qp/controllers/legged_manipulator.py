@@ -62,6 +62,7 @@ from wbc_qp.constraints.base_bounds import BaseBounds
 from wbc_qp.constraints.joint_limits import JointLimits
 from wbc_qp.constraints.point_contact import PointContact
 from wbc_qp.constraints.support_polygon import SupportPolygon
+from wbc_qp.controllers._legged_lane import LeggedLane
 from wbc_qp.controllers.legged_config import LeggedManipulatorConfig
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.formulations.inverse_dynamics import InverseDynamicsQP
@@ -271,6 +272,13 @@ class LeggedManipulatorController:
         )
         self._arm_friction = robot.model.friction[self._arm_v].copy()
         self._friction_out = np.zeros(robot.na)
+        #: whether a plain tick's QP may be built, solved and turned into torques by one
+        #: kernel (:class:`LeggedLane`, one per stance; off: the kernels one by one, for
+        #: the tests that compare the two), the lanes, and each stance's wait to the
+        #: next try and its backoff
+        self._lane = True
+        self._lanes: dict[tuple[str, ...], LeggedLane] = {}
+        self._lane_wait: dict[tuple[str, ...], tuple[int, int]] = {}
         self._grip_q = [
             robot.model.joints[robot.model.getJointId(name)].idx_q for name in cfg.gripper_joints
         ]
@@ -902,8 +910,17 @@ class LeggedManipulatorController:
         if frames is None:
             frames = self._stance_frames[stance] = [cfg.feet[leg] for leg in stance]
         self.support.set_stance(robot, frames)
-        problem = self.qp.build(stance, copy=False)
-        sol = self.solver.solve(problem)
+        fast = None
+        if self._lane and _compiled.ENABLED:
+            lane = self._lanes.get(stance)
+            if lane is not None:
+                fast = lane.run(self) if lane.holds(self) else None
+                if fast is None:
+                    del self._lanes[stance]
+        if fast is None:
+            sol = self.solver.solve(self.qp.build(stance, copy=False))
+        else:
+            sol = fast[0]
         relaxed = 0
         while not sol.ok and relaxed < cfg.max_relax:
             # Infeasible state bounds (a knee or hip height, the pitch, the support polygon
@@ -916,7 +933,9 @@ class LeggedManipulatorController:
                 self.safe_torques(), "qp_failed", stance, ee_world, projected, True, relaxed
             )
         idx = robot.actuated_v
-        if _compiled.ENABLED:
+        if fast is not None and not relaxed:
+            tau = fast[1]
+        elif _compiled.ENABLED:
             # inverse dynamics + simulated viscous joint damping + arm friction
             # feed-forward (see _arm_friction_feedforward), clipped: one kernel
             tau = np.empty(idx.shape[0])
@@ -938,6 +957,8 @@ class LeggedManipulatorController:
                 robot.tau_max,
                 tau,
             )
+            if self._lane and not relaxed:
+                self._try_lane(stance)
         else:
             tau = self.qp.torques(sol.x)
             tau = tau + robot.model.damping[idx] * v[idx]  # simulated viscous joint damping
@@ -946,6 +967,25 @@ class LeggedManipulatorController:
         return ControlOutput(
             tau, "ok", stance, ee_world, projected, sol.cold_retry or relaxed > 0, relaxed
         )
+
+    def _try_lane(self, stance: tuple[str, ...]) -> None:
+        """Make ``stance``'s one-kernel lane (:class:`LeggedLane`) when its wait is over.
+
+        A structure that is not a plain one (yet) is tried again after 1, 2, 4 ... 64
+        ticks in that stance.
+        """
+        wait, backoff = self._lane_wait.get(stance, (1, 1))
+        wait -= 1
+        if wait > 0:
+            self._lane_wait[stance] = (wait, backoff)
+            return
+        lane = LeggedLane.make(self, stance)
+        if lane is not None:
+            self._lanes[stance] = lane
+            backoff = 1
+        else:
+            backoff = min(2 * backoff, 64)
+        self._lane_wait[stance] = (backoff, backoff)
 
     def _arm_friction_feedforward(self) -> np.ndarray:
         """``friction * tanh(v_ref / 0.02)`` on the arm joints (na,).

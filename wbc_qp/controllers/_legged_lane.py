@@ -1,0 +1,211 @@
+"""The walking controller's QP build, solve and torques as one kernel, per stance."""
+
+from __future__ import annotations
+
+import operator
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from wbc_qp import _kernels
+from wbc_qp.constraints.base_bounds import BaseBounds
+from wbc_qp.constraints.support_polygon import SupportPolygon
+from wbc_qp.solvers.daqp_solver import _INF as _DAQP_INF
+from wbc_qp.solvers.daqp_solver import DaqpSolver
+from wbc_qp.solvers.solution import QPSolution
+
+if TYPE_CHECKING:  # pragma: no cover
+    from wbc_qp.controllers.legged_manipulator import LeggedManipulatorController
+
+#: the attributes of a task that :meth:`_Fused.gather` reads, per kind (1 frame, 2
+#: base, 3 posture): the lane holds while each is the same object
+_KIND_ATTRS = {
+    1: ("weight", "kp", "kd", "target_velocity", "target_acceleration", "_target"),
+    2: (
+        "weight", "kp", "kd", "target_velocity", "target_acceleration", "_target",
+        "target_velocity_world",
+    ),
+    3: ("weight", "kp", "kd", "target_velocity", "target_acceleration", "target"),
+}  # fmt: skip
+
+
+class LeggedLane:
+    """One stance's QP build, solve and torques as one kernel (``_kernels.legged_tick``).
+
+    Made after a tick in that stance whose build took the fused kernel with nothing left
+    for Python to fill (no generic task, a 1-dof-joint posture, no extra inequality but
+    the kernel's own :class:`BaseBounds` and :class:`SupportPolygon`, default force
+    references), solved by DAQP's direct call at relaxation 0, with every table packed.
+    It keeps those tables and the objects they point to that a caller may replace (the
+    solver, the joint limits, the force task, the task list and each enabled task's
+    weight, gains and targets, the contacts' friction rows, the extra inequalities); it
+    holds while all of these are still the controller's, by identity, the robot's frame
+    batches are the ones it was made with and the extra inequalities have the same rows.
+    What changes every tick (the contacts' force scales and gains, the bounds' limits,
+    the support feet, the force task's weight) is read as the build reads it. Arrays
+    changed in place need no check, except the task weights, whose enabled set the
+    kernel checks itself. The numbers are those of the separate kernels (a test runs
+    both).
+    """
+
+    __slots__ = (
+        "keys", "tasks", "getters", "task_keys", "inequalities", "rows", "epoch", "mask",
+        "table", "alive", "contacts", "cpar", "fused", "ws", "stack", "Jc", "n", "na",
+        "problem", "solution",
+    )  # fmt: skip
+
+    @staticmethod
+    def sources(ctl: LeggedManipulatorController) -> tuple:
+        """Return the controller-level objects the lane depends on (see the class)."""
+        qp = ctl.qp
+        return (
+            ctl.solver,
+            qp.joint_limits,
+            qp.force_task,
+            qp._weights,
+            ctl.ee.target_velocity,
+        )
+
+    @classmethod
+    def make(cls, ctl: LeggedManipulatorController, stance: tuple) -> LeggedLane | None:
+        """Return the lane for ``stance`` after a tick of the separate kernels, or None."""
+        robot, qp, solver = ctl.robot, ctl.qp, ctl.solver
+        ft = qp.force_task
+        if (
+            type(solver) is not DaqpSolver
+            or robot._batched != (True, True)
+            or qp._weights._table is None
+            or (ft is not None and ft.references)
+        ):
+            return None
+        contacts = qp._active(stance)
+        tasks = qp._enabled_tasks()
+        extra = tuple((con, con.num_rows(robot)) for con in qp.inequalities)
+        ws = qp._workspaces.get((contacts, tasks, tuple(k for _, k in extra)))
+        fused = None if ws is None else ws.fused
+        if (
+            fused is None
+            or fused.generic
+            or not fused.scalar_posture
+            or fused.static is None
+            or fused.table is None
+            or fused.epoch != (robot._batch_jac.epoch, robot._batch_drift.epoch)
+            or any(con is not fused.bb and con is not fused.sp for con, _ in extra)
+            or any(type(con) not in (BaseBounds, SupportPolygon) for con, _ in extra)
+        ):
+            return None
+        t_gather = fused.gather_table()[0]
+        direct = solver._direct_lane(ws.problem)
+        jac = robot._batch_jac.views.get(ctl.ee.frame_id)
+        if t_gather is None or direct is None or jac is None:
+            return None
+        tail = _kernels.pack(
+            _kernels.LEGGED_TAIL_SPEC,
+            (fused.static[0], fused.static[1], ws.arrays[2], robot.actuated_v, jac, ctl._arm_v,
+             ctl.ee.target_velocity, ctl._arm_friction, ctl._friction_out, ctl._arm_a,
+             robot.model.damping, robot.n_base),
+        )  # fmt: skip
+        base = (
+            _kernels.pack(_kernels.LEGGED_BASE_SPEC, (fused.base.target_velocity, fused.base_vt))
+            if fused.base is not None
+            else np.zeros(0, dtype=np.int64)
+        )
+        if tail is None or base is None:
+            return None
+        stack, t_daqp = direct
+        table = _kernels.pack(
+            _kernels.LEGGED_TICK_SPEC,
+            (qp._weights._table, t_gather, fused.params, fused.table, fused.jl, t_daqp, tail,
+             base),
+        )  # fmt: skip
+        if table is None:  # pragma: no cover - its parts packed
+            return None
+        lane = cls()
+        lane.keys = cls.sources(ctl)
+        lane.tasks = list(qp.tasks)
+        kinds = zip(tasks, fused.kinds, strict=True)
+        lane.getters = tuple((t, operator.attrgetter(*_KIND_ATTRS[k])) for t, k in kinds)
+        lane.task_keys = tuple(g(t) for t, g in lane.getters)
+        lane.inequalities = list(qp.inequalities)
+        lane.rows = tuple(k for _, k in extra)
+        lane.epoch = fused.epoch
+        lane.mask = int(_kernels.positive_mask(qp._weights._table))
+        # what the tables point to, kept alive (the robot's, the workspace's and the
+        # fused tables' own arrays live as long as those objects)
+        lane.alive = (fused.static, t_gather, t_daqp, tail, base, jac, robot.model.damping)
+        lane.table, lane.fused, lane.contacts, lane.cpar = table, fused, contacts, fused.cpar
+        lane.ws, lane.stack, lane.Jc, lane.problem = ws, stack, ws.Jc, ws.problem
+        lane.n, lane.na = ws.problem.n, robot.actuated_v.shape[0]
+        lane.solution = None
+        return lane
+
+    def holds(self, ctl: LeggedManipulatorController) -> bool:
+        """Whether the lane's tables still describe ``ctl``'s tick (see the class)."""
+        robot, qp = ctl.robot, ctl.qp
+        if not (
+            robot._batch_jac.epoch == self.epoch[0]
+            and robot._batch_drift.epoch == self.epoch[1]
+            and robot._batched == (True, True)
+            and all(map(operator.is_, self.sources(ctl), self.keys))
+            and qp.tasks == self.tasks  # (tasks compare by identity)
+            and qp.inequalities == self.inequalities
+            and ctl.solver.primal_tol == 1e-6
+            and ctl.solver.iter_limit == 1000
+        ):
+            return False
+        for (t, g), keys in zip(self.getters, self.task_keys, strict=True):
+            if not all(map(operator.is_, g(t), keys)):
+                return False
+        if any(
+            con.num_rows(robot) != k for con, k in zip(self.inequalities, self.rows, strict=True)
+        ):
+            return False
+        ft = qp.force_task
+        return ft is None or not ft.references
+
+    def run(self, ctl: LeggedManipulatorController) -> tuple[QPSolution, np.ndarray] | None:
+        """Run the kernel: ``(solution, torques)``, None when the enabled tasks changed.
+
+        The torques are only meaningful when the solution is ok.
+        """
+        robot, qp, fused = ctl.robot, ctl.qp, self.fused
+        cpar = self.cpar
+        for i, c in enumerate(self.contacts):
+            cpar[i] = c.kd, c.fmin, c.fmax, c.force_scale
+        qp._friction_blocks(self.ws, self.contacts)  # (a contact's set_normal rewrites them)
+        ft = qp.force_task
+        force = ft is not None and ft.enabled and len(self.contacts) > 0
+        bb, sp = fused.bb, fused.sp
+        if fused.bb_row >= 0:
+            bb_lo, bb_hi = bb._limits()
+            bb_h = bb.horizon
+        else:
+            bb_lo = bb_hi = fused.no_q
+            bb_h = 1.0
+        if fused.sp_row >= 0:
+            sp_ids = sp._feet_array()
+            pts = fused.pts.get(sp_ids.shape[0])
+            if pts is None:
+                pts = fused.pts[sp_ids.shape[0]] = np.empty((sp_ids.shape[0], 2))
+            robot.com_drift()  # fills data.acom, which the kernel reads
+            sp_margin, sp_h = sp.margin, sp.horizon
+        else:
+            sp_ids, pts, sp_margin, sp_h = fused.no_ids, fused.no_pts, 0.0, 1.0
+        limits = qp.joint_limits
+        post = fused.posture
+        x, tau = np.empty(self.n), np.empty(self.na)
+        viol = _kernels.legged_tick(
+            self.table, self.mask, robot.v, robot.q,
+            post.target if post is not None else fused.no_q, robot.tau_max,
+            qp.regularization, ft.weight if force else -1.0,
+            ft.total_mass * ft.gravity / len(self.contacts) if force else 0.0,
+            bb_lo, bb_hi, bb_h, sp_ids, pts, sp_margin, sp_h, limits is not None,
+            limits.horizon if limits is not None else 0.0,
+            limits.dt if limits is not None else 0.0, _DAQP_INF, x, tau,
+        )  # fmt: skip
+        if viol == -1.0:
+            return None
+        qp._last = (self.contacts, self.Jc)  # what InverseDynamicsQP.torques reads
+        #: the last solve's answer, on :attr:`problem` (for checks such as the fuzz's)
+        self.solution = ctl.solver._direct_result(self.stack, x, viol)
+        return self.solution, tau
