@@ -156,10 +156,9 @@ class LeggedLane:
         for (t, g), keys in zip(self.getters, self.task_keys, strict=True):
             if not all(map(operator.is_, g(t), keys)):
                 return False
-        if any(
-            con.num_rows(robot) != k for con, k in zip(self.inequalities, self.rows, strict=True)
-        ):
-            return False
+        for con, k in zip(self.inequalities, self.rows, strict=True):
+            if con.num_rows(robot) != k:
+                return False
         ft = qp.force_task
         return ft is None or not ft.references
 
