@@ -215,16 +215,19 @@ def id_tick(
     relaxed = 0
     # per tick: build + solve, either the separate calls or the controller's one-kernel
     # lane (LeggedLane.run: build, solve and torques), and the ticks in the lane
-    tick_bs, lane_ns, lane_ticks = [], [0], [0]
+    tick_bs, lane_ns, lane_ticks, tick_iters = [], [0], [0], [0]
     run = LeggedLane.run
 
     def lane_run(self, ctl, _run=run):
         t0 = time.perf_counter_ns()
         try:
-            return _run(self, ctl)
+            out = _run(self, ctl)
         finally:
             lane_ns[0] += time.perf_counter_ns() - t0
             lane_ticks[0] += 1
+        if out is not None:
+            tick_iters[0] = out[0].iterations
+        return out
 
     for i in range(warmup + ticks):
         if i == warmup:
@@ -246,6 +249,14 @@ def id_tick(
                 wrap_timer(ctl.solver, "solve", logs["solve"])
                 wrap_timer(ctl, "compute", logs["compute"])
                 LeggedLane.run = lane_run
+                solve = ctl.solver.solve
+
+                def counting(p, _solve=solve):
+                    sol = _solve(p)
+                    tick_iters[0] = sol.iterations
+                    return sol
+
+                ctl.solver.solve = counting
         command(wbc, i * model.opt.timestep)
         n_b, n_s, lane_ns[0] = len(logs["build"]), len(logs["solve"]), 0
         t0 = time.perf_counter_ns()
@@ -253,7 +264,7 @@ def id_tick(
         dt_step = time.perf_counter_ns() - t0
         if timing:
             tick_bs.append(sum(logs["build"][n_b:]) + sum(logs["solve"][n_s:]) + lane_ns[0])
-            iters.append(int(ctl.solver.last_info.get("iterations", 0)))
+            iters.append(tick_iters[0])
             logs["step"].append(dt_step)
             relaxed += out.relaxed > 0
             stances.append(len(out.stance))
