@@ -134,6 +134,20 @@ class RobotModel:
         #: batch sizes from which the batches are computed (a fused kernel lowers them to 1)
         self._batch_min = (_BATCH_JACOBIANS, _BATCH_DRIFTS)
 
+    def __reduce_ex__(self, protocol: object) -> object:
+        """Refuse to be copied or pickled (``copy.copy``, ``copy.deepcopy``, ``pickle``).
+
+        A robot model and everything built on it (tasks, formulations, solvers,
+        controllers) keep views of Pinocchio's storage and tables of array addresses for
+        the compiled kernels; a copy would hold views of the original's memory and its
+        kernels would read and write the original's arrays. Build a new model (and
+        controller) instead: construction is cheap.
+        """
+        raise TypeError(
+            "RobotModel cannot be copied or pickled (it holds views of Pinocchio's "
+            "storage); build a new RobotModel and controller instead"
+        )
+
     @classmethod
     def from_urdf(
         cls,

@@ -186,3 +186,16 @@ def test_a_failed_qp_falls_back_the_same_way():
     fast, slow = _run("ur5", 0.0, {50: crossed}, ticks=80)
     assert fast.ctl.status == slow.ctl.status == "qp_failed"
     assert fast.ctl.fallbacks == slow.ctl.fallbacks == 30
+
+
+def test_a_controller_refuses_to_be_copied_or_pickled():
+    """A copy's kernels would write into the original's arrays (tables of addresses)."""
+    import copy
+    import pickle
+
+    arm = _Arm("ur5", True, 0.0)
+    for _ in range(5):
+        arm.tick(_)
+    for how in (copy.copy, copy.deepcopy, pickle.dumps):
+        with pytest.raises(TypeError, match="RobotModel cannot be copied"):
+            how(arm.ctl if how is not copy.copy else arm.robot)
