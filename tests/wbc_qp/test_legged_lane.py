@@ -147,3 +147,15 @@ def test_every_change_between_ticks_gives_the_same_torques():
     fast, slow, runs = _run(changes, 900)
     assert fast.ctl._lanes
     assert runs > 0.6 * 900  # the lanes were remade after each change
+
+
+def test_a_disabled_tasks_new_weight_array_sends_the_tick_to_the_separate_kernels():
+    """A disabled task's ``set_weight`` (a new array) is not in the gathered parameters,
+    but the enabled-task check's table points to its old weight: the lane must see it."""
+
+    def new_weights(r):
+        for task in r.ctl.qp.tasks:
+            task.set_weight(task.weight.copy())
+
+    fast, slow, runs = _run({150: new_weights, 400: new_weights}, 500)
+    assert fast.ctl._lanes and runs > 0.8 * 500

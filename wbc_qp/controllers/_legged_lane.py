@@ -17,6 +17,9 @@ from wbc_qp.solvers.solution import QPSolution
 if TYPE_CHECKING:  # pragma: no cover
     from wbc_qp.controllers.legged_manipulator import LeggedManipulatorController
 
+#: a task's weight (every task's weight is in the enabled-task check's table)
+_WEIGHT = operator.attrgetter("weight")
+
 #: the attributes of a task that :meth:`_Fused.gather` reads, per kind (1 frame, 2
 #: base, 3 posture): the lane holds while each is the same object
 _KIND_ATTRS = {
@@ -37,8 +40,8 @@ class LeggedLane:
     the kernel's own :class:`BaseBounds` and :class:`SupportPolygon`, default force
     references), solved by DAQP's direct call at relaxation 0, with every table packed.
     It keeps those tables and the objects they point to that a caller may replace (the
-    solver, the joint limits, the force task, the task list and each enabled task's
-    weight, gains and targets, the contacts' friction rows, the extra inequalities); it
+    solver, the joint limits, the force task, the task list, every task's weight and
+    each enabled task's gains and targets, the contacts' friction rows, the extra inequalities); it
     holds while all of these are still the controller's, by identity, the robot's frame
     batches are the ones it was made with and the extra inequalities have the same rows.
     What changes every tick (the contacts' force scales and gains, the bounds' limits,
@@ -49,7 +52,8 @@ class LeggedLane:
     """
 
     __slots__ = (
-        "keys", "tasks", "getters", "task_keys", "inequalities", "rows", "epoch", "mask",
+        "keys", "tasks", "weights", "getters", "task_keys", "inequalities", "rows", "epoch",
+        "mask",
         "table", "alive", "contacts", "cpar", "fused", "ws", "stack", "Jc", "n", "na",
         "problem", "solution",
     )  # fmt: skip
@@ -123,6 +127,9 @@ class LeggedLane:
         lane = cls()
         lane.keys = cls.sources(ctl)
         lane.tasks = list(qp.tasks)
+        # every task's weight, enabled or not: the enabled-task check's table points to
+        # them all (set_weight makes a new array; the old one would be freed)
+        lane.weights = tuple(map(_WEIGHT, qp.tasks))
         kinds = zip(tasks, fused.kinds, strict=True)
         lane.getters = tuple((t, operator.attrgetter(*_KIND_ATTRS[k])) for t, k in kinds)
         lane.task_keys = tuple(g(t) for t, g in lane.getters)
@@ -132,7 +139,10 @@ class LeggedLane:
         lane.mask = int(_kernels.positive_mask(qp._weights._table))
         # what the tables point to, kept alive (the robot's, the workspace's and the
         # fused tables' own arrays live as long as those objects)
-        lane.alive = (fused.static, t_gather, t_daqp, tail, base, jac, robot.model.damping)
+        lane.alive = (
+            fused.static, t_gather, t_daqp, tail, base, jac, robot.model.damping,
+            robot.actuated_v, ctl._arm_v, ctl._arm_friction, ctl._friction_out, ctl._arm_a,
+        )  # fmt: skip
         lane.table, lane.fused, lane.contacts, lane.cpar = table, fused, contacts, fused.cpar
         lane.ws, lane.stack, lane.Jc, lane.problem = ws, stack, ws.Jc, ws.problem
         lane.n, lane.na = ws.problem.n, robot.actuated_v.shape[0]
@@ -148,6 +158,7 @@ class LeggedLane:
             and robot._batched == (True, True)
             and all(map(operator.is_, self.sources(ctl), self.keys))
             and qp.tasks == self.tasks  # (tasks compare by identity)
+            and all(map(operator.is_, map(_WEIGHT, qp.tasks), self.weights))
             and qp.inequalities == self.inequalities
             and ctl.solver.primal_tol == 1e-6
             and ctl.solver.iter_limit == 1000

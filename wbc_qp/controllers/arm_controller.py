@@ -407,7 +407,10 @@ class _ArmLane:
         robot, qp, solver, ee = ctl.robot, ctl.qp, ctl.solver, ctl.ee
         integral = ctl.ee_ki > 0
         if (
-            type(solver) is not DaqpSolver
+            # the controller's own two tasks only: the sources cover every array of theirs
+            # that the tables point to (the weights, gains, targets)
+            qp.tasks != [ee, ctl.posture]
+            or type(solver) is not DaqpSolver
             or ee.dim != 6
             or robot._batched != (True, True)
             or qp._weights._table is None
@@ -447,7 +450,11 @@ class _ArmLane:
         lane.tasks = list(qp.tasks)
         lane.epoch = (robot._batch_jac.epoch, robot._batch_drift.epoch)
         # (keep alive what the tables point to)
-        lane.static, lane.parts = fused.static, (t_fb, t_gather, t_daqp, tail, t_int, parts)
+        lane.static = fused.static
+        lane.parts = (
+            t_fb, t_gather, t_daqp, tail, t_int, parts, ws, jac, robot.actuated_v, ctl._all_v,
+            ctl._friction, ctl._friction_tau,
+        )  # fmt: skip
         lane.mask = int(_kernels.positive_mask(qp._weights._table))
         lane.integral, lane.t_fb, lane.post_q = integral, t_fb, post_q
         lane.stack, lane.Jc, lane.problem = stack, ws.Jc, ws.problem
