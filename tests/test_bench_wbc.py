@@ -19,25 +19,25 @@ _spec.loader.exec_module(bench)
 def test_breakdown_parts_cover_the_tick_and_the_timers_are_removed():
     from wbc_qp.controllers import legged_manipulator as lm
 
+    from wbc_qp.controllers._legged_lane import LeggedLane
+
     walk_tick = vars(lm.LeggedManipulatorController)["_walk_tick"]
+    lane_run = vars(LeggedLane)["run"]
     finish, fused = lm._kernels.finish_torques, lm._kernels.legged_torques
     r = bench.breakdown_tick(warmup=300, ticks=200)  # the walk starts at 0.5 s: a trot
     parts = r["parts"]
     assert list(parts) == [p[0] for p in bench.BREAKDOWN_PARTS]
-    for label in (
-        "Pinocchio update",
-        "locomotion reference and EE target",
-        "QP build",
-        "solve",
-        "torques",
-        "bridge",
-    ):
+    lane = "QP build, solve and torques in one kernel"
+    for label in ("Pinocchio update", "locomotion reference and EE target", lane, "bridge"):
         assert parts[label]["mean_us"] > 0, label
-    # one compiled locomotion tick per controller tick
+    # one compiled locomotion tick per controller tick; each QP solved by the solver or a
+    # lane (mostly the lanes: a stance's first ticks make them)
     assert parts["locomotion reference and EE target"]["calls_per_tick"] == 1
-    assert parts["solve"]["calls_per_tick"] >= 1
+    assert parts["solve"]["calls_per_tick"] + parts[lane]["calls_per_tick"] >= 1
+    assert parts[lane]["calls_per_tick"] > 0.8
     total = sum(p["mean_us"] for p in parts.values())
     np.testing.assert_allclose(total, r["step_with_timers"]["mean_us"], rtol=1e-9)
     # class-level and module-level timers restored: later code in the process untouched
     assert vars(lm.LeggedManipulatorController)["_walk_tick"] is walk_tick
     assert lm._kernels.finish_torques is finish and lm._kernels.legged_torques is fused
+    assert vars(LeggedLane)["run"] is lane_run
