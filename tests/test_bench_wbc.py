@@ -18,7 +18,6 @@ _spec.loader.exec_module(bench)
 
 def test_breakdown_parts_cover_the_tick_and_the_timers_are_removed():
     from wbc_qp.controllers import legged_manipulator as lm
-
     from wbc_qp.controllers._legged_lane import LeggedLane
 
     walk_tick = vars(lm.LeggedManipulatorController)["_walk_tick"]

@@ -185,22 +185,7 @@ class LeggedLane:
         qp._friction_blocks(self.ws, self.contacts)  # (a contact's set_normal rewrites them)
         ft = qp.force_task
         force = ft is not None and ft.enabled and len(self.contacts) > 0
-        bb, sp = fused.bb, fused.sp
-        if fused.bb_row >= 0:
-            bb_lo, bb_hi = bb._limits()
-            bb_h = bb.horizon
-        else:
-            bb_lo = bb_hi = fused.no_q
-            bb_h = 1.0
-        if fused.sp_row >= 0:
-            sp_ids = sp._feet_array()
-            pts = fused.pts.get(sp_ids.shape[0])
-            if pts is None:
-                pts = fused.pts[sp_ids.shape[0]] = np.empty((sp_ids.shape[0], 2))
-            robot.com_drift()  # fills data.acom, which the kernel reads
-            sp_margin, sp_h = sp.margin, sp.horizon
-        else:
-            sp_ids, pts, sp_margin, sp_h = fused.no_ids, fused.no_pts, 0.0, 1.0
+        bb_lo, bb_hi, bb_h, sp_ids, pts, sp_margin, sp_h = fused.extra_args(robot)
         limits = qp.joint_limits
         post = fused.posture
         x, tau = np.empty(self.n), np.empty(self.na)

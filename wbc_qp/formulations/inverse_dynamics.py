@@ -281,6 +281,31 @@ class _Fused:
             self.table = _kernels.pack(_kernels.ID_ASSEMBLE_SPEC, self.static)
         return self.static
 
+    def extra_args(self, robot: RobotModel) -> tuple:
+        """Return the kernel's per-tick arguments of BaseBounds and SupportPolygon.
+
+        ``(bb_lo, bb_hi, bb_horizon, sp_feet, sp_points, sp_margin, sp_horizon)``, the
+        unused ones empty; with the support polygon, the robot's CoM drift is computed
+        (into ``data.acom``, which the kernel reads). The base bounds' rows read
+        ``data.dJ``: this tick's, since the drift batch (which :meth:`ready` found filled)
+        is computed from it.
+        """
+        if self.bb_row >= 0:
+            bb_lo, bb_hi = self.bb._limits()
+            bb_h = self.bb.horizon
+        else:
+            bb_lo = bb_hi = self.no_q
+            bb_h = 1.0
+        if self.sp_row >= 0:
+            sp = self.sp
+            sp_ids = sp._feet_array()
+            pts = self.pts.get(sp_ids.shape[0])
+            if pts is None:
+                pts = self.pts[sp_ids.shape[0]] = np.empty((sp_ids.shape[0], 2))
+            robot.com_drift()
+            return bb_lo, bb_hi, bb_h, sp_ids, pts, sp.margin, sp.horizon
+        return bb_lo, bb_hi, bb_h, self.no_ids, self.no_pts, 0.0, 1.0
+
     def gather(self) -> None:
         """Copy the tasks' parameters into :attr:`params` (see ``id_assemble``).
 
@@ -595,24 +620,7 @@ class InverseDynamicsQP:
         else:
             jl[3 * nv + 2] = 0.0
         static = fused.static or fused.bind(robot, ws, extra, batches)
-        bb, sp = fused.bb, fused.sp
-        if fused.bb_row >= 0:
-            bb_lo, bb_hi = bb._limits()
-            bb_h = bb.horizon
-            # the kernel reads data.dJ: this tick's, since the drift batch (which ready()
-            # found filled) is computed from it
-        else:
-            bb_lo = bb_hi = fused.no_q
-            bb_h = 1.0
-        if fused.sp_row >= 0:
-            sp_ids = sp._feet_array()
-            pts = fused.pts.get(sp_ids.shape[0])
-            if pts is None:
-                pts = fused.pts[sp_ids.shape[0]] = np.empty((sp_ids.shape[0], 2))
-            robot.com_drift()  # fills data.acom, which the kernel reads
-            sp_margin, sp_h = sp.margin, sp.horizon
-        else:
-            sp_ids, pts, sp_margin, sp_h = fused.no_ids, fused.no_pts, 0.0, 1.0
+        bb_lo, bb_hi, bb_h, sp_ids, pts, sp_margin, sp_h = fused.extra_args(robot)
         table = fused.table
         kernel, head = (
             (_kernels.id_assemble_packed, (table,))
