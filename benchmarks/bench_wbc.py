@@ -482,7 +482,10 @@ def baseline_tick(rev: str, warmup: int, ticks: int, repeats: int = 3) -> dict:
     per tree the medians [us] of the parts, each the lowest of its runs.
     """
     script = _BASELINE_SCRIPT.format(warmup=warmup, ticks=ticks)
-    commit, best = _alternate(rev, script, "walking tick", repeats)
+    return _baseline_result(rev, *_alternate(rev, script, "walking tick", repeats), repeats)
+
+
+def _baseline_result(rev: str, commit: str, best: dict, repeats: int) -> dict:
     return {
         "rev": rev,
         "commit": commit,
@@ -507,14 +510,7 @@ def baseline_arms(rev: str, ticks: int = 2500, warmup: int = 500, repeats: int =
     Commit ``rev``'s ``benchmarks/bench_wbc.py`` must have ``arm_tick``.
     """
     script = _ARMS_SCRIPT.format(ticks=ticks, warmup=warmup, arms=ARMS)
-    commit, best = _alternate(rev, script, "arm ticks", repeats)
-    return {
-        "rev": rev,
-        "commit": commit,
-        "repeats": repeats,
-        "median_us": best["baseline"],
-        "ours_median_us": best["ours"],
-    }
+    return _baseline_result(rev, *_alternate(rev, script, "arm ticks", repeats), repeats)
 
 
 # --------------------------------------------------------------------------- 4. solvers

@@ -10,26 +10,13 @@ import numpy as np
 from wbc_qp import _kernels
 from wbc_qp.constraints.base_bounds import BaseBounds
 from wbc_qp.constraints.support_polygon import SupportPolygon
+from wbc_qp.controllers._lanes import TaskArrays
 from wbc_qp.solvers.daqp_solver import _INF as _DAQP_INF
 from wbc_qp.solvers.daqp_solver import DaqpSolver
 from wbc_qp.solvers.solution import QPSolution
 
 if TYPE_CHECKING:  # pragma: no cover
     from wbc_qp.controllers.legged_manipulator import LeggedManipulatorController
-
-#: a task's weight (every task's weight is in the enabled-task check's table)
-_WEIGHT = operator.attrgetter("weight")
-
-#: the attributes of a task that :meth:`_Fused.gather` reads, per kind (1 frame, 2
-#: base, 3 posture): the lane holds while each is the same object
-_KIND_ATTRS = {
-    1: ("weight", "kp", "kd", "target_velocity", "target_acceleration", "_target"),
-    2: (
-        "weight", "kp", "kd", "target_velocity", "target_acceleration", "_target",
-        "target_velocity_world",
-    ),
-    3: ("weight", "kp", "kd", "target_velocity", "target_acceleration", "target"),
-}  # fmt: skip
 
 
 class LeggedLane:
@@ -52,8 +39,7 @@ class LeggedLane:
     """
 
     __slots__ = (
-        "keys", "tasks", "weights", "getters", "task_keys", "inequalities", "rows", "epoch",
-        "mask",
+        "keys", "task_arrays", "inequalities", "rows", "epoch", "mask",
         "table", "alive", "contacts", "cpar", "fused", "ws", "stack", "Jc", "n", "na",
         "problem", "solution",
     )  # fmt: skip
@@ -126,13 +112,7 @@ class LeggedLane:
             return None
         lane = cls()
         lane.keys = cls.sources(ctl)
-        lane.tasks = list(qp.tasks)
-        # every task's weight, enabled or not: the enabled-task check's table points to
-        # them all (set_weight makes a new array; the old one would be freed)
-        lane.weights = tuple(map(_WEIGHT, qp.tasks))
-        kinds = zip(tasks, fused.kinds, strict=True)
-        lane.getters = tuple((t, operator.attrgetter(*_KIND_ATTRS[k])) for t, k in kinds)
-        lane.task_keys = tuple(g(t) for t, g in lane.getters)
+        lane.task_arrays = TaskArrays(qp.tasks, tasks, fused.kinds)
         lane.inequalities = list(qp.inequalities)
         lane.rows = tuple(k for _, k in extra)
         lane.epoch = fused.epoch
@@ -157,16 +137,12 @@ class LeggedLane:
             and robot._batch_drift.epoch == self.epoch[1]
             and robot._batched == (True, True)
             and all(map(operator.is_, self.sources(ctl), self.keys))
-            and qp.tasks == self.tasks  # (tasks compare by identity)
-            and all(map(operator.is_, map(_WEIGHT, qp.tasks), self.weights))
+            and self.task_arrays.hold(qp.tasks)
             and qp.inequalities == self.inequalities
             and ctl.solver.primal_tol == 1e-6
             and ctl.solver.iter_limit == 1000
         ):
             return False
-        for (t, g), keys in zip(self.getters, self.task_keys, strict=True):
-            if not all(map(operator.is_, g(t), keys)):
-                return False
         for con, k in zip(self.inequalities, self.rows, strict=True):
             if con.num_rows(robot) != k:
                 return False

@@ -9,6 +9,7 @@ import pinocchio as pin
 
 from wbc_qp import _compiled, _kernels
 from wbc_qp.constraints.joint_limits import JointLimits
+from wbc_qp.controllers._lanes import Backoff, TaskArrays
 from wbc_qp.exceptions import ConfigurationError
 from wbc_qp.formulations.inverse_dynamics import InverseDynamicsQP, InverseDynamicsResult
 from wbc_qp.model import RobotModel
@@ -161,10 +162,10 @@ class ArmController:
         self._last: InverseDynamicsResult | None = None
         #: whether a plain tick may run as one kernel (:class:`_ArmLane`; off: the
         #: kernels one by one, for the tests that compare the two), the lane, and the
-        #: ticks until the next try to make one
+        #: tries to make one
         self._lane = True
         self._arm_lane: _ArmLane | None = None
-        self._lane_wait = self._lane_backoff = 1
+        self._lane_wait = Backoff()
         self.status = "ok"
         self.fallbacks = 0
         self.cold_retry = False
@@ -327,14 +328,9 @@ class ArmController:
         tau_qp = self.qp.torques(sol.x)
         self._last_x, self._last_tau = sol.x, tau_qp
         if _compiled.ENABLED and self._all_actuated:
-            if self._lane and self._arm_lane is None:
-                self._lane_wait -= 1
-                if self._lane_wait <= 0:
-                    self._arm_lane = _ArmLane.make(self)
-                    # not a plain structure (yet): try again after 1, 2, 4 ... 64 ticks
-                    made = self._arm_lane is not None
-                    self._lane_backoff = 1 if made else min(2 * self._lane_backoff, 64)
-                    self._lane_wait = self._lane_backoff
+            if self._lane and self._arm_lane is None and self._lane_wait.due(None):
+                self._arm_lane = _ArmLane.make(self)
+                self._lane_wait.tried(None, self._arm_lane is not None)
             ff = self._friction_tau
             if self.friction_feedforward:
                 _kernels.arm_friction(
@@ -382,7 +378,7 @@ class _ArmLane:
     """
 
     __slots__ = (
-        "keys", "tasks", "epoch", "static", "mask", "integral", "t_fb", "table", "parts",
+        "keys", "task_arrays", "epoch", "static", "mask", "integral", "t_fb", "table", "parts",
         "post_q", "stack", "Jc", "n", "na", "damping", "problem",
     )  # fmt: skip
 
@@ -390,15 +386,14 @@ class _ArmLane:
     def sources(ctl: ArmController) -> tuple:
         """Return the objects the lane's tables depend on that a caller may replace.
 
-        Besides these, the lane holds only while the QP's task list is the one it was
-        made with and it has no contacts and no extra inequalities (:meth:`holds`).
+        Besides these (the EE task's arrays the torques and the integral read), the lane
+        holds only while the QP's tasks and their arrays are those it was made with
+        (:class:`TaskArrays`) and it has no contacts and no extra inequalities.
         """
-        qp, ee, post = ctl.qp, ctl.ee, ctl.posture
+        qp, ee = ctl.qp, ctl.ee
         return (
-            ctl.solver, qp.joint_limits, qp.force_task, qp._weights, ee.weight, ee.kp, ee.kd,
-            ee.target_velocity, ee.target_acceleration, ee._target, post.weight, post.kp,
-            post.kd, post.target_velocity, post.target_acceleration, post.target,
-            ctl._feedforward, ctl.integral,
+            ctl.solver, qp.joint_limits, qp.force_task, qp._weights, ee.target_velocity,
+            ee._target, ctl._feedforward, ctl.integral,
         )  # fmt: skip
 
     @classmethod
@@ -407,10 +402,7 @@ class _ArmLane:
         robot, qp, solver, ee = ctl.robot, ctl.qp, ctl.solver, ctl.ee
         integral = ctl.ee_ki > 0
         if (
-            # the controller's own two tasks only: the sources cover every array of theirs
-            # that the tables point to (the weights, gains, targets)
-            qp.tasks != [ee, ctl.posture]
-            or type(solver) is not DaqpSolver
+            type(solver) is not DaqpSolver
             or ee.dim != 6
             or robot._batched != (True, True)
             or qp._weights._table is None
@@ -447,7 +439,7 @@ class _ArmLane:
         if lane.table is None:  # pragma: no cover - its parts packed
             return None
         lane.keys = cls.sources(ctl)
-        lane.tasks = list(qp.tasks)
+        lane.task_arrays = TaskArrays(qp.tasks, fused.tasks, fused.kinds)
         lane.epoch = (robot._batch_jac.epoch, robot._batch_drift.epoch)
         # (keep alive what the tables point to)
         lane.static = fused.static
@@ -472,7 +464,7 @@ class _ArmLane:
             and robot._batched == (True, True)
             and all(map(operator.is_, self.sources(ctl), self.keys))
             and (ctl.ee_ki > 0) is self.integral
-            and qp.tasks == self.tasks  # (tasks compare by identity)
+            and self.task_arrays.hold(qp.tasks)
             and not qp.inequalities
             and not qp.contacts
             and ctl.solver.primal_tol == 1e-6

@@ -62,6 +62,7 @@ from wbc_qp.constraints.base_bounds import BaseBounds
 from wbc_qp.constraints.joint_limits import JointLimits
 from wbc_qp.constraints.point_contact import PointContact
 from wbc_qp.constraints.support_polygon import SupportPolygon
+from wbc_qp.controllers._lanes import Backoff
 from wbc_qp.controllers._legged_lane import LeggedLane
 from wbc_qp.controllers.legged_config import LeggedManipulatorConfig
 from wbc_qp.exceptions import ConfigurationError
@@ -274,11 +275,10 @@ class LeggedManipulatorController:
         self._friction_out = np.zeros(robot.na)
         #: whether a plain tick's QP may be built, solved and turned into torques by one
         #: kernel (:class:`LeggedLane`, one per stance; off: the kernels one by one, for
-        #: the tests that compare the two), the lanes, and each stance's wait to the
-        #: next try and its backoff
+        #: the tests that compare the two), the lanes, and the tries to make them
         self._lane = True
         self._lanes: dict[tuple[str, ...], LeggedLane] = {}
-        self._lane_wait: dict[tuple[str, ...], tuple[int, int]] = {}
+        self._lane_wait = Backoff()
         self._grip_q = [
             robot.model.joints[robot.model.getJointId(name)].idx_q for name in cfg.gripper_joints
         ]
@@ -969,23 +969,12 @@ class LeggedManipulatorController:
         )
 
     def _try_lane(self, stance: tuple[str, ...]) -> None:
-        """Make ``stance``'s one-kernel lane (:class:`LeggedLane`) when its wait is over.
-
-        A structure that is not a plain one (yet) is tried again after 1, 2, 4 ... 64
-        ticks in that stance.
-        """
-        wait, backoff = self._lane_wait.get(stance, (1, 1))
-        wait -= 1
-        if wait > 0:
-            self._lane_wait[stance] = (wait, backoff)
-            return
-        lane = LeggedLane.make(self, stance)
-        if lane is not None:
-            self._lanes[stance] = lane
-            backoff = 1
-        else:
-            backoff = min(2 * backoff, 64)
-        self._lane_wait[stance] = (backoff, backoff)
+        """Make ``stance``'s one-kernel lane (:class:`LeggedLane`) when a try is due."""
+        if self._lane_wait.due(stance):
+            lane = LeggedLane.make(self, stance)
+            if lane is not None:
+                self._lanes[stance] = lane
+            self._lane_wait.tried(stance, lane is not None)
 
     def _arm_friction_feedforward(self) -> np.ndarray:
         """``friction * tanh(v_ref / 0.02)`` on the arm joints (na,).

@@ -1,0 +1,82 @@
+"""What the controllers' one-kernel lanes share: the tasks' array check and the retry wait.
+
+A lane's kernel reads the tasks' arrays through tables of their addresses, so it may run
+only while each of those arrays is still the task's (a task replaces one on
+``set_weight``, a new gain or target array, ``set_target``): :class:`TaskArrays` checks
+that by identity and keeps the arrays alive. :class:`Backoff` spaces out the tries to
+make a lane while a structure is not a plain one.
+"""
+
+from __future__ import annotations
+
+import operator
+from collections.abc import Hashable, Sequence
+
+from wbc_qp.tasks.task import Task
+
+#: a task's weight (every task's weight is in the enabled-task check's table)
+_WEIGHT = operator.attrgetter("weight")
+
+#: the attributes of a task that the fused build's parameter gather reads, per kind (1
+#: frame, 2 base, 3 posture; ``_Fused.kinds``)
+_KIND_ATTRS = {
+    1: ("weight", "kp", "kd", "target_velocity", "target_acceleration", "_target"),
+    2: (
+        "weight", "kp", "kd", "target_velocity", "target_acceleration", "_target",
+        "target_velocity_world",
+    ),
+    3: ("weight", "kp", "kd", "target_velocity", "target_acceleration", "target"),
+}  # fmt: skip
+
+
+class TaskArrays:
+    """The task arrays a lane's tables point to, checked by identity each tick.
+
+    Args:
+        tasks: the formulation's task list (every weight: the enabled-task check's table
+            points to all of them, enabled or not).
+        enabled: the enabled tasks the parameter gather reads, with their kinds.
+        kinds: ``_Fused.kinds`` of ``enabled``.
+    """
+
+    __slots__ = ("tasks", "weights", "getters", "keys")
+
+    def __init__(self, tasks: Sequence[Task], enabled: Sequence[Task], kinds: Sequence[int]):
+        self.tasks = list(tasks)
+        self.weights = tuple(map(_WEIGHT, tasks))
+        self.getters = tuple(
+            (t, operator.attrgetter(*_KIND_ATTRS[k])) for t, k in zip(enabled, kinds, strict=True)
+        )
+        self.keys = tuple(g(t) for t, g in self.getters)
+
+    def hold(self, tasks: list[Task]) -> bool:
+        """Whether ``tasks`` is the same list of tasks, each with the same arrays."""
+        if tasks != self.tasks or not all(map(operator.is_, map(_WEIGHT, tasks), self.weights)):
+            return False  # (tasks compare by identity)
+        for (t, g), keys in zip(self.getters, self.keys, strict=True):
+            if not all(map(operator.is_, g(t), keys)):
+                return False
+        return True
+
+
+class Backoff:
+    """Per structure key: try to make a lane after 1, 2, 4 ... 64 ticks while it fails."""
+
+    __slots__ = ("_wait",)
+
+    def __init__(self) -> None:
+        self._wait: dict[Hashable, tuple[int, int]] = {}
+
+    def due(self, key: Hashable) -> bool:
+        """Count one tick for ``key``; whether a try is due now."""
+        wait, backoff = self._wait.get(key, (1, 1))
+        if wait > 1:
+            self._wait[key] = (wait - 1, backoff)
+            return False
+        self._wait[key] = (0, backoff)
+        return True
+
+    def tried(self, key: Hashable, made: bool) -> None:
+        """Record the outcome of the try :meth:`due` allowed."""
+        backoff = 1 if made else min(2 * self._wait.get(key, (0, 1))[1], 64)
+        self._wait[key] = (backoff, backoff)
