@@ -584,6 +584,232 @@ def violation(
     return worst
 
 
+def eq_workspace_sizes(n: int, m: int, n_in: int) -> tuple[int, int]:
+    """Sizes of :func:`eq_reduce`'s float64 and int32 workspaces (0, 0: nothing to reduce).
+
+    For ``n`` variables, ``m`` equality and ``n_in`` inequality rows.
+    """
+    if m == 0 or m >= n:
+        return 0, 0
+    k, rows = n - m, m + n_in
+    floats = m * (n + 1) + k * k + k + rows * k + 2 * (k + rows) + k + 2 * m * k + 2 * m
+    return floats, EQ_SENSE * n + m + 1 + k + rows
+
+
+#: where DAQP's ``sense`` of the reduced problem starts in :func:`eq_reduce`'s int32
+#: workspace (after ``EQ_SENSE * n + m + 1`` entries)
+EQ_SENSE = 4
+
+
+@njit
+def eq_views(n: int, m: int, n_in: int, E: np.ndarray) -> tuple:
+    """Return the reduced problem's parts of :func:`eq_reduce`'s workspace.
+
+    ``Hr, gr, Sr, up, lw, y``: objective, rows, upper and lower bounds (DAQP's stacked
+    form), the answer.
+    """
+    k, rows = n - m, m + n_in
+    o = m * (n + 1)
+    Hr = E[o : o + k * k].reshape((k, k))
+    o += k * k
+    gr = E[o : o + k]
+    o += k
+    Sr = E[o : o + rows * k].reshape((rows, k))
+    o += rows * k
+    up = E[o : o + k + rows]
+    o += k + rows
+    lw = E[o : o + k + rows]
+    o += k + rows
+    y = E[o : o + k]
+    return Hr, gr, Sr, up, lw, y
+
+
+@njit
+def _eq_parts(n: int, m: int, n_in: int, E: np.ndarray) -> tuple:
+    """Return the elimination's own parts of the workspace: ``W, D, d, W1, tB``."""
+    k, rows = n - m, m + n_in
+    W = E[: m * (n + 1)].reshape((m, n + 1))
+    o = m * (n + 1) + k * k + k + rows * k + 2 * (k + rows) + k
+    D = E[o : o + m * k].reshape((m, k))
+    o += m * k
+    W1 = E[o : o + m * k].reshape((m, k))
+    o += m * k
+    d = E[o : o + m]
+    tB = E[o + m : o + 2 * m]
+    return W, D, d, W1, tB
+
+
+@njit
+def eq_reduce(
+    H: np.ndarray,
+    g: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    C: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    big: float,
+    E: np.ndarray,
+    Ei: np.ndarray,
+) -> int:
+    """Eliminate ``A x = b`` from the QP; the rest is an inequality-only QP in ``n - m`` unknowns.
+
+    Gauss-Jordan elimination of ``[A | b]``, the sparsest rows first, each row's pivot
+    among its entries within 10x of its largest in the columns not yet taken (threshold
+    pivoting; of those the column with the fewest entries, to keep the fill-in low),
+    picks ``m`` basic variables ``x_B`` (``Ei[:m]``, the others ``x_N`` after them):
+    ``x_B = d + D x_N``. With ``x_N = y`` the objective becomes ``1/2 y^T Hr y + gr^T y``
+    (``Hr = H_NN + H_NB D + D^T (H_BB D + H_BN)``), the bounds of ``x_N`` stay ``y``'s
+    bounds, and the rows of the reduced problem (``Sr``, bounds ``lw``/``up`` after ``y``'s
+    own, DAQP's stacked form) are the basic variables' finite bounds, then ``C``'s rows
+    (``C_N + C_B D``, offsets ``C_B d``). Returns the number of rows, or -1 when a pivot is
+    below ``1e-10`` of ``A``'s largest entry (rank-deficient ``A``: nothing reduced).
+    """
+    n, m, n_in = H.shape[0], A.shape[0], C.shape[0]
+    k = n - m
+    W, D, d, W1, tB = _eq_parts(n, m, n_in, E)
+    Hr, gr, Sr, up, lw, _ = eq_views(n, m, n_in, E)
+    order, used = Ei[:n], Ei[n : 2 * n]
+    rowseq, colcount, nz = Ei[2 * n : 2 * n + m], Ei[2 * n + m : 3 * n + m], Ei[3 * n + m :]
+    amax = 0.0
+    for j in range(n):
+        colcount[j] = 0
+    for i in range(m):
+        cnt = 0
+        for j in range(n):
+            a = A[i, j]
+            W[i, j] = a
+            amax = max(amax, abs(a))
+            if a != 0.0:
+                cnt += 1
+                colcount[j] += 1
+        W[i, n] = b[i]
+        # the rows by their number of entries, fewest first (fill-in kept low)
+        t = i
+        while t > 0 and nz[rowseq[t - 1]] > cnt:
+            rowseq[t] = rowseq[t - 1]
+            t -= 1
+        rowseq[t] = i
+        nz[i] = cnt
+    for j in range(n):
+        used[j] = 0
+    tol = 1e-10 * amax
+    for t in range(m):
+        r = rowseq[t]
+        rowmax = 0.0
+        for j in range(n):
+            if used[j] == 0:
+                rowmax = max(rowmax, abs(W[r, j]))
+        if not rowmax > tol:
+            return -1
+        # threshold pivoting: of the entries within 10x of the row's largest, the one in
+        # the column with the fewest entries
+        bj, few, big_a = -1, n + m + 1, 0.0
+        for j in range(n):
+            a = abs(W[r, j])
+            if used[j] == 0 and a >= 0.1 * rowmax:
+                if colcount[j] < few or (colcount[j] == few and a > big_a):
+                    bj, few, big_a = j, colcount[j], a
+        used[bj] = 1
+        order[t] = bj
+        inv = 1.0 / W[r, bj]
+        cnt = 0
+        for j in range(n + 1):
+            if W[r, j] != 0.0:
+                W[r, j] *= inv
+                nz[cnt] = j
+                cnt += 1
+        W[r, bj] = 1.0
+        for i in range(m):
+            f = W[i, bj]
+            if i != r and f != 0.0:
+                for q in range(cnt):
+                    j = nz[q]
+                    W[i, j] -= f * W[r, j]
+                W[i, bj] = 0.0
+    c = m
+    for j in range(n):
+        if used[j] == 0:
+            order[c] = j
+            c += 1
+    for t in range(m):
+        r = rowseq[t]
+        for c in range(k):
+            D[t, c] = -W[r, order[m + c]]
+        d[t] = W[r, n]
+    # W1 = H_BB D + H_BN, tB = H_BB d + g_B (inner loops along rows of D: contiguous)
+    for r in range(m):
+        br = order[r]
+        s = g[br]
+        for c in range(k):
+            W1[r, c] = H[br, order[m + c]]
+        for q in range(m):
+            h = H[br, order[q]]
+            s += h * d[q]
+            for c in range(k):
+                W1[r, c] += h * D[q, c]
+        tB[r] = s
+    # Hr = H_NN + H_NB D + D^T W1, gr = H_NB d + g_N + D^T tB
+    for a in range(k):
+        na = order[m + a]
+        s = g[na]
+        for c in range(k):
+            Hr[a, c] = H[na, order[m + c]]
+        for q in range(m):
+            h, e = H[na, order[q]], D[q, a]
+            s += h * d[q] + e * tB[q]
+            for c in range(k):  # (whole rows: faster than the upper triangle alone)
+                Hr[a, c] += h * D[q, c] + e * W1[q, c]
+        gr[a] = s
+        up[a] = min(ub[na], big)
+        lw[a] = max(lb[na], -big)
+    for a in range(k):  # the upper triangle mirrored: exactly symmetric
+        for c in range(a + 1, k):
+            Hr[c, a] = Hr[a, c]
+    rows = 0
+    for r in range(m):
+        br = order[r]
+        if lb[br] > -big or ub[br] < big:
+            for c in range(k):
+                Sr[rows, c] = D[r, c]
+            up[k + rows] = min(ub[br] - d[r], big)
+            lw[k + rows] = max(lb[br] - d[r], -big)
+            rows += 1
+    for i in range(n_in):
+        off = 0.0
+        for c in range(k):
+            Sr[rows, c] = C[i, order[m + c]]
+        for r in range(m):
+            cb = C[i, order[r]]
+            if cb != 0.0:
+                off += cb * d[r]
+                for c in range(k):
+                    Sr[rows, c] += cb * D[r, c]
+        up[k + rows] = min(hi[i] - off, big)
+        lw[k + rows] = max(lo[i] - off, -big)
+        rows += 1
+    return rows
+
+
+@njit
+def eq_recover(
+    E: np.ndarray, Ei: np.ndarray, n: int, m: int, n_in: int, y: np.ndarray, x: np.ndarray
+) -> None:
+    """Map the reduced problem's answer ``y`` back: ``x_N = y``, ``x_B = d + D y``."""
+    k = n - m
+    _, D, d, _, _ = _eq_parts(n, m, n_in, E)
+    order = Ei[:n]
+    for c in range(k):
+        x[order[m + c]] = y[c]
+    for r in range(m):
+        s = d[r]
+        for c in range(k):
+            s += D[r, c] * y[c]
+        x[order[r]] = s
+
+
 @njit
 def daqp_stack(
     A: np.ndarray,
@@ -1446,6 +1672,8 @@ if _PACKABLE:
         upper: np.ndarray,
         lower: np.ndarray,
         sense: np.ndarray,
+        E: np.ndarray,
+        Ei: np.ndarray,
         x: np.ndarray,
     ) -> float:
         """Stack, solve with DAQP's C ``daqp_quadprog`` (at ``quadprog``), check; one call.
@@ -1458,9 +1686,49 @@ if _PACKABLE:
         answer goes to ``x``; ``res`` holds DAQP's exit flag and iterations (int32 words 8
         and 9). Returns the constraint violation of ``x`` (:func:`violation`), inf when
         DAQP did not report optimal.
+
+        With a workspace ``E``, ``Ei`` (:func:`eq_workspace_sizes`; empty: none), the
+        equality rows are eliminated first (:func:`eq_reduce`) and DAQP solves the
+        smaller, inequality-only problem; the answer is mapped back (:func:`eq_recover`)
+        and checked on the original rows. Where the elimination finds ``A`` rank-deficient
+        the full problem goes to DAQP as it is.
         """
+        if E.shape[0] > 0:
+            rows = eq_reduce(H, g, A, b, C, lo, hi, lb, ub, big, E, Ei)
+            if rows >= 0:
+                n, k = x.shape[0], x.shape[0] - A.shape[0]
+                Hr, gr, Sr, up, lw, y = eq_views(n, A.shape[0], C.shape[0], E)
+                sense_r = Ei[EQ_SENSE * n + A.shape[0] + 1 :]
+                for i in range(sense_r.shape[0]):
+                    sense_r[i] = 0
+                _daqp_call(quadprog, prob, res, k, k + rows, Hr, gr, Sr, up, lw, sense_r, y)
+                if res.view(np.int32)[8] != 1:
+                    return math.inf
+                eq_recover(E, Ei, n, A.shape[0], C.shape[0], y, x)
+                return violation(A, b, C, lo, hi, lb, ub, x)
         daqp_stack(A, b, C, lo, hi, lb, ub, big, S, upper, lower)
-        n, m = x.shape[0], upper.shape[0]
+        _daqp_call(quadprog, prob, res, x.shape[0], upper.shape[0], H, g, S, upper, lower,
+                   sense, x)  # fmt: skip
+        if res.view(np.int32)[8] != 1:
+            return math.inf
+        return violation(A, b, C, lo, hi, lb, ub, x)
+
+    @njit
+    def _daqp_call(
+        quadprog: int,
+        prob: np.ndarray,
+        res: np.ndarray,
+        n: int,
+        m: int,
+        H: np.ndarray,
+        g: np.ndarray,
+        S: np.ndarray,
+        upper: np.ndarray,
+        lower: np.ndarray,
+        sense: np.ndarray,
+        x: np.ndarray,
+    ) -> None:
+        """Call ``daqp_quadprog`` on ``lower <= [I; S] x <= upper`` (``n`` bounds, ``m`` in all)."""
         for i in range(prob.shape[0]):
             prob[i] = 0
         for i in range(res.shape[0]):
@@ -1472,9 +1740,6 @@ if _PACKABLE:
         prob[7] = sense.ctypes.data
         res[0] = x.ctypes.data  # the dual answer is not asked for (lam NULL)
         _call_c3(quadprog, res.ctypes.data, prob.ctypes.data, 0)
-        if res.view(np.int32)[8] != 1:
-            return math.inf
-        return violation(A, b, C, lo, hi, lb, ub, x)
 
     @njit
     def _d1(t: np.ndarray, k: int) -> np.ndarray:
@@ -1521,7 +1786,7 @@ if _PACKABLE:
         return mask
 
     #: the kinds of :func:`daqp_direct`'s arguments but ``big`` (:func:`daqp_direct_packed`)
-    DAQP_DIRECT_SPEC = "n i1 i1 dC d1 dC d1 dC d1 d1 d1 d1 dC d1 d1 i4"
+    DAQP_DIRECT_SPEC = "n i1 i1 dC d1 dC d1 dC d1 d1 d1 d1 dC d1 d1 i4 d1 i4"
 
     @njit
     def daqp_direct_packed(t: np.ndarray, big: float, x: np.ndarray) -> float:
@@ -1544,6 +1809,8 @@ if _PACKABLE:
             _d1(t, 13),
             _d1(t, 14),
             _i4(t, 15),
+            _d1(t, 16),
+            _i4(t, 17),
             x,
         )
 

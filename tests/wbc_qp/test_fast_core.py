@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 
 from robots import b1z1
-from wbc_qp import _compiled
+from wbc_qp import _compiled, _kernels
 from wbc_qp.constraints.base_bounds import BaseBounds
 from wbc_qp.constraints.support_polygon import SupportPolygon
 from wbc_qp.exceptions import ConfigurationError
@@ -206,28 +206,80 @@ def test_daqp_solver_keeps_daqps_own_report_of_the_last_solve():
 
 @pytest.mark.skipif(not _compiled.AVAILABLE, reason="numba is not installed")
 def test_daqp_direct_call_gives_the_python_wrappers_answers():
-    """The C call from a kernel and daqp.solve: the same x to the bit, the same verdicts."""
+    """The C call from a kernel and daqp.solve on the same problem: the same x to the bit.
+
+    With the equality rows eliminated first (the default) DAQP solves a smaller problem:
+    the same verdicts, the same answer to round-off, the equalities held.
+    """
     from wbc_qp.solvers import daqp_solver
 
     if not daqp_solver._quadprog_address():
         pytest.skip("the direct call is off for this DAQP release (daqp.solve serves)")
     assert daqp_solver._direct_ok()
-    solver = DaqpSolver()
+    full, reduced = DaqpSolver(eliminate_equalities=False), DaqpSolver()
+    assert reduced.eliminate_equalities and not full.eliminate_equalities
     for seed in range(20):
-        p = _random_qp(seed)
+        p = _random_qp(seed, n_eq=1 + seed % 4)
         if seed % 5 == 4:
             p.l[1], p.u[1] = 1.0, 0.0  # infeasible
-        direct = solver.solve(p)
+        direct, small = full.solve(p), reduced.solve(p)
         with _compiled.reference_path():
-            wrapped = solver.solve(p)
+            wrapped = full.solve(p)
         assert (direct.ok, direct.status, direct.iterations) == (
             wrapped.ok,
             wrapped.status,
             wrapped.iterations,
         )
+        assert (small.ok, small.status) == (wrapped.ok, wrapped.status)
         if direct.ok:
             np.testing.assert_array_equal(direct.x, wrapped.x)
-        assert seed % 5 != 4 or not direct.ok
+            np.testing.assert_allclose(small.x, wrapped.x, atol=1e-8)
+            np.testing.assert_allclose(p.A @ small.x, p.b, atol=1e-10)
+            assert small.violation <= 1e-9
+        assert seed % 5 != 4 or not (direct.ok or small.ok)
+
+
+@pytest.mark.skipif(not _compiled.AVAILABLE, reason="numba is not installed")
+def test_equality_elimination_falls_back_on_a_rank_deficient_a():
+    """Equality rows that repeat one another: nothing eliminated, DAQP's own answer."""
+    p = _random_qp(2, n_eq=3)
+    p.A[2] = 2.0 * p.A[0]  # a repeated row (consistent: b follows)
+    p.b[2] = 2.0 * p.b[0]
+    f, i = _kernels.eq_workspace_sizes(p.n, 3, p.C.shape[0])
+    E, Ei = np.zeros(f), np.zeros(i, dtype=np.int32)
+    assert _kernels.eq_reduce(p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub, 1e30, E, Ei) == -1
+    with _compiled.reference_path():
+        ref = DaqpSolver().solve(p)
+    sol = DaqpSolver().solve(p)
+    assert sol.ok == ref.ok
+    if ref.ok:
+        np.testing.assert_array_equal(sol.x, ref.x)
+
+
+@pytest.mark.skipif(not _compiled.AVAILABLE, reason="numba is not installed")
+def test_equality_elimination_keeps_the_qps_answer_on_walking_like_structure():
+    """A floating-base-like equality block (dense dynamics rows, sparse contact rows),
+    bounded variables among the eliminated ones: the reduced and the full answers agree."""
+    rng = np.random.default_rng(7)
+    n, nc = 31, 6
+    A = np.zeros((12, n))
+    A[:6] = rng.normal(size=(6, n)) * np.r_[np.full(25, 40.0), np.ones(6)]  # masses, forces
+    for i in range(6):
+        A[6 + i, :6] = rng.normal(size=6)
+        A[6 + i, 6 + 3 * (i // 3) : 9 + 3 * (i // 3)] = rng.normal(size=3)
+    L = rng.normal(size=(n, n)) * (rng.random((n, n)) < 0.2)
+    H = L @ L.T + 0.01 * np.eye(n)
+    x0 = rng.normal(size=n)
+    C = rng.normal(size=(nc, n)) * (rng.random((nc, n)) < 0.4)
+    lo, hi = C @ x0 - rng.uniform(0, 0.2, nc), C @ x0 + rng.uniform(0, 0.2, nc)
+    lb, ub = x0 - rng.uniform(0, 0.3, n), x0 + rng.uniform(0, 0.3, n)
+    lb[25:], ub[25:] = -np.inf, np.inf
+    p = QPProblem(H, rng.normal(size=n) * 10, A, A @ x0, C, lo, hi, lb, ub)
+    full, small = DaqpSolver(eliminate_equalities=False).solve(p), DaqpSolver().solve(p)
+    assert full.ok and small.ok
+    np.testing.assert_allclose(small.x, full.x, atol=1e-7)
+    obj = [0.5 * x @ H @ x + p.g @ x for x in (full.x, small.x)]
+    assert obj[1] == pytest.approx(obj[0], rel=1e-9, abs=1e-9)
 
 
 def test_daqp_solver_reports_an_infeasible_qp_without_an_answer():
@@ -295,17 +347,26 @@ def test_daqp_packed_direct_call_follows_the_problems_arrays():
 
     The same problem object again and again (a formulation's buffers), then copies (new
     arrays every solve: after a few, passed one by one), then the buffers changed in
-    place: every answer is the wrapper's.
+    place: every answer is the one a fresh solver gives on a copy, to the bit (and,
+    without the equality elimination, the wrapper's).
     """
-    solver = DaqpSolver()
-    p = _random_qp(3)
-    with _compiled.reference_path():
-        ref = solver.solve(p).x
-    for k in range(12):
-        q = p if k < 4 or k >= 8 else QPProblem(*(np.array(a) for a in (
-            p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub)))  # fmt: skip
-        np.testing.assert_array_equal(solver.solve(q).x, ref)
-    p.g[:] += 1.0  # in place: the packed table reads the new numbers
-    with _compiled.reference_path():
-        ref = solver.solve(p).x
-    np.testing.assert_array_equal(solver.solve(p).x, ref)
+
+    def fresh(p: QPProblem, eliminate: bool) -> np.ndarray:
+        copy = QPProblem(*(np.array(a) for a in (p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub)))
+        return DaqpSolver(eliminate_equalities=eliminate).solve(copy).x
+
+    for eliminate in (False, True):
+        solver = DaqpSolver(eliminate_equalities=eliminate)
+        p = _random_qp(3)
+        ref = fresh(p, eliminate)
+        if not eliminate:
+            with _compiled.reference_path():
+                np.testing.assert_array_equal(solver.solve(p).x, ref)
+        for k in range(12):
+            q = p if k < 4 or k >= 8 else QPProblem(*(np.array(a) for a in (
+                p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb, p.ub)))  # fmt: skip
+            np.testing.assert_array_equal(solver.solve(q).x, ref)
+        p.g[:] += 1.0  # in place: the packed table reads the new numbers
+        before, ref = ref, fresh(p, eliminate)
+        assert np.abs(ref - before).max() > 1e-3
+        np.testing.assert_array_equal(solver.solve(p).x, ref)

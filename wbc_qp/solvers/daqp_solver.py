@@ -83,9 +83,10 @@ def _direct_ok() -> bool:
                 p.H, p.g, stack.A, stack.upper, stack.lower, stack.sense
             )
             x = np.zeros(n)
+            # the call as it is, no equality elimination: DAQP's answer to the bit
             _kernels.daqp_direct(
                 address, stack.prob, stack.res, p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb,
-                p.ub, _INF, stack.A, stack.upper, stack.lower, stack.sense, x,
+                p.ub, _INF, stack.A, stack.upper, stack.lower, stack.sense, _NO_E, _NO_EI, x,
             )  # fmt: skip
             words = stack.res.view(np.int32)
             if (
@@ -97,12 +98,18 @@ def _direct_ok() -> bool:
     return bool(_DIRECT)
 
 
+#: the direct call's empty workspace: no equality elimination
+_NO_E = np.zeros(0)
+_NO_EI = np.zeros(0, dtype=np.int32)
+
+
 class _Stack:
     """DAQP's stacked form of one problem structure: ``lower <= [I; A; C] x <= upper``.
 
     DAQP takes the box first (the leading entries of the bounds, no rows of ``A``),
     then the general rows; equality rows are flagged in ``sense``. Kept per structure
-    and refilled in place.
+    and refilled in place. With ``eliminate``, also the direct call's workspace for
+    eliminating the equality rows first (``_kernels.eq_reduce``).
     """
 
     __slots__ = (
@@ -115,11 +122,16 @@ class _Stack:
         "res",
         "words",
         "packed",
+        "E",
+        "Ei",
     )
 
-    def __init__(self, p: QPProblem) -> None:
+    def __init__(self, p: QPProblem, eliminate: bool = False) -> None:
         n, n_eq, n_in = p.n, p.A.shape[0], p.C.shape[0]
         self.n_eq = n_eq
+        floats, ints = _kernels.eq_workspace_sizes(n, n_eq, n_in) if eliminate else (0, 0)
+        self.E = np.zeros(floats)
+        self.Ei = np.zeros(ints, dtype=np.int32)
         self.A = np.empty((n_eq + n_in, n))
         self.upper = np.empty(n + n_eq + n_in)
         self.lower = np.empty(n + n_eq + n_in)
@@ -170,14 +182,28 @@ class DaqpSolver:
     (0.11) and after it gave ``daqp.solve``'s answer, to the bit, on a test problem in
     this process.
 
+    On that direct call the equality rows are eliminated before DAQP sees the problem
+    (``eliminate_equalities``): Gauss-Jordan elimination with complete pivoting expresses
+    as many variables as there are equalities through the others, and DAQP solves the
+    remaining inequality-only problem (on the walking QPs 19 unknowns instead of 31 or
+    37; DAQP's handling of equality rows was most of its time there). The answer is the
+    same QP's, to round-off (the tests compare it with DAQP's on the full problem); a
+    rank-deficient ``A`` goes to DAQP unreduced.
+
     Args:
         primal_tol: DAQP's primal feasibility tolerance.
         iter_limit: DAQP's iteration limit (active-set changes).
         check_tolerance: accepted constraint violation of a returned solution.
+        eliminate_equalities: eliminate the equality rows on the direct call (above; fixed
+            for the solver's life).
     """
 
     def __init__(
-        self, primal_tol: float = 1e-6, iter_limit: int = 1000, check_tolerance: float = 1e-4
+        self,
+        primal_tol: float = 1e-6,
+        iter_limit: int = 1000,
+        check_tolerance: float = 1e-4,
+        eliminate_equalities: bool = True,
     ) -> None:
         for name, val in (("primal_tol", primal_tol), ("check_tolerance", check_tolerance)):
             if not (np.isfinite(val) and val > 0):
@@ -187,12 +213,18 @@ class DaqpSolver:
         self.primal_tol = float(primal_tol)
         self.iter_limit = int(iter_limit)
         self.check_tolerance = float(check_tolerance)
+        self._eliminate = bool(eliminate_equalities)
         self.cold_retries = 0
         #: DAQP's own report of the last solve: ``iterations``, and through its Python
         #: wrapper (the direct C call leaves them out) ``setup_time`` and ``solve_time``
         #: [s] (its set-up of the problem, then the active-set iterations)
         self.last_info: dict = {}
         self._stacks: dict[tuple, _Stack] = {}
+
+    @property
+    def eliminate_equalities(self) -> bool:
+        """Whether the direct call eliminates the equality rows (fixed at construction)."""
+        return self._eliminate
 
     def reset(self) -> None:
         """Forget the per-structure buffers (there is no warm start to forget)."""
@@ -213,7 +245,7 @@ class DaqpSolver:
         """``daqp_direct_packed``'s table for ``p`` and its stack (None: they do not pack)."""
         return stack.packed.get(
             (_DIRECT, stack.prob, stack.res, p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb,
-             p.ub, stack.A, stack.upper, stack.lower, stack.sense)
+             p.ub, stack.A, stack.upper, stack.lower, stack.sense, stack.E, stack.Ei)
         )  # fmt: skip
 
     def _direct_lane(self, p: QPProblem) -> tuple[_Stack, np.ndarray] | None:
@@ -248,7 +280,7 @@ class DaqpSolver:
         key = (p.n, p.A.shape[0], p.C.shape[0])
         stack = self._stacks.get(key)
         if stack is None:
-            stack = self._stacks[key] = _Stack(p)
+            stack = self._stacks[key] = _Stack(p, self._eliminate)
         if self._direct(p):
             x = np.empty(p.n)
             # the problem's arrays (a formulation's buffers, the same every tick) and the
@@ -259,7 +291,8 @@ class DaqpSolver:
             else:
                 viol = _kernels.daqp_direct(
                     _DIRECT, stack.prob, stack.res, p.H, p.g, p.A, p.b, p.C, p.l, p.u, p.lb,
-                    p.ub, _INF, stack.A, stack.upper, stack.lower, stack.sense, x,
+                    p.ub, _INF, stack.A, stack.upper, stack.lower, stack.sense, stack.E,
+                    stack.Ei, x,
                 )  # fmt: skip
             return self._direct_result(stack, x, viol)
         stack.fill(p)
