@@ -745,6 +745,8 @@ class LeggedManipulatorController:
             "offset": None,
             "rel": None,
             "mask": -1,
+            "split": [],
+            "stance": (),
             "foot_on": [task.enabled for task in (self.feet[leg] for leg in self.legs)],
             "static": None,
             "table": None,
@@ -865,13 +867,16 @@ class LeggedManipulatorController:
         walking = bool(flags & 1)
         if walking is not self._walking:
             self._apply_base_weights(walking)
-        self.base.target = self._base_target
-        self.base.target_velocity_world = self._base_v
-        ee.target = self._ee_target
+        base = self.base
+        if base._target is not self._base_target:  # (the targets' own arrays, set in place)
+            base.target = self._base_target
+        base.target_velocity_world = self._base_v
+        if ee._target is not self._ee_target:
+            ee.target = self._ee_target
         ee.target_velocity = self._target_v
         # the feet: the foot tasks on and off at contact changes, the force ramps, the
         # swing feet's targets
-        mask = int(g._s[gc.MASK])
+        mask = int(flags >> 2)  # the stance mask (g._s[gc.MASK])
         tasks, on = w["tasks"], w["foot_on"]
         if mask != w["mask"]:
             weight = self.cfg.swing.weight
@@ -881,16 +886,19 @@ class LeggedManipulatorController:
                     task.set_weight(weight if swing else 0.0)
                     on[i] = swing
             w["mask"] = mask
+            w["split"] = [(i, bool(mask >> i & 1)) for i in range(len(tasks))]
+            w["stance"] = g.stance_legs()
         forces, foot_p = g._leg[:, gc.FORCE].tolist(), w["foot_p"]
         contacts, rows_v, rows_a = w["contacts"], w["rows_v"], w["rows_a"]
-        for i, task in enumerate(tasks):
-            if mask >> i & 1:
+        for i, stance in w["split"]:
+            if stance:
                 contacts[i].force_scale = forces[i]  # in [0, 1] (set_force_scale's clip)
             else:
-                task.target.translation = foot_p[i]
+                task = tasks[i]
+                task._target.translation = foot_p[i]
                 task.target_velocity = rows_v[i]
                 task.target_acceleration = rows_a[i]
-        return g.stance_legs(), self._goal_se3.copy(), bool(flags & 2)
+        return w["stance"], self._goal_se3.copy(), bool(flags & 2)
 
     def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
         """Return the torques for state ``(q, v)`` (Pinocchio conventions)."""

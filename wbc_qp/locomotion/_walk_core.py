@@ -224,7 +224,10 @@ def walk_tick(
     v_x: float,
     yaw_rate: float,
 ) -> int:
-    """One tick of the locomotion reference; returns walking (bit 0) and projected (bit 1).
+    """One tick of the locomotion reference; returns flags, the stance mask among them.
+
+    Bit 0: walking, bit 1: the EE target projected, bits 2 on: the stance mask after the
+    tick (``s[MASK]``, leg ``i`` at bit ``2 + i``).
 
     In :meth:`LeggedManipulatorController.compute`'s order: the gait switch, the base
     reference (anchored over the feet while standing), the command frame, the base task's
@@ -404,7 +407,7 @@ def walk_tick(
         goal_p[a] = goal[a]
         for b in range(3):
             goal_R[a, b] = goal[3 + 3 * a + b]
-    return int(bf[WALKING]) | (2 if projected else 0)
+    return int(bf[WALKING]) | (2 if projected else 0) | (int(s[gc.MASK]) << 2)
 
 
 #: the kinds of :func:`walk_tick`'s arguments up to ``ee_fid`` (``_kernels.pack``'s codes)
