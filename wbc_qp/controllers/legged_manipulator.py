@@ -746,6 +746,7 @@ class LeggedManipulatorController:
             "rel": None,
             "mask": -1,
             "split": [],
+            "foot_w": [None] * n,
             "stance": (),
             "foot_on": [task.enabled for task in (self.feet[leg] for leg in self.legs)],
             "static": None,
@@ -879,11 +880,19 @@ class LeggedManipulatorController:
         mask = int(flags >> 2)  # the stance mask (g._s[gc.MASK])
         tasks, on = w["tasks"], w["foot_on"]
         if mask != w["mask"]:
-            weight = self.cfg.swing.weight
+            weight, own = self.cfg.swing.weight, w["foot_w"]
             for i, task in enumerate(tasks):
                 swing = not mask >> i & 1
                 if swing is not on[i]:
-                    task.set_weight(weight if swing else 0.0)
+                    mine = task.weight is own[i]
+                    task.set_weight(weight if swing else 0.0)  # (checked, a new array)
+                    if mine:
+                        # the same array, written in place: the one-kernel lanes' tables
+                        # point to it, so a contact change does not retire them
+                        own[i][:] = task.weight
+                        task.weight = own[i]
+                    else:  # a weight array the controller did not make: from now on
+                        own[i] = task.weight
                     on[i] = swing
             w["mask"] = mask
             w["split"] = [(i, bool(mask >> i & 1)) for i in range(len(tasks))]
