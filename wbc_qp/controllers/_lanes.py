@@ -12,7 +12,7 @@ from __future__ import annotations
 import operator
 from collections.abc import Hashable, Sequence
 
-from wbc_qp.tasks.task import Task
+from wbc_qp.tasks.task import _REBINDS, WATCHED_ATTRIBUTES, Task, rebinds
 
 #: a task's weight (every task's weight is in the enabled-task check's table)
 _WEIGHT = operator.attrgetter("weight")
@@ -29,8 +29,16 @@ _KIND_ATTRS = {
 }  # fmt: skip
 
 
+assert all(set(a) <= WATCHED_ATTRIBUTES for a in _KIND_ATTRS.values())
+
+
 class TaskArrays:
-    """The task arrays a lane's tables point to, checked by identity each tick.
+    """The task arrays a lane's tables point to, checked each tick.
+
+    They hold while the task list is the same and no watched attribute of any task was
+    rebound since (``wbc_qp.tasks.task.rebinds``: one integer, bumped by
+    ``Task.__setattr__`` when a weight, gain, target or feed-forward is bound to another
+    object; arrays changed in place need no check). The arrays are kept alive.
 
     Args:
         tasks: the formulation's task list (every weight: the enabled-task check's table
@@ -39,24 +47,19 @@ class TaskArrays:
         kinds: ``_Fused.kinds`` of ``enabled``.
     """
 
-    __slots__ = ("tasks", "weights", "getters", "keys")
+    __slots__ = ("tasks", "weights", "keys", "count")
 
     def __init__(self, tasks: Sequence[Task], enabled: Sequence[Task], kinds: Sequence[int]):
         self.tasks = list(tasks)
         self.weights = tuple(map(_WEIGHT, tasks))
-        self.getters = tuple(
-            (t, operator.attrgetter(*_KIND_ATTRS[k])) for t, k in zip(enabled, kinds, strict=True)
+        self.keys = tuple(
+            operator.attrgetter(*_KIND_ATTRS[k])(t) for t, k in zip(enabled, kinds, strict=True)
         )
-        self.keys = tuple(g(t) for t, g in self.getters)
+        self.count = rebinds()
 
     def hold(self, tasks: list[Task]) -> bool:
-        """Whether ``tasks`` is the same list of tasks, each with the same arrays."""
-        if tasks != self.tasks or not all(map(operator.is_, map(_WEIGHT, tasks), self.weights)):
-            return False  # (tasks compare by identity)
-        for (t, g), keys in zip(self.getters, self.keys, strict=True):
-            if not all(map(operator.is_, g(t), keys)):
-                return False
-        return True
+        """Whether ``tasks`` is the same list of tasks, none of them rebound since."""
+        return _REBINDS[0] == self.count and tasks == self.tasks  # (tasks compare by identity)
 
 
 class Backoff:

@@ -88,6 +88,7 @@ from wbc_qp.tasks.base_task import BaseTask
 from wbc_qp.tasks.contact_force_task import ContactForceTask
 from wbc_qp.tasks.frame_task import FramePositionTask, FrameTask
 from wbc_qp.tasks.posture_task import PostureTask
+from wbc_qp.tasks.task import _as_rows
 
 
 def _finite(name: str, value, shape=()) -> np.ndarray | float:
@@ -884,14 +885,13 @@ class LeggedManipulatorController:
             for i, task in enumerate(tasks):
                 swing = not mask >> i & 1
                 if swing is not on[i]:
-                    mine = task.weight is own[i]
-                    task.set_weight(weight if swing else 0.0)  # (checked, a new array)
-                    if mine:
+                    value = weight if swing else 0.0
+                    if task.weight is own[i]:
                         # the same array, written in place: the one-kernel lanes' tables
                         # point to it, so a contact change does not retire them
-                        own[i][:] = task.weight
-                        task.weight = own[i]
+                        own[i][:] = _as_rows("weight", value, task.dim)
                     else:  # a weight array the controller did not make: from now on
+                        task.set_weight(value)
                         own[i] = task.weight
                     on[i] = swing
             w["mask"] = mask

@@ -90,6 +90,26 @@ def _as_rows(name: str, value: float | np.ndarray, dim: int, minimum: float = 0.
     return arr
 
 
+#: the task attributes whose objects compiled code may hold on to between ticks (the
+#: controllers' one-kernel lanes read them through tables of their addresses)
+WATCHED_ATTRIBUTES = frozenset(
+    {
+        "weight", "kp", "kd", "target_velocity", "target_acceleration", "target", "_target",
+        "target_velocity_world",
+    }
+)  # fmt: skip
+
+#: how many times a watched attribute of any task was bound to another object (or to its
+#: first); a holder of those objects compares it with the count it saw (one integer for
+#: every task, in place of an identity check per task and attribute)
+_REBINDS = [0]
+
+
+def rebinds() -> int:
+    """Return the count of watched task attributes rebound so far (:data:`_REBINDS`)."""
+    return _REBINDS[0]
+
+
 class Task(ABC):
     """Base class of every motion task.
 
@@ -121,6 +141,18 @@ class Task(ABC):
         self.name = name or type(self).__name__
         self.target_velocity = np.zeros(dim)
         self.target_acceleration = np.zeros(dim)
+
+    def __setattr__(self, name: str, value: object) -> None:
+        # count the rebinding of a watched attribute to another object (a property such
+        # as an SE3 target's counts through the attribute its setter binds)
+        if name in WATCHED_ATTRIBUTES:
+            d = self.__dict__
+            if name in d:
+                if d[name] is not value:
+                    _REBINDS[0] += 1
+            elif not isinstance(getattr(type(self), name, None), property):
+                _REBINDS[0] += 1
+        object.__setattr__(self, name, value)
 
     def set_weight(self, weight: float | np.ndarray) -> None:
         """Change the weight (scalar or per row)."""
