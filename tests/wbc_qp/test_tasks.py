@@ -157,3 +157,29 @@ def test_enabled_follows_the_weight_however_it_changes(robot):
     assert task.enabled
     task.weight = np.array([0, 0, 0])  # another dtype
     assert not task.enabled
+
+
+def test_rebinding_a_watched_task_attribute_is_counted_and_nothing_else(robot):
+    """The lanes' check: a weight, gain, target or feed-forward bound to another object
+    moves the count; the same object again, in-place edits and other attributes do not."""
+    from wbc_qp.tasks.task import rebinds
+
+    ee = FrameTask(robot, "gripperStator")
+    posture = PostureTask(robot)
+    steps = [
+        (lambda: setattr(ee, "kp", ee.kp), 0),  # the same object
+        (lambda: ee.kp.__setitem__(0, 5.0), 0),  # in place
+        (lambda: ee.target.__setattr__("translation", np.ones(3)), 0),  # the SE3 in place
+        (lambda: setattr(ee, "target", ee.target), 0),  # the property, the same SE3
+        (lambda: setattr(ee, "name", "other"), 0),  # not watched
+        (lambda: setattr(ee, "kp", np.full(6, 3.0)), 1),
+        (lambda: ee.set_weight(2.0), 1),
+        (lambda: ee.set_target(pin.SE3.Identity()), 1),  # the property binds _target
+        (lambda: setattr(ee, "target_velocity", np.zeros(6)), 1),
+        (lambda: setattr(posture, "target", posture.target.copy()), 1),  # a plain array
+        (lambda: posture.set_target(posture.target), 1),  # set_target copies
+    ]
+    for i, (step, moves) in enumerate(steps):
+        before = rebinds()
+        step()
+        assert rebinds() - before == moves, i
