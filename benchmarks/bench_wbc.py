@@ -31,6 +31,7 @@ Results go to ``<out_dir>/wbc.json`` and ``<out_dir>/wbc.md``, written atomicall
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import datetime
 import json
@@ -895,6 +896,8 @@ def arm_tick(name: str, solver: str, ticks: int = 2500, warmup: int = 500) -> di
 #: runs of each arm row; the one with the lowest median is kept (another tenant's load
 #: on this shared machine only ever adds time, and moves a single run's median by ~1.5x)
 ARM_REPEATS = 3
+#: runs of each part-1 case (the cases taking turns); the lowest-median one is kept
+ID_REPEATS = 3
 
 
 def arm_benchmark() -> dict:
@@ -1043,6 +1046,9 @@ def markdown(r: dict) -> str:
         "",
         "## 1. Inverse-dynamics tick (LeggedManipulatorController.compute), MuJoCo scene",
         "",
+        f"Each case ran {ID_REPEATS} times, the cases taking turns; the run with the lowest "
+        "`compute` median is shown (another tenant's load on this shared machine only adds "
+        "time; every run's median is in the JSON, `runs_compute_median_us`). "
         "Times in [us], median / p99. `mj_step` runs between ticks, untimed. A tick whose "
         "QP has the structure of an earlier one in its stance is built, solved and turned "
         "into torques by one kernel (the controller's lane, `LeggedLane`; *one-kernel "
@@ -1200,26 +1206,40 @@ def main(cfg: BenchConfig) -> dict:
         print(f"warning: other processes still load the CPUs after {cfg.idle_wait} s")
     load_start = [round(x, 2) for x in os.getloadavg()]
     other: dict[str, float] = {}
-    id_rows: dict[str, dict] = {}
-    for solver in SOLVERS:
-        opts = {"solver": solver}
-        with OtherLoad() as load:
-            id_rows[f"walking (v_x 0.4, yaw 0.5 after 0.5 s), {solver}"] = id_tick(
-                _walk_command, cfg.walk_warmup, cfg.walk_ticks, options=opts
-            )
-        other[f"walking, {solver}"] = load.fraction
-        with OtherLoad() as load:
-            id_rows[f"standing (EE target held), {solver}"] = id_tick(
-                _stand_command, cfg.stand_warmup, cfg.stand_ticks, options=opts
-            )
-        other[f"standing, {solver}"] = load.fraction
     default = LeggedManipulatorConfig.__dataclass_fields__["solver"].default
-    with OtherLoad() as load, _compiled.reference_path():
-        reference = id_tick(
-            _walk_command, cfg.walk_warmup, cfg.walk_ticks, options={"solver": default}
-        )
-    id_rows[f"walking (v_x 0.4, yaw 0.5 after 0.5 s), {default}, reference path"] = reference
-    other[f"walking, {default}, reference path"] = load.fraction
+    walk, stand = "walking (v_x 0.4, yaw 0.5 after 0.5 s)", "standing (EE target held)"
+    cases = [
+        (f"{walk}, {solver}", f"walking, {solver}", _walk_command, False, solver)
+        for solver in SOLVERS
+    ] + [
+        (f"{stand}, {solver}", f"standing, {solver}", _stand_command, False, solver)
+        for solver in SOLVERS
+    ]
+    cases.append(
+        (f"{walk}, {default}, reference path", f"walking, {default}, reference path",
+         _walk_command, True, default)
+    )  # fmt: skip
+    runs: dict[str, list[tuple[dict, float]]] = {}
+    for _ in range(ID_REPEATS):  # the cases taking turns; each one's lowest-median run kept
+        for row, what, command, reference_path, solver in cases:
+            warmup, ticks = (
+                (cfg.walk_warmup, cfg.walk_ticks)
+                if command is _walk_command
+                else (cfg.stand_warmup, cfg.stand_ticks)
+            )
+            with (
+                OtherLoad() as load,
+                _compiled.reference_path() if reference_path else contextlib.nullcontext(),
+            ):
+                r = id_tick(command, warmup, ticks, options={"solver": solver})
+            runs.setdefault(row, []).append((r, load.fraction))
+            other[what] = max(other.get(what, 0.0), load.fraction)
+    id_rows: dict[str, dict] = {}
+    for row, rs in runs.items():
+        best = min(rs, key=lambda x: x[0]["compute"]["median_us"])[0]
+        best["runs_compute_median_us"] = [r["compute"]["median_us"] for r, _ in rs]
+        id_rows[row] = best
+    reference = id_rows[f"{walk}, {default}, reference path"]
     with OtherLoad() as load:
         breakdown = breakdown_tick(cfg.walk_warmup, cfg.walk_ticks)
     other["walking, breakdown"] = load.fraction
