@@ -547,9 +547,16 @@ def solver_replay(problems: list[QPProblem], eps_abs: float) -> dict:
         sol = direct.solve(problems[i])
         return sol.x, sol.ok
 
+    whole = DaqpSolver(eliminate_equalities=False)
+
+    def daqp_whole(i: int) -> tuple[np.ndarray | None, bool]:
+        sol = whole.solve(problems[i])
+        return sol.x, sol.ok
+
     cases: dict[str, Callable[[int], tuple[np.ndarray | None, bool]]] = {
         "ProxQPSolver (persistent, warm-started)": proxqp_persistent,
         "DaqpSolver (direct, cold, checked)": daqp_direct,
+        "DaqpSolver, equality rows not eliminated": daqp_whole,
         "proxsuite.proxqp.dense.solve (one-shot)": lambda i: proxqp_once(clipped[i], eps_abs),
     }
     reference = "proxsuite.proxqp.dense.solve at eps_abs 1e-9"
@@ -569,17 +576,16 @@ def solver_replay(problems: list[QPProblem], eps_abs: float) -> dict:
         cases["qpsolvers.solve_qp(solver='daqp') (one-shot)"] = daqp
         reference = "qpsolvers + daqp"
     rows: dict[str, dict] = {}
-    solutions: dict[str, list] = {}
-    for name, solve in cases.items():
-        times, xs, failed = [], [], 0
-        for i in range(len(problems)):
+    solutions: dict[str, list] = {name: [] for name in cases}
+    times: dict[str, list[int]] = {name: [] for name in cases}
+    for i in range(len(problems)):  # the solvers taking turns on each QP (same machine load)
+        for name, solve in cases.items():
             t0 = time.perf_counter_ns()
             x, ok = solve(i)
-            times.append(time.perf_counter_ns() - t0)
-            failed += not ok
-            xs.append(x if ok else None)
-        rows[name] = {**stats(times), "failed": int(failed)}
-        solutions[name] = xs
+            times[name].append(time.perf_counter_ns() - t0)
+            solutions[name].append(x if ok else None)
+    for name, xs in solutions.items():
+        rows[name] = {**stats(times[name]), "failed": sum(x is None for x in xs)}
     if reference == "qpsolvers + daqp":
         ref = solutions["qpsolvers.solve_qp(solver='daqp') (one-shot)"]
     else:
@@ -1137,7 +1143,9 @@ def markdown(r: dict) -> str:
     rep = r["solver_replay"]
     sizes = ", ".join(f"{n}x(eq {e}, in {i})" for n, e, i in rep["sizes_n_neq_nin"])
     lines += [
-        f"{rep['problems']} QPs in tick order (sizes n x (eq, ineq): {sizes}), ProxQP at "
+        f"{rep['problems']} QPs in tick order, the solvers taking turns on each (sizes n x "
+        f"(eq, ineq): {sizes}); DaqpSolver eliminates the equality rows first (by default; "
+        "the row after it gives DAQP the whole problem); ProxQP at "
         f"the controller's eps_abs {rep['eps_abs']:g}. dx = max |x - x_ref| per QP (x: "
         "accelerations [rad/s^2, m/s^2] and forces [N]), objective excess = f(x) - f(x_ref), "
         f"against the reference {rep['reference']}; problem data conversion untimed.",
