@@ -183,10 +183,13 @@ class DaqpSolver:
     this process.
 
     On that direct call the equality rows are eliminated before DAQP sees the problem
-    (``eliminate_equalities``): Gauss-Jordan elimination with complete pivoting expresses
-    as many variables as there are equalities through the others, and DAQP solves the
-    remaining inequality-only problem (on the walking QPs 19 unknowns instead of 31 or
-    37; DAQP's handling of equality rows was most of its time there). The answer is the
+    (``eliminate_equalities``): Gauss-Jordan elimination (threshold pivoting, the
+    sparsest rows first) expresses as many variables as there are equalities through the
+    others, and DAQP solves the remaining inequality-only problem (on the walking QPs 19
+    unknowns instead of 31 or 37 with 12 or 18 equality rows). The elimination replaces
+    the stacking of the whole problem; in the walking controller's loop the tick is ~20
+    us faster with it (``benchmarks/bench_wbc.py --baseline`` against the code before
+    it), on recorded QPs solved one by one about as fast as without. The answer is the
     same QP's, to round-off (the tests compare it with DAQP's on the full problem); a
     rank-deficient ``A`` goes to DAQP unreduced.
 
