@@ -161,9 +161,8 @@ def test_enabled_follows_the_weight_however_it_changes(robot):
 
 def test_rebinding_a_watched_task_attribute_is_counted_and_nothing_else(robot):
     """The lanes' check: a weight, gain, target or feed-forward bound to another object
-    moves the count; the same object again, in-place edits and other attributes do not."""
-    from wbc_qp.tasks.task import rebinds
-
+    moves the task's count; the same object again, in-place edits, other attributes and
+    other tasks do not."""
     ee = FrameTask(robot, "gripperStator")
     posture = PostureTask(robot)
     steps = [
@@ -180,6 +179,10 @@ def test_rebinding_a_watched_task_attribute_is_counted_and_nothing_else(robot):
         (lambda: posture.set_target(posture.target), 1),  # set_target copies
     ]
     for i, (step, moves) in enumerate(steps):
-        before = rebinds()
+        before = ee.rebinds, posture.rebinds
         step()
-        assert rebinds() - before == moves, i
+        assert ee.rebinds + posture.rebinds - sum(before) == moves, i
+    other = PostureTask(robot)  # another task's rebinds are its own
+    before = ee.rebinds, posture.rebinds
+    other.set_target(other.target)
+    assert (ee.rebinds, posture.rebinds) == before and other.rebinds > 0

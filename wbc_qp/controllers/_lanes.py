@@ -12,10 +12,12 @@ from __future__ import annotations
 import operator
 from collections.abc import Hashable, Sequence
 
-from wbc_qp.tasks.task import _REBINDS, WATCHED_ATTRIBUTES, Task, rebinds
+from wbc_qp.tasks.task import WATCHED_ATTRIBUTES, Task
 
 #: a task's weight (every task's weight is in the enabled-task check's table)
 _WEIGHT = operator.attrgetter("weight")
+#: a task's count of rebound watched attributes (``Task.rebinds``)
+_REBINDS = operator.attrgetter("rebinds")
 
 #: the attributes of a task that the fused build's parameter gather reads, per kind (1
 #: frame, 2 base, 3 posture; ``_Fused.kinds``)
@@ -35,8 +37,8 @@ assert all(set(a) <= WATCHED_ATTRIBUTES for a in _KIND_ATTRS.values())
 class TaskArrays:
     """The task arrays a lane's tables point to, checked each tick.
 
-    They hold while the task list is the same and no watched attribute of any task was
-    rebound since (``wbc_qp.tasks.task.rebinds``: one integer, bumped by
+    They hold while the task list is the same and none of its tasks had a watched
+    attribute rebound since (``Task.rebinds``: one integer per task, bumped by
     ``Task.__setattr__`` when a weight, gain, target or feed-forward is bound to another
     object; arrays changed in place need no check). The arrays are kept alive.
 
@@ -47,7 +49,7 @@ class TaskArrays:
         kinds: ``_Fused.kinds`` of ``enabled``.
     """
 
-    __slots__ = ("tasks", "weights", "keys", "count")
+    __slots__ = ("tasks", "weights", "keys", "counts")
 
     def __init__(self, tasks: Sequence[Task], enabled: Sequence[Task], kinds: Sequence[int]):
         self.tasks = list(tasks)
@@ -55,11 +57,12 @@ class TaskArrays:
         self.keys = tuple(
             operator.attrgetter(*_KIND_ATTRS[k])(t) for t, k in zip(enabled, kinds, strict=True)
         )
-        self.count = rebinds()
+        self.counts = list(map(_REBINDS, tasks))
 
     def hold(self, tasks: list[Task]) -> bool:
         """Whether ``tasks`` is the same list of tasks, none of them rebound since."""
-        return _REBINDS[0] == self.count and tasks == self.tasks  # (tasks compare by identity)
+        # (tasks compare by identity)
+        return tasks == self.tasks and list(map(_REBINDS, tasks)) == self.counts
 
 
 class Backoff:

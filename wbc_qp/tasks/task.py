@@ -99,16 +99,6 @@ WATCHED_ATTRIBUTES = frozenset(
     }
 )  # fmt: skip
 
-#: how many times a watched attribute of any task was bound to another object (or to its
-#: first); a holder of those objects compares it with the count it saw (one integer for
-#: every task, in place of an identity check per task and attribute)
-_REBINDS = [0]
-
-
-def rebinds() -> int:
-    """Return the count of watched task attributes rebound so far (:data:`_REBINDS`)."""
-    return _REBINDS[0]
-
 
 class Task(ABC):
     """Base class of every motion task.
@@ -142,16 +132,22 @@ class Task(ABC):
         self.target_velocity = np.zeros(dim)
         self.target_acceleration = np.zeros(dim)
 
+    #: how many times one of this task's :data:`WATCHED_ATTRIBUTES` was bound to another
+    #: object (or to its first): a holder of those objects compares it with the count it
+    #: saw, one integer per task in place of an identity check per attribute
+    rebinds: int = 0
+
     def __setattr__(self, name: str, value: object) -> None:
         # count the rebinding of a watched attribute to another object (a property such
         # as an SE3 target's counts through the attribute its setter binds)
         if name in WATCHED_ATTRIBUTES:
             d = self.__dict__
-            if name in d:
-                if d[name] is not value:
-                    _REBINDS[0] += 1
-            elif not isinstance(getattr(type(self), name, None), property):
-                _REBINDS[0] += 1
+            if (
+                d[name] is not value
+                if name in d
+                else not isinstance(getattr(type(self), name, None), property)
+            ):
+                d["rebinds"] = d.get("rebinds", 0) + 1
         object.__setattr__(self, name, value)
 
     def set_weight(self, weight: float | np.ndarray) -> None:
