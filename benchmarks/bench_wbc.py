@@ -217,7 +217,7 @@ def id_tick(
     # per tick: build + solve, either the separate calls or the controller's one-kernel
     # lane (LeggedLane.run: build, solve and torques), and the ticks in the lane
     tick_bs, lane_ns, lane_ticks, tick_iters = [], [0], [0], [0]
-    run = LeggedLane.run
+    run, run_walking = LeggedLane.run, getattr(LeggedLane, "run_walking", None)
 
     def lane_run(self, ctl, _run=run):
         t0 = time.perf_counter_ns()
@@ -229,6 +229,18 @@ def id_tick(
         if out is not None:
             tick_iters[0] = out[0].iterations
         return out
+
+    def lane_run_walking(self, ctl, *args, _run=run_walking):
+        # the locomotion kernel and the lane as one call: counted whole as build + solve
+        # (so ~10 us of locomotion reference in it); a call whose stance changed ran only
+        # the frame batches and the locomotion kernel, and counts in neither
+        t0 = time.perf_counter_ns()
+        flags, out = _run(self, ctl, *args)
+        if out is not None:
+            lane_ns[0] += time.perf_counter_ns() - t0
+            lane_ticks[0] += 1
+            tick_iters[0] = out[0].iterations
+        return flags, out
 
     for i in range(warmup + ticks):
         if i == warmup:
@@ -245,11 +257,15 @@ def id_tick(
 
                 ctl.qp.build = recording
             else:
-                wrap_timer(ctl.robot, "update", logs["update"])
+                # (compute calls _update, which may leave the frame batches to the lane)
+                update = "_update" if hasattr(ctl.robot, "_update") else "update"
+                wrap_timer(ctl.robot, update, logs["update"])
                 wrap_timer(ctl.qp, "build", logs["build"])
                 wrap_timer(ctl.solver, "solve", logs["solve"])
                 wrap_timer(ctl, "compute", logs["compute"])
                 LeggedLane.run = lane_run
+                if run_walking is not None:
+                    LeggedLane.run_walking = lane_run_walking
                 solve = ctl.solver.solve
 
                 def counting(p, _solve=solve):
@@ -277,6 +293,8 @@ def id_tick(
             break
     wall = time.perf_counter() - wall0
     LeggedLane.run = run
+    if run_walking is not None:
+        LeggedLane.run_walking = run_walking
     if record:
         return {"problems": problems, "eps_abs": ctl.solver.eps_abs}
     if len(logs["update"]) == ticks:  # one update per tick
@@ -315,14 +333,19 @@ def id_tick(
 
 #: Parts of a walking tick, in compute's order: (label, what is timed).
 BREAKDOWN_PARTS = (
-    ("Pinocchio update", "RobotModel.update: computeAllTerms, frame placements"),
+    (
+        "Pinocchio update",
+        "RobotModel._update: computeAllTerms, frame placements, the joint Jacobians' "
+        "rates (the frame batches' kernel: here, or first thing in the one-kernel tick)",
+    ),
     (
         "locomotion reference and EE target",
         "LeggedManipulatorController._walk_tick: one compiled kernel (gait switch and "
         "schedule, base reference, command frame, footholds, swing curves, the EE target's "
         "projection, rate limit and integral) and the Python around it (the base reference's "
         "and command frame's state in and out, the base, foot and EE tasks' targets and "
-        "weights, the contacts' force scales)",
+        "weights, the contacts' force scales); on a one-kernel tick the Python before "
+        "the kernel (_walk_inputs) and, when the stance changed, after it (_walk_outputs)",
     ),
     ("support polygon", "SupportPolygon.set_stance"),
     (
@@ -338,6 +361,12 @@ BREAKDOWN_PARTS = (
         "the per-tick values the build reads (contact gains and force scales, the bounds' "
         "limits, the support feet, the CoM drift) and one kernel (parameters, the fused "
         "build, DAQP, torques); the other ticks take the three rows around it",
+    ),
+    (
+        "locomotion kernel, QP build, solve and torques in one kernel",
+        "LeggedLane.run_walking: a tick whose stance did not change; the lane's per-tick "
+        "values and one kernel (the frame batches, the locomotion kernel, the hand-off of "
+        "the force scales and swing targets, then LeggedLane.run's kernel)",
     ),
     ("torques", "recovery from the QP answer, damping, arm friction feed-forward, clip"),
     ("compute's own glue", "compute's remaining lines"),
@@ -388,12 +417,15 @@ def breakdown_tick(warmup: int, ticks: int) -> dict:
             setattr(obj, attr, wrapper)
 
     qp = ctl.qp
-    timed(ctl.robot, "update", "Pinocchio update")
+    timed(ctl.robot, "_update", "Pinocchio update")
     timed(ctl, "_walk_tick", "locomotion reference and EE target")
+    timed(ctl, "_walk_inputs", "locomotion reference and EE target")
+    timed(ctl, "_walk_outputs", "locomotion reference and EE target")
     timed(ctl.support, "set_stance", "support polygon")
     timed(qp, "build", "QP build")
     timed(ctl.solver, "solve", "solve")
     timed(LeggedLane, "run", "QP build, solve and torques in one kernel")
+    timed(LeggedLane, "run_walking", "locomotion kernel, QP build, solve and torques in one kernel")
     timed(qp, "torques", "torques")
     timed(ctl, "_arm_friction_feedforward", "torques")
     timed(lm._kernels, "finish_torques", "torques")
@@ -1058,8 +1090,11 @@ def markdown(r: dict) -> str:
         "Times in [us], median / p99. `mj_step` runs between ticks, untimed. A tick whose "
         "QP has the structure of an earlier one in its stance is built, solved and turned "
         "into torques by one kernel (the controller's lane, `LeggedLane`; *one-kernel "
-        "ticks*); *build* and *solve* time the other ticks' separate calls, *build+solve* "
-        "every tick either way (the lane's torques included).",
+        "ticks*); while the stance holds, that kernel and the locomotion kernel are one "
+        "call (`LeggedLane.run_walking`), timed whole as build+solve (the locomotion "
+        "kernel's time included); *update* is `RobotModel._update` (then without the "
+        "frame batches, which that call runs); *build* and *solve* time the other ticks' "
+        "separate calls, *build+solve* every tick either way (the lane's torques included).",
         "",
         "| case | ticks | contacts (ticks) | update | build | solve | build+solve "
         "| one-kernel ticks | update+build+solve "

@@ -20,23 +20,30 @@ def test_breakdown_parts_cover_the_tick_and_the_timers_are_removed():
     from wbc_qp.controllers import legged_manipulator as lm
     from wbc_qp.controllers._legged_lane import LeggedLane
 
-    walk_tick = vars(lm.LeggedManipulatorController)["_walk_tick"]
-    lane_run = vars(LeggedLane)["run"]
+    cls = lm.LeggedManipulatorController
+    walk = {k: vars(cls)[k] for k in ("_walk_tick", "_walk_inputs", "_walk_outputs")}
+    lane_run, run_walking = vars(LeggedLane)["run"], vars(LeggedLane)["run_walking"]
     finish, fused = lm._kernels.finish_torques, lm._kernels.legged_torques
     r = bench.breakdown_tick(warmup=300, ticks=200)  # the walk starts at 0.5 s: a trot
     parts = r["parts"]
     assert list(parts) == [p[0] for p in bench.BREAKDOWN_PARTS]
     lane = "QP build, solve and torques in one kernel"
-    for label in ("Pinocchio update", "locomotion reference and EE target", lane, "bridge"):
+    walking = "locomotion kernel, QP build, solve and torques in one kernel"
+    for label in ("Pinocchio update", "locomotion reference and EE target", walking, "bridge"):
         assert parts[label]["mean_us"] > 0, label
-    # one compiled locomotion tick per controller tick; each QP solved by the solver or a
-    # lane (mostly the lanes: a stance's first ticks make them)
-    assert parts["locomotion reference and EE target"]["calls_per_tick"] == 1
-    assert parts["solve"]["calls_per_tick"] + parts[lane]["calls_per_tick"] >= 1
-    assert parts[lane]["calls_per_tick"] > 0.8
+    # the locomotion reference's Python once per controller tick (twice on a tick whose
+    # stance changed under a one-kernel call: before and after it); each QP solved by
+    # the solver or a lane, mostly in one call with the locomotion kernel (a stance's
+    # first ticks make the lanes, a contact change takes the lane alone)
+    loco = parts["locomotion reference and EE target"]["calls_per_tick"]
+    assert 1 <= loco <= 1.1
+    solved = sum(parts[k]["calls_per_tick"] for k in ("solve", lane, walking))
+    assert solved >= 1
+    assert parts[walking]["calls_per_tick"] > 0.8
     total = sum(p["mean_us"] for p in parts.values())
     np.testing.assert_allclose(total, r["step_with_timers"]["mean_us"], rtol=1e-9)
     # class-level and module-level timers restored: later code in the process untouched
-    assert vars(lm.LeggedManipulatorController)["_walk_tick"] is walk_tick
+    assert {k: vars(cls)[k] for k in walk} == walk
     assert lm._kernels.finish_torques is finish and lm._kernels.legged_torques is fused
     assert vars(LeggedLane)["run"] is lane_run
+    assert vars(LeggedLane)["run_walking"] is run_walking

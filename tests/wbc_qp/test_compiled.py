@@ -31,7 +31,7 @@ def _copy(p: QPProblem) -> list:
 
 
 def _recording(ctl, store: dict, tag: str, monkeypatch=None) -> None:
-    """Record every QP ``ctl`` builds, by ``build`` or inside one of its lanes' kernel."""
+    """Record every QP ``ctl`` builds, by ``build`` or inside one of its lanes' kernels."""
     build = ctl.qp.build
 
     def record(*args, _build=build, **kwargs):
@@ -50,6 +50,15 @@ def _recording(ctl, store: dict, tag: str, monkeypatch=None) -> None:
             return out
 
         monkeypatch.setattr(LeggedLane, "run", lane_run)
+        run_walking = LeggedLane.run_walking
+
+        def lane_run_walking(self, c, *args, _run=run_walking):
+            flags, out = _run(self, c, *args)
+            if out is not None and c is ctl:  # (None: the tick goes on without the lane)
+                store.setdefault(tag, []).append(_copy(self.problem))
+            return flags, out
+
+        monkeypatch.setattr(LeggedLane, "run_walking", lane_run_walking)
 
 
 def _walk(wbc, t):

@@ -1,9 +1,11 @@
 """The walking controller's one-kernel QP tick (its lanes) against the separate kernels.
 
 Two B1 + Z1 controllers, one with the lanes and one without, walk side by side in two
-MuJoCo scenes; every change a caller can make between ticks is made to both. The
-torques must agree to the bit (a lane runs the same kernels on the same arrays), and the
-lanes must really run: they are remade after each change that invalidates them.
+MuJoCo scenes (with the lanes, a tick whose stance did not change runs the locomotion
+kernel and the lane as one call, ``LeggedLane.run_walking``); every change a caller can
+make between ticks is made to both. The torques must agree to the bit (a lane runs the
+same kernels on the same arrays), and the lanes must really run: they are remade after
+each change that invalidates them.
 """
 
 import mujoco
@@ -41,16 +43,25 @@ class _Robot:
         return out
 
 
-def _run(changes: dict, ticks: int) -> tuple[_Robot, _Robot, int]:
+def _run(changes: dict, ticks: int, fused: list | None = None) -> tuple[_Robot, _Robot, int]:
+    """Walk both; return them and the ticks a lane ran (alone, or fused: ``fused[0]``)."""
     fast, slow = _Robot(True), _Robot(False)
     runs = [0]
-    run = LeggedLane.run
+    fused = [0] if fused is None else fused
+    run, run_walking = LeggedLane.run, LeggedLane.run_walking
 
     def counting(self, ctl, _run=run):
         runs[0] += 1
         return _run(self, ctl)
 
-    LeggedLane.run = counting
+    def counting_walking(self, ctl, w, per_tick, t_fb, _run=run_walking):
+        flags, out = _run(self, ctl, w, per_tick, t_fb)
+        if out is not None:  # (else the tick goes on as after the locomotion kernel)
+            runs[0] += 1
+            fused[0] += 1
+        return flags, out
+
+    LeggedLane.run, LeggedLane.run_walking = counting, counting_walking
     try:
         for i in range(ticks):
             for robot in (fast, slow):
@@ -60,16 +71,20 @@ def _run(changes: dict, ticks: int) -> tuple[_Robot, _Robot, int]:
             np.testing.assert_array_equal(a.tau, b.tau, err_msg=f"tick {i}")
             assert (a.status, a.stance, a.relaxed) == (b.status, b.stance, b.relaxed), i
     finally:
-        LeggedLane.run = run
+        LeggedLane.run, LeggedLane.run_walking = run, run_walking
     assert fast.data.qpos[2] > 0.3 and slow.data.qpos[2] > 0.3  # still up
     return fast, slow, runs[0]
 
 
 def test_lanes_give_the_kernels_answers_while_walking_and_standing():
-    fast, slow, runs = _run({}, 1000)
+    fused = [0]
+    fast, slow, runs = _run({}, 1000, fused)
     assert slow.ctl._lanes == {}
     assert len(fast.ctl._lanes) >= 2  # a trot's two stances (and standing's)
     assert runs > 0.9 * 1000
+    # most ticks run the locomotion kernel and the lane as one call (all but the
+    # contact changes and the first tick of each lane)
+    assert fused[0] > 0.8 * 1000
 
 
 def _new_gain(r):

@@ -11,6 +11,7 @@ from wbc_qp import _kernels
 from wbc_qp.constraints.base_bounds import BaseBounds
 from wbc_qp.constraints.support_polygon import SupportPolygon
 from wbc_qp.controllers._lanes import TaskArrays
+from wbc_qp.locomotion import _walk_core as wc
 from wbc_qp.solvers.daqp_solver import _INF as _DAQP_INF
 from wbc_qp.solvers.daqp_solver import DaqpSolver
 from wbc_qp.solvers.solution import QPSolution
@@ -41,7 +42,7 @@ class LeggedLane:
     __slots__ = (
         "keys", "task_arrays", "inequalities", "rows", "epoch", "mask",
         "table", "alive", "contacts", "cpar", "fused", "ws", "stack", "Jc", "n", "na",
-        "problem", "solution",
+        "problem", "solution", "hand",
     )  # fmt: skip
 
     @staticmethod
@@ -127,6 +128,7 @@ class LeggedLane:
         lane.ws, lane.stack, lane.Jc, lane.problem = ws, stack, ws.Jc, ws.problem
         lane.n, lane.na = ws.problem.n, robot.actuated_v.shape[0]
         lane.solution = None
+        lane.hand = None
         return lane
 
     def holds(self, ctl: LeggedManipulatorController) -> bool:
@@ -149,10 +151,12 @@ class LeggedLane:
         ft = qp.force_task
         return ft is None or not ft.references
 
-    def run(self, ctl: LeggedManipulatorController) -> tuple[QPSolution, np.ndarray] | None:
-        """Run the kernel: ``(solution, torques)``, None when the enabled tasks changed.
+    def _inputs(self, ctl: LeggedManipulatorController) -> tuple:
+        """Return ``_kernels.legged_tick``'s arguments after ``(table, mask)``.
 
-        The torques are only meaningful when the solution is ok.
+        The per-tick values the build reads (the contacts' gains and force scales, their
+        friction rows, the bounds' limits, the support feet, the force task's weight) and
+        the answer's and torques' new arrays, ``x`` and ``tau``, last.
         """
         robot, qp, fused = ctl.robot, ctl.qp, self.fused
         cpar = self.cpar
@@ -164,19 +168,85 @@ class LeggedLane:
         bb_lo, bb_hi, bb_h, sp_ids, pts, sp_margin, sp_h = fused.extra_args(robot)
         limits = qp.joint_limits
         post = fused.posture
-        x, tau = np.empty(self.n), np.empty(self.na)
-        viol = _kernels.legged_tick(
-            self.table, self.mask, robot.v, robot.q,
-            post.target if post is not None else fused.no_q, robot.tau_max,
+        return (
+            robot.v, robot.q, post.target if post is not None else fused.no_q, robot.tau_max,
             qp.regularization, ft.weight if force else -1.0,
             ft.total_mass * ft.gravity / len(self.contacts) if force else 0.0,
             bb_lo, bb_hi, bb_h, sp_ids, pts, sp_margin, sp_h, limits is not None,
             limits.horizon if limits is not None else 0.0,
-            limits.dt if limits is not None else 0.0, _DAQP_INF, x, tau,
+            limits.dt if limits is not None else 0.0, _DAQP_INF, np.empty(self.n),
+            np.empty(self.na),
         )  # fmt: skip
+
+    def _finish(
+        self, ctl: LeggedManipulatorController, x: np.ndarray, tau: np.ndarray, viol: float
+    ) -> tuple[QPSolution, np.ndarray] | None:
+        """Return the kernel's answer as ``run``'s result (None: the enabled tasks changed)."""
         if viol == -1.0:
             return None
-        qp._last = (self.contacts, self.Jc)  # what InverseDynamicsQP.torques reads
+        ctl.qp._last = (self.contacts, self.Jc)  # what InverseDynamicsQP.torques reads
         #: the last solve's answer, on :attr:`problem` (for checks such as the fuzz's)
         self.solution = ctl.solver._direct_result(self.stack, x, viol)
         return self.solution, tau
+
+    def run(self, ctl: LeggedManipulatorController) -> tuple[QPSolution, np.ndarray] | None:
+        """Run the kernel: ``(solution, torques)``, None when the enabled tasks changed.
+
+        The torques are only meaningful when the solution is ok.
+        """
+        args = self._inputs(ctl)
+        viol = _kernels.legged_tick(self.table, self.mask, *args)
+        return self._finish(ctl, args[-2], args[-1], viol)
+
+    def hand_table(self, w: dict, leg: np.ndarray) -> np.ndarray | None:
+        """Return ``walk_legged_tick``'s hand-off table for the compiled tick's arrays ``w``.
+
+        ``leg``: the gait scheduler's leg array. Made once per set of the locomotion
+        kernel's arrays (``w["static"]``) and stance mask, then kept: each leg's row in
+        the lane's contact parameters or, for a swing leg, its foot task's target
+        translation (a view of the task's SE3, which the lane's task check keeps the same
+        object). None when it does not pack.
+        """
+        hand = self.hand
+        if hand is not None and hand[0] is w["static"] and hand[1] == w["mask"]:
+            return hand[2]
+        if not self.cpar.shape[0]:
+            return None
+        rows, targets = [], []
+        for i, stance in w["split"]:
+            if stance:
+                c = w["contacts"][i]
+                rows.append(next((k for k, o in enumerate(self.contacts) if o is c), -2))
+                targets.append(self.cpar[0])  # (not read)
+            else:
+                rows.append(-1)
+                targets.append(w["tasks"][i]._target_flat()[0])
+        if len(rows) != len(w["tasks"]) or not self.cpar.shape[0]:
+            return None
+        rows_a = np.array(rows, dtype=np.int64)
+        table = _kernels.pack(
+            wc.HAND_SPEC + " d1" * len(rows), (leg, self.cpar, w["foot_p"], rows_a, *targets)
+        )
+        if table is None:
+            return None
+        # (keeps alive what the table points to)
+        self.hand = (w["static"], w["mask"], table, rows_a, targets, leg)
+        return table
+
+    def run_walking(
+        self, ctl: LeggedManipulatorController, w: dict, per_tick: tuple, t_fb: np.ndarray
+    ) -> tuple[int, tuple[QPSolution, np.ndarray] | None]:
+        """Run the locomotion tick and, when the stance holds, this lane's, as one kernel.
+
+        ``(flags, result)``: the locomotion kernel's flags and :meth:`run`'s result, or
+        None when the lane did not run (the stance or walking flag changed, or the
+        enabled tasks did: then the caller goes on as after the locomotion kernel alone).
+        """
+        args = self._inputs(ctl)
+        flags, viol = wc.walk_legged_tick(
+            t_fb, w["table"], *per_tick, self.hand[2], w["mask"], int(ctl._walking),
+            self.table, self.mask, *args[1:],
+        )  # fmt: skip
+        if viol == -2.0:
+            return flags, None
+        return flags, self._finish(ctl, args[-2], args[-1], viol)

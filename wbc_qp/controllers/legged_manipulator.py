@@ -90,6 +90,9 @@ from wbc_qp.tasks.frame_task import FramePositionTask, FrameTask
 from wbc_qp.tasks.posture_task import PostureTask
 from wbc_qp.tasks.task import _as_rows
 
+#: an empty packed table: no deferred frame batches for ``walk_legged_tick`` to run
+_NO_TABLE = np.zeros(0, dtype=np.int64)
+
 
 def _finite(name: str, value, shape=()) -> np.ndarray | float:
     if shape == () and type(value) is float and math.isfinite(value):
@@ -778,6 +781,15 @@ class LeggedManipulatorController:
 
     def _walk_tick(self, robot: RobotModel, v: np.ndarray) -> tuple[tuple[str, ...], pin.SE3, bool]:
         """:meth:`_reference_tick` compiled: one kernel over arrays, the same numbers."""
+        w, per_tick = self._walk_inputs(robot, v)
+        if w["table"] is not None:
+            flags = wc.walk_tick_packed(w["table"], *per_tick)
+        else:
+            flags = wc.walk_tick(*w["static"], *per_tick)
+        return self._walk_outputs(w, flags)
+
+    def _walk_inputs(self, robot: RobotModel, v: np.ndarray) -> tuple[dict, tuple]:
+        """Return the compiled tick's arrays and per-tick arguments, the state handed in."""
         w = self._walk
         if w is None or w["robot"] is not robot:
             self._objects_current()  # (the old arrays' state, before they go)
@@ -862,10 +874,11 @@ class LeggedManipulatorController:
             self.v_x,
             self.yaw_rate,
         )
-        if w["table"] is not None:
-            flags = wc.walk_tick_packed(w["table"], *per_tick)
-        else:
-            flags = wc.walk_tick(*static, *per_tick)
+        return w, per_tick
+
+    def _walk_outputs(self, w: dict, flags: int) -> tuple[tuple[str, ...], pin.SE3, bool]:
+        """Set the tasks' targets and weights after the compiled tick; ``_walk_tick``'s result."""
+        ee, g = self.ee, self._scheduler
         walking = bool(flags & 1)
         if walking is not self._walking:
             self._apply_base_weights(walking)
@@ -912,28 +925,66 @@ class LeggedManipulatorController:
     def compute(self, q: np.ndarray, v: np.ndarray) -> ControlOutput:
         """Return the torques for state ``(q, v)`` (Pinocchio conventions)."""
         robot, cfg = self.robot, self.cfg
-        robot.update(q, v)
-        if _compiled.ENABLED and self._se3_views:
+        fast = None
+        w = self._walk
+        # last tick's stance's lane: with it, the locomotion tick and the lane's run as
+        # one kernel while the stance holds (LeggedLane.run_walking)
+        lane = (
+            self._lanes.get(w["stance"])
+            if w is not None and self._lane and self._se3_views and _compiled.ENABLED
+            else None
+        )
+        t_fb = robot._update(q, v, lane is not None)
+        if lane is not None and (
+            w["robot"] is not robot or self._path != "compiled" or not lane.holds(self)
+        ):
+            lane = None
+        if t_fb is not None and lane is None:
+            robot._fill_batches(t_fb)
+            t_fb = None
+        if lane is not None:
+            w, per_tick = self._walk_inputs(robot, v)
+            hand = None if w["table"] is None else lane.hand_table(w, self._scheduler._leg)
+            if hand is None:
+                if t_fb is not None:
+                    robot._fill_batches(t_fb)
+                if w["table"] is not None:
+                    flags = wc.walk_tick_packed(w["table"], *per_tick)
+                else:  # pragma: no cover - the arrays pack
+                    flags = wc.walk_tick(*w["static"], *per_tick)
+            else:
+                self._set_gripper()
+                stance = w["stance"]
+                self.support.set_stance(robot, self._stance_frames[stance])
+                flags, fast = lane.run_walking(
+                    self, w, per_tick, _NO_TABLE if t_fb is None else t_fb
+                )
+            if fast is None:
+                stance, ee_world, projected = self._walk_outputs(w, flags)
+            else:
+                # what _walk_outputs leaves in Python state when nothing changed: the
+                # stance contacts' force scales (the kernel wrote the lane's copies)
+                forces, contacts = self._scheduler._leg[:, gc.FORCE].tolist(), w["contacts"]
+                for i, on in w["split"]:
+                    if on:
+                        contacts[i].force_scale = forces[i]
+                ee_world, projected = self._goal_se3.copy(), bool(flags & 2)
+        elif _compiled.ENABLED and self._se3_views:
             stance, ee_world, projected = self._walk_tick(robot, v)
         else:
             stance, ee_world, projected = self._reference_tick(robot)
-        # gripper
-        if cfg.gripper_joints:
-            grip = cfg.gripper_closed if self.gripper_closed else cfg.gripper_open
-            qt = self.posture.target
-            for i_q, val in zip(self._grip_q, grip, strict=True):
-                qt[i_q] = val
-        frames = self._stance_frames.get(stance)
-        if frames is None:
-            frames = self._stance_frames[stance] = [cfg.feet[leg] for leg in stance]
-        self.support.set_stance(robot, frames)
-        fast = None
-        if self._lane and _compiled.ENABLED:
-            lane = self._lanes.get(stance)
-            if lane is not None:
-                fast = lane.run(self) if lane.holds(self) else None
-                if fast is None:
-                    del self._lanes[stance]
+        if fast is None:
+            self._set_gripper()
+            frames = self._stance_frames.get(stance)
+            if frames is None:
+                frames = self._stance_frames[stance] = [cfg.feet[leg] for leg in stance]
+            self.support.set_stance(robot, frames)
+            if self._lane and _compiled.ENABLED:
+                lane = self._lanes.get(stance)
+                if lane is not None:
+                    fast = lane.run(self) if lane.holds(self) else None
+                    if fast is None:
+                        del self._lanes[stance]
         if fast is None:
             sol = self.solver.solve(self.qp.build(stance, copy=False))
         else:
@@ -984,6 +1035,15 @@ class LeggedManipulatorController:
         return ControlOutput(
             tau, "ok", stance, ee_world, projected, sol.cold_retry or relaxed > 0, relaxed
         )
+
+    def _set_gripper(self) -> None:
+        """Write the gripper's open or closed joint targets into the posture target."""
+        cfg = self.cfg
+        if cfg.gripper_joints:
+            grip = cfg.gripper_closed if self.gripper_closed else cfg.gripper_open
+            qt = self.posture.target
+            for i_q, val in zip(self._grip_q, grip, strict=True):
+                qt[i_q] = val
 
     def _try_lane(self, stance: tuple[str, ...]) -> None:
         """Make ``stance``'s one-kernel lane (:class:`LeggedLane`) when a try is due."""

@@ -460,3 +460,47 @@ if _kernels._PACKABLE:
             t[4 * 31],
             *per_tick,
         )
+
+    #: the kinds of :func:`walk_legged_tick`'s hand-off table: the scheduler's leg array
+    #: (force scale in column ``FORCE``), the lane's contact parameters (force scale in
+    #: column 3), the swing targets ``foot_p``, the per-leg row in the contact parameters
+    #: (-1: a swing leg; -2: a stance leg whose contact the lane does not have), then one
+    #: target translation (3,) per leg (a swing foot task's, written in place)
+    HAND_SPEC = "dC dC dC i1"
+
+    @njit
+    def walk_legged_tick(
+        t_fb, wt, poses, J_base, v, rel_p, rel_R, v_x, yaw_rate, hand, mask0, walking0,
+        lt, lmask, q, post_q, tau_max, reg, force_w, force_share, bb_lo, bb_hi, bb_h,
+        sp_fids, sp_pts, sp_margin, sp_h, jl_on, horizon, jl_dt, big, x, tau,
+    ):  # fmt: skip
+        """Run a walking tick whose stance did not change as one call: ``(flags, violation)``.
+
+        The robot update's deferred frame batches (``t_fb``: their packed table; empty:
+        already run), :func:`walk_tick_packed`, then, when the stance mask is still
+        ``mask0`` and the walking flag ``walking0``, the hand-off the controller's Python
+        otherwise does between the two kernels (each stance leg's force scale into the
+        lane's contact parameters, each swing foot's target into its task's translation;
+        ``hand``: :data:`HAND_SPEC`), then ``_kernels.legged_tick`` (from ``lt`` on: its
+        arguments). The same kernels on the same arrays in the same order: the same
+        numbers. ``violation`` is -2 when the stance or the walking flag changed (only
+        the batches and the locomotion tick ran), else ``legged_tick``'s answer.
+        """
+        if t_fb.shape[0]:
+            _kernels.frame_batches_packed(t_fb, v)
+        flags = walk_tick_packed(wt, poses, J_base, v, rel_p, rel_R, v_x, yaw_rate)
+        if (flags >> 2) != mask0 or (flags & 1) != walking0:
+            return flags, -2.0
+        leg, cpar, foot_p, rows = _dC(hand, 0), _dC(hand, 1), _dC(hand, 2), _i1(hand, 3)
+        for i in range(rows.shape[0]):
+            r = rows[i]
+            if r >= 0:
+                cpar[r, 3] = leg[i, gc.FORCE]
+            elif r == -1:
+                p = _d1(hand, 4 + i)
+                p[0], p[1], p[2] = foot_p[i, 0], foot_p[i, 1], foot_p[i, 2]
+        viol = _kernels.legged_tick(
+            lt, lmask, v, q, post_q, tau_max, reg, force_w, force_share, bb_lo, bb_hi, bb_h,
+            sp_fids, sp_pts, sp_margin, sp_h, jl_on, horizon, jl_dt, big, x, tau,
+        )  # fmt: skip
+        return flags, viol
