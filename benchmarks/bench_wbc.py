@@ -470,6 +470,60 @@ def breakdown_tick(warmup: int, ticks: int) -> dict:
     return {"ticks": ticks, "parts": rows, "step_with_timers": stats(total)}
 
 
+def walk_lane_side_by_side(warmup: int, ticks: int) -> dict:
+    """Time the one-call walking tick against the two calls it replaces, ticks interleaved.
+
+    Two controllers in two scenes walk the same command in this one process, one with
+    ``LeggedLane.run_walking`` (the locomotion kernel and the stance's lane as one call)
+    and one with the two calls (``_walk_lane`` off); each tick both step, the order
+    alternating, so both see the same machine: a ratio that the machine's changes of pace
+    (which move whole runs by up to ~1.5x here) leave alone. Times the step (bridge +
+    ``compute``) [us].
+    """
+    rows: dict[bool, dict] = {}
+    for fuse in (True, False):
+        model, data = _scene()
+        wbc = B1Z1WholeBodyController(model)
+        wbc.controller._walk_lane = fuse
+        rows[fuse] = {"model": model, "data": data, "wbc": wbc, "ns": [], "one_call": 0}
+    by_ctl = {id(r["wbc"].controller): r for r in rows.values()}
+    run_walking = LeggedLane.run_walking
+
+    def counted(self, ctl, *args, _run=run_walking):  # (timed ticks: a call each, untimed)
+        flags, out = _run(self, ctl, *args)
+        by_ctl[id(ctl)]["one_call"] += out is not None
+        return flags, out
+
+    LeggedLane.run_walking = counted
+    try:
+        for i in range(warmup + ticks):
+            if i == warmup:
+                for r in rows.values():
+                    r["one_call"] = 0
+            for fuse in (True, False) if i % 2 else (False, True):
+                r = rows[fuse]
+                _walk_command(r["wbc"], i * r["model"].opt.timestep)
+                t0 = time.perf_counter_ns()
+                r["wbc"].step(r["data"])
+                dt = time.perf_counter_ns() - t0
+                mujoco.mj_step(r["model"], r["data"])
+                if r["data"].qpos[2] < 0.3:
+                    raise RuntimeError(f"the robot fell at tick {i} (one call: {fuse})")
+                if i >= warmup:
+                    r["ns"].append(dt)
+    finally:
+        LeggedLane.run_walking = run_walking
+    one, two = stats(rows[True]["ns"]), stats(rows[False]["ns"])
+    return {
+        "ticks": ticks,
+        "one_call_step": one,
+        "two_calls_step": two,
+        "ratio": two["median_us"] / one["median_us"],
+        "one_call_ticks": rows[True]["one_call"],
+        "one_call_ticks_of_the_two_call_controller": rows[False]["one_call"],
+    }
+
+
 _BASELINE_SCRIPT = """
 import json, sys
 sys.path.insert(0, "benchmarks")
@@ -1044,6 +1098,22 @@ def _arm_baseline_lines(base: dict | None) -> list[str]:
     ]
 
 
+def _side_by_side_lines(x: dict | None) -> list[str]:
+    """Return the lines on the one-call walking tick against two calls (none without)."""
+    if not x:
+        return []
+    one, two = x["one_call_step"], x["two_calls_step"]
+    return [
+        f"One call against two, same process, {x['ticks']} walking ticks each, the two "
+        "controllers stepping in turn (each in its own scene): the locomotion kernel and the "
+        "stance's lane as one call (`LeggedLane.run_walking`, the default) "
+        f"{one['median_us']:,.1f} us per step (bridge + `compute`, median) against "
+        f"{two['median_us']:,.1f} us as two calls ({x['ratio']:.3f}x); "
+        f"{x['one_call_ticks']:,} of the {x['ticks']:,} ticks took the one call.",
+        "",
+    ]
+
+
 def _breakdown_lines(b: dict | None) -> list[str]:
     """Render the walking tick's parts (``b``: :func:`breakdown_tick`'s) as a table."""
     if not b:
@@ -1128,6 +1198,7 @@ def markdown(r: dict) -> str:
         f"({t['reference_compute_us'] / t['walking_compute_us']:.2f}x faster).",
         "",
         *_baseline_lines(r),
+        *_side_by_side_lines(r.get("walk_lane_side_by_side")),
         *_breakdown_lines(r.get("breakdown")),
         "## 2./3. Differential IK: ours vs pink (same robot, tasks and EE targets)",
         "",
@@ -1286,6 +1357,9 @@ def main(cfg: BenchConfig) -> dict:
     with OtherLoad() as load:
         breakdown = breakdown_tick(cfg.walk_warmup, cfg.walk_ticks)
     other["walking, breakdown"] = load.fraction
+    with OtherLoad() as load:
+        side = walk_lane_side_by_side(cfg.walk_warmup, cfg.walk_ticks)
+    other["walking, one call vs two"] = load.fraction
     walking = id_rows[f"walking (v_x 0.4, yaw 0.5 after 0.5 s), {default}"]
     standing = id_rows[f"standing (EE target held), {default}"]
     recorded = id_tick(
@@ -1339,6 +1413,7 @@ def main(cfg: BenchConfig) -> dict:
             and walking["realtime_factor"] >= TARGET_REALTIME_FACTOR,
         },
         "breakdown": breakdown,
+        "walk_lane_side_by_side": side,
         "baseline": base,
         "differential_ik": ik,
         "solver_replay": replay,

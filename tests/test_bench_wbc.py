@@ -47,3 +47,17 @@ def test_breakdown_parts_cover_the_tick_and_the_timers_are_removed():
     assert lm._kernels.finish_torques is finish and lm._kernels.legged_torques is fused
     assert vars(LeggedLane)["run"] is lane_run
     assert vars(LeggedLane)["run_walking"] is run_walking
+
+
+def test_one_call_against_two_calls_times_both_controllers_as_configured():
+    from wbc_qp.controllers._legged_lane import LeggedLane
+
+    run_walking = vars(LeggedLane)["run_walking"]
+    r = bench.walk_lane_side_by_side(warmup=300, ticks=200)  # a trot from 0.5 s
+    assert r["ticks"] == 200
+    # the default controller takes the one call on most ticks, the other never
+    assert r["one_call_ticks"] > 0.8 * 200
+    assert r["one_call_ticks_of_the_two_call_controller"] == 0
+    assert r["one_call_step"]["n"] == r["two_calls_step"]["n"] == 200
+    assert np.isfinite(r["ratio"]) and r["ratio"] > 0
+    assert vars(LeggedLane)["run_walking"] is run_walking  # the counter removed

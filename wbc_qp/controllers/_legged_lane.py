@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import operator
+import struct
+from itertools import chain
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -15,6 +17,10 @@ from wbc_qp.locomotion import _walk_core as wc
 from wbc_qp.solvers.daqp_solver import _INF as _DAQP_INF
 from wbc_qp.solvers.daqp_solver import DaqpSolver
 from wbc_qp.solvers.solution import QPSolution
+
+_chain = chain.from_iterable
+#: a contact's row of the fused build's contact parameters
+_CPAR = operator.attrgetter("kd", "fmin", "fmax", "force_scale")
 
 if TYPE_CHECKING:  # pragma: no cover
     from wbc_qp.controllers.legged_manipulator import LeggedManipulatorController
@@ -42,7 +48,7 @@ class LeggedLane:
     __slots__ = (
         "keys", "task_arrays", "inequalities", "rows", "epoch", "mask",
         "table", "alive", "contacts", "cpar", "fused", "ws", "stack", "Jc", "n", "na",
-        "problem", "solution", "hand",
+        "problem", "solution", "hand", "cpar_pack", "cpar_mem",
     )  # fmt: skip
 
     @staticmethod
@@ -125,6 +131,16 @@ class LeggedLane:
             robot.actuated_v, ctl._arm_v, ctl._arm_friction, ctl._friction_out, ctl._arm_a,
         )  # fmt: skip
         lane.table, lane.fused, lane.contacts, lane.cpar = table, fused, contacts, fused.cpar
+        cpar = fused.cpar
+        if not (
+            cpar.dtype == np.float64
+            and cpar.shape == (len(contacts), 4)
+            and cpar.flags.c_contiguous
+        ):
+            return None  # pragma: no cover - the fused build's own array
+        lane.cpar_pack = struct.Struct(f"{cpar.size}d")
+        # (a memoryview of an empty array cannot be cast: no contact, nothing to write)
+        lane.cpar_mem = memoryview(cpar).cast("B") if cpar.size else memoryview(bytearray())
         lane.ws, lane.stack, lane.Jc, lane.problem = ws, stack, ws.Jc, ws.problem
         lane.n, lane.na = ws.problem.n, robot.actuated_v.shape[0]
         lane.solution = None
@@ -159,9 +175,9 @@ class LeggedLane:
         the answer's and torques' new arrays, ``x`` and ``tau``, last.
         """
         robot, qp, fused = ctl.robot, ctl.qp, self.fused
-        cpar = self.cpar
-        for i, c in enumerate(self.contacts):
-            cpar[i] = c.kd, c.fmin, c.fmax, c.force_scale
+        # the contacts' gains, force bounds and scales, row by row: one struct write
+        # into the array's memory (~1/2 the time of a numpy row assignment per contact)
+        self.cpar_pack.pack_into(self.cpar_mem, 0, *_chain(map(_CPAR, self.contacts)))
         qp._friction_blocks(self.ws, self.contacts)  # (a contact's set_normal rewrites them)
         ft = qp.force_task
         force = ft is not None and ft.enabled and len(self.contacts) > 0
@@ -212,9 +228,10 @@ class LeggedLane:
             return hand[2]
         if not self.cpar.shape[0]:
             return None
-        rows, targets = [], []
+        rows, targets, pairs = [], [], []
         for i, stance in w["split"]:
             if stance:
+                pairs.append((w["contacts"][i], i))
                 c = w["contacts"][i]
                 rows.append(next((k for k, o in enumerate(self.contacts) if o is c), -2))
                 targets.append(self.cpar[0])  # (not read)
@@ -230,7 +247,7 @@ class LeggedLane:
         if table is None:
             return None
         # (keeps alive what the table points to)
-        self.hand = (w["static"], w["mask"], table, rows_a, targets, leg)
+        self.hand = (w["static"], w["mask"], table, pairs, rows_a, targets, leg)
         return table
 
     def run_walking(

@@ -281,6 +281,9 @@ class LeggedManipulatorController:
         #: kernel (:class:`LeggedLane`, one per stance; off: the kernels one by one, for
         #: the tests that compare the two), the lanes, and the tries to make them
         self._lane = True
+        #: whether, while the stance holds, the locomotion kernel and the lane run as one
+        #: call (:meth:`LeggedLane.run_walking`; off: two, for side-by-side timing)
+        self._walk_lane = True
         self._lanes: dict[tuple[str, ...], LeggedLane] = {}
         self._lane_wait = Backoff()
         self._grip_q = [
@@ -931,7 +934,11 @@ class LeggedManipulatorController:
         # one kernel while the stance holds (LeggedLane.run_walking)
         lane = (
             self._lanes.get(w["stance"])
-            if w is not None and self._lane and self._se3_views and _compiled.ENABLED
+            if w is not None
+            and self._walk_lane
+            and self._lane
+            and self._se3_views
+            and _compiled.ENABLED
             else None
         )
         t_fb = robot._update(q, v, lane is not None)
@@ -964,10 +971,9 @@ class LeggedManipulatorController:
             else:
                 # what _walk_outputs leaves in Python state when nothing changed: the
                 # stance contacts' force scales (the kernel wrote the lane's copies)
-                forces, contacts = self._scheduler._leg[:, gc.FORCE].tolist(), w["contacts"]
-                for i, on in w["split"]:
-                    if on:
-                        contacts[i].force_scale = forces[i]
+                forces = self._scheduler._leg[:, gc.FORCE].tolist()
+                for contact, i in lane.hand[3]:  # (each stance leg's contact)
+                    contact.force_scale = forces[i]
                 ee_world, projected = self._goal_se3.copy(), bool(flags & 2)
         elif _compiled.ENABLED and self._se3_views:
             stance, ee_world, projected = self._walk_tick(robot, v)
