@@ -232,7 +232,7 @@ def id_tick(
 
     def lane_run_walking(self, ctl, *args, _run=run_walking):
         # the locomotion kernel and the lane as one call: counted whole as build + solve
-        # (so ~10 us of locomotion reference in it); a call whose stance changed ran only
+        # (the locomotion kernel's time in it); a call whose stance changed ran only
         # the frame batches and the locomotion kernel, and counts in neither
         t0 = time.perf_counter_ns()
         flags, out = _run(self, ctl, *args)
@@ -489,7 +489,7 @@ def walk_lane_side_by_side(warmup: int, ticks: int) -> dict:
     by_ctl = {id(r["wbc"].controller): r for r in rows.values()}
     run_walking = LeggedLane.run_walking
 
-    def counted(self, ctl, *args, _run=run_walking):  # (timed ticks: a call each, untimed)
+    def counted(self, ctl, *args, _run=run_walking):  # (the calls that ran the lane)
         flags, out = _run(self, ctl, *args)
         by_ctl[id(ctl)]["one_call"] += out is not None
         return flags, out

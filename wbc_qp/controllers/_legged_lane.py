@@ -231,14 +231,14 @@ class LeggedLane:
         rows, targets, pairs = [], [], []
         for i, stance in w["split"]:
             if stance:
-                pairs.append((w["contacts"][i], i))
                 c = w["contacts"][i]
+                pairs.append((c, i))
                 rows.append(next((k for k, o in enumerate(self.contacts) if o is c), -2))
                 targets.append(self.cpar[0])  # (not read)
             else:
                 rows.append(-1)
                 targets.append(w["tasks"][i]._target_flat()[0])
-        if len(rows) != len(w["tasks"]) or not self.cpar.shape[0]:
+        if len(rows) != len(w["tasks"]):
             return None
         rows_a = np.array(rows, dtype=np.int64)
         table = _kernels.pack(

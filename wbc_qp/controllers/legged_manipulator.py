@@ -785,11 +785,14 @@ class LeggedManipulatorController:
     def _walk_tick(self, robot: RobotModel, v: np.ndarray) -> tuple[tuple[str, ...], pin.SE3, bool]:
         """:meth:`_reference_tick` compiled: one kernel over arrays, the same numbers."""
         w, per_tick = self._walk_inputs(robot, v)
+        return self._walk_outputs(w, self._walk_kernel(w, per_tick))
+
+    @staticmethod
+    def _walk_kernel(w: dict, per_tick: tuple) -> int:
+        """Run the locomotion kernel on ``_walk_inputs``' arrays; return its flags."""
         if w["table"] is not None:
-            flags = wc.walk_tick_packed(w["table"], *per_tick)
-        else:
-            flags = wc.walk_tick(*w["static"], *per_tick)
-        return self._walk_outputs(w, flags)
+            return wc.walk_tick_packed(w["table"], *per_tick)
+        return wc.walk_tick(*w["static"], *per_tick)  # pragma: no cover - the arrays pack
 
     def _walk_inputs(self, robot: RobotModel, v: np.ndarray) -> tuple[dict, tuple]:
         """Return the compiled tick's arrays and per-tick arguments, the state handed in."""
@@ -955,10 +958,7 @@ class LeggedManipulatorController:
             if hand is None:
                 if t_fb is not None:
                     robot._fill_batches(t_fb)
-                if w["table"] is not None:
-                    flags = wc.walk_tick_packed(w["table"], *per_tick)
-                else:  # pragma: no cover - the arrays pack
-                    flags = wc.walk_tick(*w["static"], *per_tick)
+                flags = self._walk_kernel(w, per_tick)
             else:
                 self._set_gripper()
                 stance = w["stance"]
