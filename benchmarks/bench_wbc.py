@@ -5,8 +5,8 @@
 In one run it measures:
 
 1. **Inverse dynamics** (``LeggedManipulatorController.compute``) on the MuJoCo B1 + Z1
-   scene, walking (``v_x`` 0.4 m/s and ``yaw_rate`` 0.5 rad/s after 0.5 s) and standing
-   (4 contacts, EE target held). Each tick is split into ``RobotModel.update``,
+   scene, walking (``v_x`` 0.4 m/s and ``yaw_rate`` 0.5 rad/s after 0.5 s, sent at
+   50 Hz) and standing (4 contacts, EE target held). Each tick is split into ``RobotModel.update``,
    ``InverseDynamicsQP.build`` and ``ProxQPSolver.solve``; the total is ``compute``.
    ``mj_step`` runs between ticks, untimed. Timers are wrapped around the *instances'*
    methods (attributes set on the objects), the library is not modified.
@@ -183,7 +183,15 @@ def _scene() -> tuple[mujoco.MjModel, mujoco.MjData]:
 
 
 # --------------------------------------------------------------------------- 1. ID tick
+#: the walking command is sent every this many ticks (50 Hz at 500 Hz: a high level's
+#: rate; this project's sends at 10 Hz), the controller holding it in between
+COMMAND_TICKS = 10
+
+
 def _walk_command(wbc: B1Z1WholeBodyController, t: float) -> None:
+    """From 0.5 s on v_x 0.4 m/s and yaw 0.5 rad/s, sent every ``COMMAND_TICKS`` ticks."""
+    if round(t / wbc.controller.cfg.dt) % COMMAND_TICKS:
+        return
     moving = t > 0.5
     wbc.controller.set_command(v_x=0.4 if moving else 0.0, yaw_rate=0.5 if moving else 0.0)
 
@@ -199,12 +207,16 @@ def id_tick(
     ticks: int,
     record: int = 0,
     options: dict | None = None,
+    parts: bool = True,
 ) -> dict:
     """Run the ID controller in MuJoCo; time its parts (or record ``record`` QPs instead).
 
     ``options`` override the controller's configuration (e.g. ``solver``). The closed
     loop's real-time factor is simulated time over the wall time of the timed ticks,
-    ``mj_step`` and the bridge included.
+    ``mj_step`` and the bridge included. ``parts=False`` times only the whole tick
+    (``compute`` and the step around it): no timer runs inside ``compute``, whose own
+    cost each inner timer (~1 us in the loop) would add to; the parts' entries are then
+    absent.
     """
     model, data = _scene()
     wbc = B1Z1WholeBodyController(model, **(options or {}))
@@ -256,6 +268,8 @@ def id_tick(
                     return p
 
                 ctl.qp.build = recording
+            elif not parts:
+                wrap_timer(ctl, "compute", logs["compute"])
             else:
                 # (compute calls _update, which may leave the frame batches to the lane)
                 update = "_update" if hasattr(ctl.robot, "_update") else "update"
@@ -297,6 +311,13 @@ def id_tick(
         LeggedLane.run_walking = run_walking
     if record:
         return {"problems": problems, "eps_abs": ctl.solver.eps_abs}
+    if not parts:
+        return {
+            "realtime_factor": ticks * model.opt.timestep / wall,
+            "compute": stats(logs["compute"]),
+            "step": stats(logs["step"]),
+            "not_ok": int(sum(s != "ok" for s in statuses)),
+        }
     if len(logs["update"]) == ticks:  # one update per tick
         ubs = stats(np.add(logs["update"], tick_bs))
         rest = np.array(logs["compute"], dtype=float) - logs["update"] - tick_bs
@@ -1154,6 +1175,8 @@ def markdown(r: dict) -> str:
         "",
         "## 1. Inverse-dynamics tick (LeggedManipulatorController.compute), MuJoCo scene",
         "",
+        f"The walking command is sent every {COMMAND_TICKS}th tick (50 Hz), as a high level "
+        "sends it; the controller holds it in between. "
         f"Each case ran {ID_REPEATS} times, the cases taking turns; the run with the lowest "
         "`compute` median is shown (another tenant's load on this shared machine only adds "
         "time; every run's median is in the JSON, `runs_compute_median_us`). "
@@ -1164,14 +1187,19 @@ def markdown(r: dict) -> str:
         "call (`LeggedLane.run_walking`), timed whole as build+solve (the locomotion "
         "kernel's time included); *update* is `RobotModel._update` (then without the "
         "frame batches, which that call runs); *build* and *solve* time the other ticks' "
-        "separate calls, *build+solve* every tick either way (the lane's torques included).",
+        "separate calls, *build+solve* every tick either way (the lane's torques included). "
+        "Each run is made twice, the two taking turns: once with those parts' timers (each "
+        "adds ~1 us to the tick it sits in) for the parts' columns and *rest of compute* "
+        "(compute less update+build+solve, in that run), and once with no timer inside "
+        "`compute` for *compute (total)*, *step* and the real-time factor; *compute, part "
+        "timers on* is the first run's.",
         "",
         "| case | ticks | contacts (ticks) | update | build | solve | build+solve "
         "| one-kernel ticks | update+build+solve "
-        "| rest of compute (gait, references, recover) | compute (total) "
-        "| step (bridge+compute) | solver iters | real-time factor | cold retries "
-        "| relaxed ticks |",
-        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| rest of compute (gait, references, recover) | compute, part timers on "
+        "| compute (total) | step (bridge+compute) | solver iters | real-time factor "
+        "| cold retries | relaxed ticks |",
+        "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for name, c in r["inverse_dynamics"].items():
         contacts = ", ".join(f"{k}: {n}" for k, n in c["ticks_by_contacts"].items())
@@ -1179,7 +1207,8 @@ def markdown(r: dict) -> str:
             f"| {name} | {c['ticks']} | {contacts} | {_us(c['update'])} | {_us(c['build'])} | "
             f"{_us(c['solve'])} | {_us(c['build_solve'])} | {c['lane_ticks']} | "
             f"{_us(c['update_build_solve'])} | "
-            f"{_us(c['rest_of_compute'])} | {_us(c['compute'])} | "
+            f"{_us(c['rest_of_compute'])} | {_us(c['compute_part_timers'])} | "
+            f"{_us(c['compute'])} | "
             f"{_us(c['step'])} | {c['solver_iterations_median']:.0f} | "
             f"{c['realtime_factor']:.1f}x | {c['cold_retries']} | {c['relaxed_ticks']} |"
         )
@@ -1346,12 +1375,22 @@ def main(cfg: BenchConfig) -> dict:
                 _compiled.reference_path() if reference_path else contextlib.nullcontext(),
             ):
                 r = id_tick(command, warmup, ticks, options={"solver": solver})
-            runs.setdefault(row, []).append((r, load.fraction))
+                whole = id_tick(command, warmup, ticks, options={"solver": solver}, parts=False)
+            runs.setdefault(row, []).append((r, whole))
             other[what] = max(other.get(what, 0.0), load.fraction)
     id_rows: dict[str, dict] = {}
     for row, rs in runs.items():
-        best = min(rs, key=lambda x: x[0]["compute"]["median_us"])[0]
-        best["runs_compute_median_us"] = [r["compute"]["median_us"] for r, _ in rs]
+        # the parts from the timed-parts run, the whole tick from the run with no timer
+        # inside compute; of each kind the run with the lowest compute median
+        best = dict(min((r for r, _ in rs), key=lambda x: x["compute"]["median_us"]))
+        whole = min((w for _, w in rs), key=lambda x: x["compute"]["median_us"])
+        best["compute_part_timers"] = best["compute"]
+        best["step_part_timers"] = best["step"]
+        best["realtime_factor_part_timers"] = best["realtime_factor"]
+        best["compute"], best["step"] = whole["compute"], whole["step"]
+        best["realtime_factor"] = whole["realtime_factor"]
+        best["runs_compute_median_us"] = [w["compute"]["median_us"] for _, w in rs]
+        best["runs_compute_part_timers_median_us"] = [r["compute"]["median_us"] for r, _ in rs]
         id_rows[row] = best
     reference = id_rows[f"{walk}, {default}, reference path"]
     with OtherLoad() as load:

@@ -61,3 +61,18 @@ def test_one_call_against_two_calls_times_both_controllers_as_configured():
     assert r["one_call_step"]["n"] == r["two_calls_step"]["n"] == 200
     assert np.isfinite(r["ratio"]) and r["ratio"] > 0
     assert vars(LeggedLane)["run_walking"] is run_walking  # the counter removed
+
+
+def test_whole_tick_run_times_compute_and_step_only():
+    from wbc_qp.controllers._legged_lane import LeggedLane
+
+    run, run_walking = vars(LeggedLane)["run"], vars(LeggedLane)["run_walking"]
+    r = bench.id_tick(bench._walk_command, 300, 200, options={"solver": "daqp"}, parts=False)
+    assert set(r) == {"realtime_factor", "compute", "step", "not_ok"}
+    assert r["compute"]["n"] == r["step"]["n"] == 200 and r["not_ok"] == 0
+    # the step is the bridge plus compute: never shorter, tick by tick in the median
+    assert r["step"]["median_us"] > r["compute"]["median_us"] > 0
+    assert 0 < r["realtime_factor"] < 1e4
+    assert vars(LeggedLane)["run"] is run and vars(LeggedLane)["run_walking"] is run_walking
+    with_parts = bench.id_tick(bench._walk_command, 300, 200, options={"solver": "daqp"})
+    assert with_parts["update"]["n"] == 200 and with_parts["lane_ticks"] > 0
