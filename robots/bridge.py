@@ -25,8 +25,21 @@ from wbc_qp import _compiled
 
 
 @_compiled.njit
-def _mujoco_to_pinocchio(qpos, qvel, free_q, free_v, q_pin, q_mj, c_pin, c_mj, v_pin, v_mj, q, v):
-    """:meth:`StateBridge.to_pinocchio` into ``q``, ``v`` (free_q < 0: no free joint)."""
+def _mujoco_to_pinocchio(qpos, qvel, index, q, v):
+    """:meth:`StateBridge.to_pinocchio` into ``q``, ``v``.
+
+    ``index`` (int64): the free joint's qpos and dof addresses (-1: none), the counts of
+    plain, continuous and velocity maps, then the maps (Pinocchio index, MuJoCo index)
+    one after the other (:meth:`StateBridge._index`).
+    """
+    free_q, free_v = index[0], index[1]
+    n_q, n_c, n_v = index[2], index[3], index[4]
+    o = 5
+    q_pin, q_mj = index[o : o + n_q], index[o + n_q : o + 2 * n_q]
+    o += 2 * n_q
+    c_pin, c_mj = index[o : o + n_c], index[o + n_c : o + 2 * n_c]
+    o += 2 * n_c
+    v_pin, v_mj = index[o : o + n_v], index[o + n_v : o + 2 * n_v]
     if free_q >= 0:
         a, b = free_q, free_v
         w, x, y, z = qpos[a + 3], qpos[a + 4], qpos[a + 5], qpos[a + 6]
@@ -42,13 +55,13 @@ def _mujoco_to_pinocchio(qpos, qvel, free_q, free_v, q_pin, q_mj, c_pin, c_mj, v
         v[1] = r01 * u0 + r11 * u1 + r21 * u2
         v[2] = r02 * u0 + r12 * u1 + r22 * u2
         v[3], v[4], v[5] = qvel[b + 3], qvel[b + 4], qvel[b + 5]
-    for i in range(q_pin.shape[0]):
+    for i in range(n_q):
         q[q_pin[i]] = qpos[q_mj[i]]
-    for i in range(c_pin.shape[0]):
+    for i in range(n_c):
         angle = qpos[c_mj[i]]
         q[c_pin[i]] = math.cos(angle)
         q[c_pin[i] + 1] = math.sin(angle)
-    for i in range(v_pin.shape[0]):
+    for i in range(n_v):
         v[v_pin[i]] = qvel[v_mj[i]]
 
 
@@ -102,6 +115,8 @@ class StateBridge:
         self.mj_dof_of_pin_v[self._v_pin] = self._v_mj
         if self.free_v is not None:
             self.mj_dof_of_pin_v[:6] = np.arange(self.free_v, self.free_v + 6)
+        self._index = self._make_index()
+        self._shapes = ((self.nq_mj,), (self.nv_mj,))
         #: Pinocchio velocity index driven by each MuJoCo joint actuator (-1: none).
         pin_v_of_mj_dof = {int(d): i for i, d in enumerate(self.mj_dof_of_pin_v)}
         self.actuator_pin_v = np.full(mj_model.nu, -1, dtype=int)
@@ -111,6 +126,18 @@ class StateBridge:
                 self.actuator_pin_v[a] = pin_v_of_mj_dof.get(dof, -1)
         self._ctrl_a = np.flatnonzero(self.actuator_pin_v >= 0)  # actuators on robot joints
         self._ctrl_v = self.actuator_pin_v[self._ctrl_a]
+
+    def _make_index(self) -> np.ndarray:
+        """``_mujoco_to_pinocchio``'s index array (see there)."""
+        head = [
+            -1 if self.free_q is None else self.free_q,
+            -1 if self.free_v is None else self.free_v,
+            self._q_pin.size,
+            self._c_pin.size,
+            self._v_pin.size,
+        ]
+        maps = (self._q_pin, self._q_mj, self._c_pin, self._c_mj, self._v_pin, self._v_mj)
+        return np.concatenate([np.array(head), *maps]).astype(np.int64)
 
     def _check(self, name: str, arr: np.ndarray, size: int) -> np.ndarray:
         arr = np.asarray(arr, dtype=float)
@@ -156,27 +183,13 @@ class StateBridge:
             _compiled.ENABLED
             and type(qpos) is np.ndarray
             and type(qvel) is np.ndarray
-            and qpos.shape == (self.nq_mj,)
-            and qvel.shape == (self.nv_mj,)
+            and (qpos.shape, qvel.shape) == self._shapes
             and qpos.dtype == np.float64
             and qvel.dtype == np.float64
         ):  # the common case in one kernel; anything else takes the checked numpy path
-            q, v = np.zeros(self.pin_model.nq), np.zeros(self.pin_model.nv)
-            free = -1 if self.free_q is None else self.free_q
-            _mujoco_to_pinocchio(
-                qpos,
-                qvel,
-                free,
-                -1 if self.free_v is None else self.free_v,
-                self._q_pin,
-                self._q_mj,
-                self._c_pin,
-                self._c_mj,
-                self._v_pin,
-                self._v_mj,
-                q,
-                v,
-            )
+            # (every entry of q and v is written: each Pinocchio joint has its map)
+            q, v = np.empty(self.pin_model.nq), np.empty(self.pin_model.nv)
+            _mujoco_to_pinocchio(qpos, qvel, self._index, q, v)
             return q, v
         return self.q_from_mujoco(qpos), self.v_from_mujoco(qpos, qvel)
 
@@ -235,6 +248,20 @@ class StateBridge:
         ctrl = np.zeros(self.mj_model.nu) if ctrl is None else ctrl
         ctrl[self._ctrl_a] = tau[self._ctrl_v]
         return ctrl
+
+    def actuated_ctrl_map(self, actuated_v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Index arrays to write torques on the coordinates ``actuated_v`` into ``ctrl``.
+
+        ``(ctrl_idx, tau_idx, zero_idx)``: ``ctrl[ctrl_idx] = tau[tau_idx]`` and
+        ``ctrl[zero_idx] = 0`` do what :meth:`ctrl_from_tau` does with the full vector
+        that holds ``tau`` (na,) at ``actuated_v`` and zeros elsewhere, in one step.
+        """
+        pos = {int(i): k for k, i in enumerate(np.asarray(actuated_v).reshape(-1))}
+        pairs = [(int(a), pos[int(i)]) for a, i in zip(self._ctrl_a, self._ctrl_v) if int(i) in pos]
+        zero = [int(a) for a, i in zip(self._ctrl_a, self._ctrl_v) if int(i) not in pos]
+        ctrl_idx = np.array([a for a, _ in pairs], dtype=np.int64)
+        tau_idx = np.array([k for _, k in pairs], dtype=np.int64)
+        return ctrl_idx, tau_idx, np.array(zero, dtype=np.int64)
 
     def velocity_map(self, qpos: np.ndarray) -> np.ndarray:
         """Return ``T`` (MuJoCo nv x Pinocchio nv) with ``qvel_robot = T @ v``.

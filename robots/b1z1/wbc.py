@@ -35,12 +35,17 @@ class B1Z1WholeBodyController:
         q0 = stand_configuration(pin_model) if q0 is None else q0
         cfg = b1z1_config(dt=float(mj_model.opt.timestep), **config)
         self.controller = LeggedManipulatorController(self.robot, cfg, q0, non_full_body)
-        self._tau = np.zeros(pin_model.nv)
+        # the actuated torques straight into ctrl (ctrl_from_tau's mapping, one step)
+        self._ctrl_idx, self._tau_idx, self._ctrl_zero = self.bridge.actuated_ctrl_map(
+            self.robot.actuated_v
+        )
 
     def step(self, data: mujoco.MjData) -> ControlOutput:
         """Compute torques from ``data``'s state and write them into ``data.ctrl``."""
         q, v = self.bridge.to_pinocchio(data.qpos, data.qvel)
         out = self.controller.compute(q, v)
-        self._tau[self.robot.actuated_v] = out.tau
-        self.bridge.ctrl_from_tau(self._tau, data.ctrl)
+        ctrl = data.ctrl
+        ctrl[self._ctrl_idx] = out.tau[self._tau_idx]
+        if self._ctrl_zero.size:
+            ctrl[self._ctrl_zero] = 0.0
         return out

@@ -141,3 +141,31 @@ def test_bridge_kernel_matches_the_reference_path(b1z1_robot_model):
     assert fast[0] is not bridge.to_pinocchio(qpos, qvel)[0]  # new arrays every call
     with pytest.raises(ValueError, match="qvel must have shape"):
         bridge.to_pinocchio(qpos, qvel[:-1])  # a wrong size takes the checked path
+
+
+def test_actuated_ctrl_map_writes_what_ctrl_from_tau_writes(b1z1_robot_model):
+    from wbc_qp.model import RobotModel
+
+    pin_model = b1z1.load_pinocchio()
+    bridge = StateBridge(pin_model, b1z1_robot_model)
+    robot = RobotModel(pin_model, actuated_joints=c.ACTUATED_JOINTS)
+    rng = np.random.default_rng(3)
+    tau = rng.normal(size=robot.na)
+    full = np.zeros(pin_model.nv)
+    full[robot.actuated_v] = tau
+    want = bridge.ctrl_from_tau(full)
+    ctrl_idx, tau_idx, zero_idx = bridge.actuated_ctrl_map(robot.actuated_v)
+    got = rng.normal(size=b1z1_robot_model.nu)  # stale values: all overwritten
+    got[ctrl_idx] = tau[tau_idx]
+    got[zero_idx] = 0.0
+    np.testing.assert_array_equal(got, want)
+    # actuators on coordinates not in the actuated set get zero, as from the full vector
+    some = robot.actuated_v[:5]
+    ctrl_idx, tau_idx, zero_idx = bridge.actuated_ctrl_map(some)
+    assert zero_idx.size == b1z1_robot_model.nu - 5 and ctrl_idx.size == 5
+    full = np.zeros(pin_model.nv)
+    full[some] = tau[:5]
+    got = np.full(b1z1_robot_model.nu, np.nan)
+    got[ctrl_idx] = tau[:5][tau_idx]
+    got[zero_idx] = 0.0
+    np.testing.assert_array_equal(got, bridge.ctrl_from_tau(full))
