@@ -739,7 +739,9 @@ def eq_reduce(
         for c in range(k):
             D[t, c] = -W[r, order[m + c]]
         d[t] = W[r, n]
-    # W1 = H_BB D + H_BN, tB = H_BB d + g_B (inner loops along rows of D: contiguous)
+    # W1 = H_BB D + H_BN, tB = H_BB d + g_B (inner loops along rows of D: contiguous; H
+    # is sparse, a task touching the base and one chain: its zeros skipped, adding only
+    # signed zeros' difference)
     for r in range(m):
         br = order[r]
         s = g[br]
@@ -747,9 +749,10 @@ def eq_reduce(
             W1[r, c] = H[br, order[m + c]]
         for q in range(m):
             h = H[br, order[q]]
-            s += h * d[q]
-            for c in range(k):
-                W1[r, c] += h * D[q, c]
+            if h != 0.0:
+                s += h * d[q]
+                for c in range(k):
+                    W1[r, c] += h * D[q, c]
         tB[r] = s
     # Hr = H_NN + H_NB D + D^T W1, gr = H_NB d + g_N + D^T tB
     for a in range(k):
@@ -760,8 +763,13 @@ def eq_reduce(
         for q in range(m):
             h, e = H[na, order[q]], D[q, a]
             s += h * d[q] + e * tB[q]
-            for c in range(k):  # (whole rows: faster than the upper triangle alone)
-                Hr[a, c] += h * D[q, c] + e * W1[q, c]
+            # (whole rows: faster than the upper triangle alone)
+            if h != 0.0:
+                for c in range(k):
+                    Hr[a, c] += h * D[q, c] + e * W1[q, c]
+            else:
+                for c in range(k):
+                    Hr[a, c] += e * W1[q, c]
         gr[a] = s
         up[a] = min(ub[na], big)
         lw[a] = max(lb[na], -big)

@@ -195,6 +195,12 @@ def test_unknown_frame_is_named_by_robot_model_frame_task_and_controllers():
         B1Z1WholeBodyController(_b1z1_mujoco(), ee_frame="no_such_frame")
 
 
+def test_gripper_positions_of_the_wrong_length_are_rejected_naming_the_field():
+    for name in ("gripper_open", "gripper_closed"):
+        with pytest.raises(ConfigurationError, match=f"{name} must hold one position per gripper"):
+            B1Z1WholeBodyController(_b1z1_mujoco(), **{name: (0.0, 0.1)})
+
+
 def test_urdf_without_the_named_frame_is_rejected_naming_the_frame(tmp_path):
     path = tmp_path / "two_links.urdf"
     path.write_text(URDF_WITHOUT_TOOL)

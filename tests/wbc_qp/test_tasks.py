@@ -186,3 +186,24 @@ def test_rebinding_a_watched_task_attribute_is_counted_and_nothing_else(robot):
     before = ee.rebinds, posture.rebinds
     other.set_target(other.target)
     assert (ee.rebinds, posture.rebinds) == before and other.rebinds > 0
+
+
+def test_task_arrays_hold_until_one_of_their_tasks_rebinds(robot):
+    """The lanes' task check: the process-wide count answers while nothing rebound;
+    another task's rebinding costs one per-task check, and the arrays still hold."""
+    from wbc_qp.controllers._lanes import TaskArrays
+    from wbc_qp.tasks import task as task_module
+
+    ee, posture, other = FrameTask(robot, "gripperStator"), PostureTask(robot), PostureTask(robot)
+    tasks = [ee, posture]
+    held = TaskArrays(tasks, tasks, [1, 3])
+    assert held.hold(tasks) and held.hold(list(tasks))  # the same tasks, another list
+    assert not held.hold([posture, ee]) and not held.hold([ee])
+    epoch = task_module.REBIND_EPOCH[0]
+    other.set_target(other.target)  # another task: the count moves, the arrays hold
+    assert task_module.REBIND_EPOCH[0] > epoch
+    assert held.hold(tasks) and held.epoch == task_module.REBIND_EPOCH[0]
+    ee.kp[0] = 3.0  # in place: holds
+    assert held.hold(tasks)
+    ee.kp = ee.kp.copy()  # rebound: no longer
+    assert not held.hold(tasks) and not held.hold(tasks)

@@ -12,6 +12,7 @@ from __future__ import annotations
 import operator
 from collections.abc import Hashable, Sequence
 
+from wbc_qp.tasks import task as _task
 from wbc_qp.tasks.task import WATCHED_ATTRIBUTES, Task
 
 #: a task's weight (every task's weight is in the enabled-task check's table)
@@ -49,7 +50,7 @@ class TaskArrays:
         kinds: ``_Fused.kinds`` of ``enabled``.
     """
 
-    __slots__ = ("tasks", "weights", "keys", "counts")
+    __slots__ = ("tasks", "weights", "keys", "counts", "epoch")
 
     def __init__(self, tasks: Sequence[Task], enabled: Sequence[Task], kinds: Sequence[int]):
         self.tasks = list(tasks)
@@ -58,11 +59,20 @@ class TaskArrays:
             operator.attrgetter(*_KIND_ATTRS[k])(t) for t, k in zip(enabled, kinds, strict=True)
         )
         self.counts = list(map(_REBINDS, tasks))
+        self.epoch = _task.REBIND_EPOCH[0]
 
     def hold(self, tasks: list[Task]) -> bool:
         """Whether ``tasks`` is the same list of tasks, none of them rebound since."""
         # (tasks compare by identity)
-        return tasks == self.tasks and list(map(_REBINDS, tasks)) == self.counts
+        if tasks != self.tasks:
+            return False
+        epoch = _task.REBIND_EPOCH[0]
+        if epoch == self.epoch:  # no task anywhere rebound a watched attribute since
+            return True
+        if list(map(_REBINDS, tasks)) != self.counts:
+            return False
+        self.epoch = epoch  # (another task's rebinding: these still hold)
+        return True
 
 
 class Backoff:

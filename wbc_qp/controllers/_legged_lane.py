@@ -46,9 +46,9 @@ class LeggedLane:
     """
 
     __slots__ = (
-        "keys", "task_arrays", "inequalities", "rows", "epoch", "mask",
+        "keys", "task_arrays", "inequalities", "ineq_rows", "epoch", "mask",
         "table", "alive", "contacts", "cpar", "fused", "ws", "stack", "Jc", "n", "na",
-        "problem", "solution", "hand", "cpar_pack", "cpar_mem",
+        "problem", "solution", "hand", "cpar_pack", "cpar_mem", "last",
     )  # fmt: skip
 
     @staticmethod
@@ -121,7 +121,7 @@ class LeggedLane:
         lane.keys = cls.sources(ctl)
         lane.task_arrays = TaskArrays(qp.tasks, tasks, fused.kinds)
         lane.inequalities = list(qp.inequalities)
-        lane.rows = tuple(k for _, k in extra)
+        lane.ineq_rows = extra
         lane.epoch = fused.epoch
         lane.mask = int(_kernels.positive_mask(qp._weights._table))
         # what the tables point to, kept alive (the robot's, the workspace's and the
@@ -142,6 +142,7 @@ class LeggedLane:
         # (a memoryview of an empty array cannot be cast: no contact, nothing to write)
         lane.cpar_mem = memoryview(cpar).cast("B") if cpar.size else memoryview(bytearray())
         lane.ws, lane.stack, lane.Jc, lane.problem = ws, stack, ws.Jc, ws.problem
+        lane.last = (contacts, ws.Jc)
         lane.n, lane.na = ws.problem.n, robot.actuated_v.shape[0]
         lane.solution = None
         lane.hand = None
@@ -149,26 +150,31 @@ class LeggedLane:
 
     def holds(self, ctl: LeggedManipulatorController) -> bool:
         """Whether the lane's tables still describe ``ctl``'s tick (see the class)."""
-        robot, qp = ctl.robot, ctl.qp
+        robot, qp, solver, keys = ctl.robot, ctl.qp, ctl.solver, self.keys
         if not (
-            robot._batch_jac.epoch == self.epoch[0]
+            # sources(), in its order, compared in line (the check runs every tick)
+            solver is keys[0]
+            and qp.joint_limits is keys[1]
+            and qp.force_task is keys[2]
+            and qp._weights is keys[3]
+            and ctl.ee.target_velocity is keys[4]
+            and robot._batch_jac.epoch == self.epoch[0]
             and robot._batch_drift.epoch == self.epoch[1]
             and robot._batched == (True, True)
-            and all(map(operator.is_, self.sources(ctl), self.keys))
             and self.task_arrays.hold(qp.tasks)
             and qp.inequalities == self.inequalities
-            and ctl.solver.primal_tol == 1e-6
-            and ctl.solver.iter_limit == 1000
+            and solver.primal_tol == 1e-6
+            and solver.iter_limit == 1000
         ):
             return False
-        for con, k in zip(self.inequalities, self.rows, strict=True):
+        for con, k in self.ineq_rows:
             if con.num_rows(robot) != k:
                 return False
-        ft = qp.force_task
+        ft = keys[2]
         return ft is None or not ft.references
 
     def _inputs(self, ctl: LeggedManipulatorController) -> tuple:
-        """Return ``_kernels.legged_tick``'s arguments after ``(table, mask)``.
+        """Return ``_kernels.legged_tick``'s arguments after ``(table, mask, v)``.
 
         The per-tick values the build reads (the contacts' gains and force scales, their
         friction rows, the bounds' limits, the support feet, the force task's weight) and
@@ -178,14 +184,19 @@ class LeggedLane:
         # the contacts' gains, force bounds and scales, row by row: one struct write
         # into the array's memory (~1/2 the time of a numpy row assignment per contact)
         self.cpar_pack.pack_into(self.cpar_mem, 0, *_chain(map(_CPAR, self.contacts)))
-        qp._friction_blocks(self.ws, self.contacts)  # (a contact's set_normal rewrites them)
+        # (a contact's set_normal rewrites its friction rows: _friction_blocks' check)
+        friction = self.ws.friction
+        for i, c in enumerate(self.contacts):
+            if friction[i] is not c.friction_matrix:
+                qp._friction_blocks(self.ws, self.contacts)
+                break
         ft = qp.force_task
         force = ft is not None and ft.enabled and len(self.contacts) > 0
         bb_lo, bb_hi, bb_h, sp_ids, pts, sp_margin, sp_h = fused.extra_args(robot)
         limits = qp.joint_limits
         post = fused.posture
         return (
-            robot.v, robot.q, post.target if post is not None else fused.no_q, robot.tau_max,
+            robot.q, post.target if post is not None else fused.no_q, robot.tau_max,
             qp.regularization, ft.weight if force else -1.0,
             ft.total_mass * ft.gravity / len(self.contacts) if force else 0.0,
             bb_lo, bb_hi, bb_h, sp_ids, pts, sp_margin, sp_h, limits is not None,
@@ -200,7 +211,7 @@ class LeggedLane:
         """Return the kernel's answer as ``run``'s result (None: the enabled tasks changed)."""
         if viol == -1.0:
             return None
-        ctl.qp._last = (self.contacts, self.Jc)  # what InverseDynamicsQP.torques reads
+        ctl.qp._last = self.last  # (contacts, Jc): what InverseDynamicsQP.torques reads
         #: the last solve's answer, on :attr:`problem` (for checks such as the fuzz's)
         self.solution = ctl.solver._direct_result(self.stack, x, viol)
         return self.solution, tau
@@ -211,7 +222,7 @@ class LeggedLane:
         The torques are only meaningful when the solution is ok.
         """
         args = self._inputs(ctl)
-        viol = _kernels.legged_tick(self.table, self.mask, *args)
+        viol = _kernels.legged_tick(self.table, self.mask, ctl.robot.v, *args)
         return self._finish(ctl, args[-2], args[-1], viol)
 
     def hand_table(self, w: dict, leg: np.ndarray) -> np.ndarray | None:
@@ -262,7 +273,7 @@ class LeggedLane:
         args = self._inputs(ctl)
         flags, viol = wc.walk_legged_tick(
             t_fb, w["table"], *per_tick, self.hand[2], w["mask"], int(ctl._walking),
-            self.table, self.mask, *args[1:],
+            self.table, self.mask, *args,
         )  # fmt: skip
         if viol == -2.0:
             return flags, None

@@ -105,7 +105,7 @@ def _finite(name: str, value, shape=()) -> np.ndarray | float:
     return arr
 
 
-@dataclass
+@dataclass(slots=True)
 class ControlOutput:
     """One tick's result.
 
@@ -286,9 +286,24 @@ class LeggedManipulatorController:
         self._walk_lane = True
         self._lanes: dict[tuple[str, ...], LeggedLane] = {}
         self._lane_wait = Backoff()
-        self._grip_q = [
+        grip_q = [
             robot.model.joints[robot.model.getJointId(name)].idx_q for name in cfg.gripper_joints
         ]
+        for name in ("gripper_open", "gripper_closed"):
+            if len(getattr(cfg, name)) != len(grip_q):
+                raise ConfigurationError(
+                    f"{name} must hold one position per gripper joint ({len(grip_q)}); "
+                    f"got {getattr(cfg, name)!r}"
+                )
+        #: the gripper joints' posture-target entries and their (open, closed) values
+        self._grip = (
+            (
+                np.array(grip_q, dtype=np.int64),
+                (np.array(cfg.gripper_open, dtype=float), np.array(cfg.gripper_closed, dtype=float)),
+            )
+            if grip_q
+            else None
+        )
         self._foot_rows = np.array([robot.frame_id(f) for f in cfg.feet.values()], dtype=np.int64)
         #: the arm's shoulder in the command frame [m] (the reach set's centre)
         self.shoulder_rel = np.zeros(3)
@@ -1044,12 +1059,9 @@ class LeggedManipulatorController:
 
     def _set_gripper(self) -> None:
         """Write the gripper's open or closed joint targets into the posture target."""
-        cfg = self.cfg
-        if cfg.gripper_joints:
-            grip = cfg.gripper_closed if self.gripper_closed else cfg.gripper_open
-            qt = self.posture.target
-            for i_q, val in zip(self._grip_q, grip, strict=True):
-                qt[i_q] = val
+        grip = self._grip
+        if grip is not None:
+            self.posture.target[grip[0]] = grip[1][self.gripper_closed]
 
     def _try_lane(self, stance: tuple[str, ...]) -> None:
         """Make ``stance``'s one-kernel lane (:class:`LeggedLane`) when a try is due."""
