@@ -249,7 +249,9 @@ class StateBridge:
         ctrl[self._ctrl_a] = tau[self._ctrl_v]
         return ctrl
 
-    def actuated_ctrl_map(self, actuated_v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def actuated_ctrl_map(
+        self, actuated_v: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Index arrays to write torques on the coordinates ``actuated_v`` into ``ctrl``.
 
         ``(ctrl_idx, tau_idx, zero_idx)``: ``ctrl[ctrl_idx] = tau[tau_idx]`` and
@@ -257,8 +259,9 @@ class StateBridge:
         that holds ``tau`` (na,) at ``actuated_v`` and zeros elsewhere, in one step.
         """
         pos = {int(i): k for k, i in enumerate(np.asarray(actuated_v).reshape(-1))}
-        pairs = [(int(a), pos[int(i)]) for a, i in zip(self._ctrl_a, self._ctrl_v) if int(i) in pos]
-        zero = [int(a) for a, i in zip(self._ctrl_a, self._ctrl_v) if int(i) not in pos]
+        joints = list(zip(self._ctrl_a.tolist(), self._ctrl_v.tolist(), strict=True))
+        pairs = [(a, pos[i]) for a, i in joints if i in pos]
+        zero = [a for a, i in joints if i not in pos]
         ctrl_idx = np.array([a for a, _ in pairs], dtype=np.int64)
         tau_idx = np.array([k for _, k in pairs], dtype=np.int64)
         return ctrl_idx, tau_idx, np.array(zero, dtype=np.int64)

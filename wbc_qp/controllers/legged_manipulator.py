@@ -296,14 +296,8 @@ class LeggedManipulatorController:
                     f"got {getattr(cfg, name)!r}"
                 )
         #: the gripper joints' posture-target entries and their (open, closed) values
-        self._grip = (
-            (
-                np.array(grip_q, dtype=np.int64),
-                (np.array(cfg.gripper_open, dtype=float), np.array(cfg.gripper_closed, dtype=float)),
-            )
-            if grip_q
-            else None
-        )
+        grip = (np.array(cfg.gripper_open, float), np.array(cfg.gripper_closed, float))
+        self._grip = (np.array(grip_q, dtype=np.int64), grip) if grip_q else None
         self._foot_rows = np.array([robot.frame_id(f) for f in cfg.feet.values()], dtype=np.int64)
         #: the arm's shoulder in the command frame [m] (the reach set's centre)
         self.shoulder_rel = np.zeros(3)
