@@ -21,6 +21,10 @@ _BATCH_DRIFTS = 3
 _FLOAT = np.dtype(np.float64)
 
 
+#: both frame batches filled (``RobotModel._batched``)
+_BOTH = (True, True)
+
+
 class RobotModel:
     """Wrap a Pinocchio model, fixed or floating base.
 
@@ -283,26 +287,28 @@ class RobotModel:
         joins the batch from the next update on. ``defer``: see :meth:`_update`.
         """
         jac, drift = self._batch_jac, self._batch_drift
-        deferred = None
         self._jac_extra.clear()
         self._drift_extra.clear()
-        self._jac, self._drift = self._jac_extra, self._drift_extra
         if not _compiled.ENABLED:
+            self._jac, self._drift = self._jac_extra, self._drift_extra
             self._batched = (False, False)
             return None
         if jac.pending:
             jac.grow(self)
-        # a batch pays for itself from a few frames on: below, one Pinocchio call each
-        jac_ok = jac.fids.shape[0] >= self._batch_min[0]
         if drifts and drift.pending:
             drift.grow(self)
+        least = self._batch_min
+        jac_ok = jac.fids.shape[0] >= least[0]
         # (the joint Jacobians' rates are one more pass)
-        drift_ok = drifts and drift.fids.shape[0] >= self._batch_min[1]
-        if jac_ok and drift_ok and defer:
-            deferred = self._batches_table()
-        if deferred is not None:
-            pass
-        elif jac_ok and drift_ok:  # one kernel for both
+        drift_ok = drifts and drift.fids.shape[0] >= least[1]
+        self._jac = jac.views if jac_ok else self._jac_extra
+        self._drift = drift.views if drift_ok else self._drift_extra
+        if jac_ok and drift_ok:  # one kernel for both
+            self._batched = _BOTH
+            if defer:
+                deferred = self._batches_table()
+                if deferred is not None:
+                    return deferred
             _kernels.frame_batches(
                 self.data.J,
                 self.joint_jacobian_rates(),
@@ -315,7 +321,9 @@ class RobotModel:
                 self.v,
                 drift.values,
             )
-        elif jac_ok:
+            return None
+        self._batched = (jac_ok, drift_ok)
+        if jac_ok:
             _kernels.frame_jacobians(self.data.J, self._poses, jac.fids, jac.masks, jac.values)
         elif drift_ok:
             _kernels.frame_drifts(
@@ -327,12 +335,7 @@ class RobotModel:
                 self.v,
                 drift.values,
             )
-        if jac_ok:
-            self._jac = jac.views
-        if drift_ok:
-            self._drift = drift.views
-        self._batched = (jac_ok, drift_ok)
-        return deferred
+        return None
 
     def _batches_table(self) -> np.ndarray | None:
         """``frame_batches_packed``'s table for this update (None: it does not pack)."""
@@ -341,6 +344,9 @@ class RobotModel:
         # into data.dJ, which the kernel reads (joint_jacobian_rates less its return)
         pin.computeJointJacobiansTimeVariation(self.model, self.data, self.q, self.v)
         self._dJ_tick = self.tick
+        epoch, table = self._batch_table
+        if epoch is not None and epoch == (self._batch_jac.epoch, self._batch_drift.epoch):
+            return table  # (the usual case: _batches_pack's table, kept)
         return self._batches_pack()
 
     def _batches_pack(self) -> np.ndarray | None:

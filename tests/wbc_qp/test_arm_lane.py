@@ -199,3 +199,19 @@ def test_a_controller_refuses_to_be_copied_or_pickled():
     for how in (copy.copy, copy.deepcopy, pickle.dumps):
         with pytest.raises(TypeError, match="RobotModel cannot be copied"):
             how(arm.ctl if how is not copy.copy else arm.robot)
+
+
+def test_the_lane_check_compares_every_source_it_was_made_with():
+    """holds() compares sources() in line: each of them, replaced, ends the lane."""
+    arm = _Arm("panda", True, 5000.0)
+    for i in range(50):
+        arm.tick(i)
+    ctl, lane = arm.ctl, arm.ctl._arm_lane
+    assert lane is not None and lane.holds(ctl)
+    assert all(a is b for a, b in zip(lane.sources(ctl), lane.keys, strict=True))
+    keys = lane.keys
+    for i in range(len(keys)):
+        lane.keys = keys[:i] + (object(),) + keys[i + 1 :]
+        assert not lane.holds(ctl), i
+    lane.keys = keys
+    assert lane.holds(ctl)

@@ -174,3 +174,20 @@ def test_a_disabled_tasks_new_weight_array_sends_the_tick_to_the_separate_kernel
 
     fast, slow, runs = _run({150: new_weights, 400: new_weights}, 500)
     assert fast.ctl._lanes and runs > 0.8 * 500
+
+
+def test_the_lane_check_compares_every_source_it_was_made_with():
+    """holds() compares sources() in line: each of them, replaced, ends the lane."""
+    robot = _Robot(True)
+    for i in range(300):
+        robot.tick(i)
+    ctl = robot.ctl
+    lane = ctl._lanes[ctl._walk["stance"]]
+    assert all(a is b for a, b in zip(lane.sources(ctl), lane.keys, strict=True))
+    keys = lane.keys
+    assert lane.holds(ctl)
+    for i in range(len(keys)):
+        lane.keys = keys[:i] + (object(),) + keys[i + 1 :]
+        assert not lane.holds(ctl), i
+    lane.keys = keys
+    assert lane.holds(ctl)

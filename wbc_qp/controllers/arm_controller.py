@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import operator
-
 import numpy as np
 import pinocchio as pin
 
@@ -457,18 +455,26 @@ class _ArmLane:
 
     def holds(self, ctl: ArmController) -> bool:
         """Whether the lane's tables still describe ``ctl``'s tick (see the class)."""
-        robot, qp = ctl.robot, ctl.qp
+        robot, qp, ee, solver, keys = ctl.robot, ctl.qp, ctl.ee, ctl.solver, self.keys
         return (
-            robot._batch_jac.epoch == self.epoch[0]
+            # sources(), in its order, compared in line (the check runs every tick)
+            solver is keys[0]
+            and qp.joint_limits is keys[1]
+            and qp.force_task is keys[2]
+            and qp._weights is keys[3]
+            and ee.target_velocity is keys[4]
+            and ee._target is keys[5]
+            and ctl._feedforward is keys[6]
+            and ctl.integral is keys[7]
+            and robot._batch_jac.epoch == self.epoch[0]
             and robot._batch_drift.epoch == self.epoch[1]
             and robot._batched == (True, True)
-            and all(map(operator.is_, self.sources(ctl), self.keys))
             and (ctl.ee_ki > 0) is self.integral
             and self.task_arrays.hold(qp.tasks)
             and not qp.inequalities
             and not qp.contacts
-            and ctl.solver.primal_tol == 1e-6
-            and ctl.solver.iter_limit == 1000
+            and solver.primal_tol == 1e-6
+            and solver.iter_limit == 1000
         )
 
     def run(self, ctl: ArmController, t_fb: np.ndarray | None) -> tuple | None:

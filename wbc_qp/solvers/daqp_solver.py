@@ -121,6 +121,7 @@ class _Stack:
         "prob",
         "res",
         "words",
+        "word_view",
         "packed",
         "E",
         "Ei",
@@ -142,6 +143,8 @@ class _Stack:
         self.prob = np.zeros(32, dtype=np.int64)
         self.res = np.zeros(32, dtype=np.int64)
         self.words = self.res.view(np.int32)
+        #: the same int32 words as a memoryview: an index gives a Python int directly
+        self.word_view = memoryview(self.words)
         #: the direct call's arguments as one table (``_kernels.PackedTable``)
         self.packed = _kernels.PackedTable(
             _kernels.DAQP_DIRECT_SPEC if _kernels._PACKABLE else None
@@ -267,8 +270,8 @@ class DaqpSolver:
 
     def _direct_result(self, stack: _Stack, x: np.ndarray, viol: float) -> QPSolution:
         """Return the checked :class:`QPSolution` of a direct call's answer ``x`` (see solve)."""
-        words = stack.words
-        flag, iters = int(words[8]), int(words[9])
+        words = stack.word_view
+        flag, iters = words[8], words[9]
         self.last_info = {"iterations": iters}
         if flag != 1:
             return QPSolution(
