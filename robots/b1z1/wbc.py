@@ -39,12 +39,19 @@ class B1Z1WholeBodyController:
         self._ctrl_idx, self._tau_idx, self._ctrl_zero = self.bridge.actuated_ctrl_map(
             self.robot.actuated_v
         )
+        #: (data, data.qpos, data.qvel, data.ctrl) of the last step's ``data``: views of its
+        #: buffers, which stay where they are while it lives (each attribute read makes a
+        #: new array object)
+        self._views: tuple | None = None
 
     def step(self, data: mujoco.MjData) -> ControlOutput:
         """Compute torques from ``data``'s state and write them into ``data.ctrl``."""
-        q, v = self.bridge.to_pinocchio(data.qpos, data.qvel)
+        views = self._views
+        if views is None or views[0] is not data:
+            views = self._views = (data, data.qpos, data.qvel, data.ctrl)
+        q, v = self.bridge.to_pinocchio(views[1], views[2])
         out = self.controller.compute(q, v)
-        ctrl = data.ctrl
+        ctrl = views[3]
         ctrl[self._ctrl_idx] = out.tau[self._tau_idx]
         if self._ctrl_zero.size:
             ctrl[self._ctrl_zero] = 0.0

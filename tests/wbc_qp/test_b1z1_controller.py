@@ -140,3 +140,25 @@ def test_fresh_controllers_from_one_state_give_bit_identical_torques():
         runs.append(np.array(taus))
     for taus in runs[1:]:
         assert np.array_equal(taus, runs[0])
+
+
+def test_step_reads_and_writes_the_data_it_is_given():
+    """The step keeps views of the last MjData's buffers: another MjData is read and
+    written, not the first one's (the same torques as one MjData given the new state)."""
+    model, data_a = _scene()
+    data_b = mujoco.MjData(model)
+    mujoco.mj_resetDataKeyframe(model, data_b, model.key("stand").id)
+    data_b.qpos[2] -= 0.05  # another state: other torques
+    data_b.qvel[:3] = 0.1
+    one, other = B1Z1WholeBodyController(model), B1Z1WholeBodyController(model)
+    _, same = _scene()  # ``other`` steps one MjData throughout, given b's state second
+    one.step(data_a)
+    other.step(same)
+    ctrl_a = data_a.ctrl.copy()
+    np.testing.assert_array_equal(same.ctrl, ctrl_a)
+    one.step(data_b)
+    same.qpos[:], same.qvel[:] = data_b.qpos, data_b.qvel
+    other.step(same)
+    np.testing.assert_array_equal(data_a.ctrl, ctrl_a)  # the first data untouched
+    np.testing.assert_array_equal(data_b.ctrl, same.ctrl)
+    assert not np.allclose(data_b.ctrl, ctrl_a)
