@@ -214,13 +214,15 @@ def id_tick(
     ``options`` override the controller's configuration (e.g. ``solver``). The closed
     loop's real-time factor is simulated time over the wall time of the timed ticks,
     ``mj_step`` and the bridge included. ``parts=False`` times only the whole tick
-    (``compute`` and the step around it): no timer runs inside ``compute``, whose own
-    cost each inner timer (~1 us in the loop) would add to; the parts' entries are then
-    absent.
+    (``compute`` and the step around it) in a loop that does nothing else
+    (:func:`_closed_loop`): no timer runs inside ``compute``, whose own cost each inner
+    timer (~1 us in the loop) would add to; the parts' entries are then absent.
     """
     model, data = _scene()
     wbc = B1Z1WholeBodyController(model, **(options or {}))
     ctl = wbc.controller
+    if not parts and not record:
+        return _closed_loop(wbc, model, data, command, warmup, ticks)
     logs: dict[str, list[int]] = {k: [] for k in ("update", "build", "solve", "compute", "step")}
     problems: list[QPProblem] = []
     iters, stances, statuses = [], [], []
@@ -268,8 +270,6 @@ def id_tick(
                     return p
 
                 ctl.qp.build = recording
-            elif not parts:
-                wrap_timer(ctl, "compute", logs["compute"])
             else:
                 # (compute calls _update, which may leave the frame batches to the lane)
                 update = "_update" if hasattr(ctl.robot, "_update") else "update"
@@ -311,13 +311,6 @@ def id_tick(
         LeggedLane.run_walking = run_walking
     if record:
         return {"problems": problems, "eps_abs": ctl.solver.eps_abs}
-    if not parts:
-        return {
-            "realtime_factor": ticks * model.opt.timestep / wall,
-            "compute": stats(logs["compute"]),
-            "step": stats(logs["step"]),
-            "not_ok": int(sum(s != "ok" for s in statuses)),
-        }
     if len(logs["update"]) == ticks:  # one update per tick
         ubs = stats(np.add(logs["update"], tick_bs))
         rest = np.array(logs["compute"], dtype=float) - logs["update"] - tick_bs
@@ -349,6 +342,52 @@ def id_tick(
         "cold_retries": int(ctl.solver.cold_retries),
         "relaxed_ticks": int(relaxed),
         "final_base_xy": [float(x) for x in data.qpos[:2]],
+    }
+
+
+def _closed_loop(
+    wbc: B1Z1WholeBodyController,
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    command: Callable[[B1Z1WholeBodyController, float], None],
+    warmup: int,
+    ticks: int,
+) -> dict:
+    """:func:`id_tick` with ``parts=False``: command, step and ``mj_step``, timed whole.
+
+    Only ``compute`` (one timer) and the step around it are timed; the real-time factor
+    is the timed ticks' simulated time over their wall time. The base height is checked
+    every 50 ticks and at the end (a fall takes far longer than 0.1 s).
+    """
+    ctl = wbc.controller
+    computes: list[int] = []
+    steps: list[int] = []
+    not_ok = 0
+    dt = model.opt.timestep
+    clock = time.perf_counter_ns
+    for i in range(warmup):
+        command(wbc, i * dt)
+        wbc.step(data)
+        mujoco.mj_step(model, data)
+    wrap_timer(ctl, "compute", computes)
+    wall0 = time.perf_counter()
+    for i in range(warmup, warmup + ticks):
+        command(wbc, i * dt)
+        t0 = clock()
+        out = wbc.step(data)
+        steps.append(clock() - t0)
+        not_ok += out.status != "ok"
+        mujoco.mj_step(model, data)
+        if not i % 50 and data.qpos[2] < 0.3:
+            raise RuntimeError(f"the robot fell at tick {i} (z={data.qpos[2]:.3f})")
+    wall = time.perf_counter() - wall0
+    if data.qpos[2] < 0.3:
+        raise RuntimeError(f"the robot fell (z={data.qpos[2]:.3f})")
+    return {
+        "realtime_factor": ticks * dt / wall,
+        "compute": stats(computes),
+        "step": stats(steps),
+        "not_ok": int(not_ok),
     }
 
 

@@ -164,6 +164,27 @@ def test_support_polygon_uses_the_updates_com(robot):
     np.testing.assert_allclose(np.linalg.norm(normals, axis=0), 1.0, atol=1e-10)
 
 
+def test_support_polygon_stance_follows_each_new_stance(robot):
+    """set_stance: the same tuple again changes nothing; a list edited in place, another
+    tuple or assigned feet are taken as given."""
+    poly = SupportPolygon(robot)
+    fid = robot.frame_id
+    three = ("FL_foot", "FR_foot", "RR_foot")
+    poly.set_stance(robot, three)
+    assert poly.feet == [fid(f) for f in three]
+    poly.set_stance(robot, three)
+    assert poly.feet == [fid(f) for f in three]
+    frames = ["FL_foot", "FR_foot", "RL_foot"]
+    poly.set_stance(robot, frames)
+    assert poly.feet == [fid(f) for f in frames]
+    frames[2] = "RR_foot"  # the same list, edited
+    poly.set_stance(robot, frames)
+    assert poly.feet == [fid(f) for f in frames]
+    poly.feet = [fid("FL_foot")]  # assigned: the next set_stance resolves again
+    poly.set_stance(robot, three)
+    assert poly.feet == [fid(f) for f in three] and poly.num_rows(robot) == 3
+
+
 def _random_qp(seed: int, n: int = 12, n_eq: int = 3, n_in: int = 8) -> QPProblem:
     rng = np.random.default_rng(seed)
     L = rng.normal(size=(n, n))

@@ -73,10 +73,12 @@ class SupportPolygon:
 
     def set_stance(self, robot: RobotModel, frames: Sequence[str]) -> None:
         """Set the stance feet (frame names) for the next :meth:`rows`."""
-        key = (id(robot), tuple(frames))
-        if key == self._stance:
+        key = self._stance
+        if key and key[0] is robot and key[1] is frames:  # the same tuple again
             return
-        self.feet = [robot.frame_id(f) for f in frames]
+        key = (robot, tuple(frames))  # (a tuple's tuple() is itself)
+        if key != self._stance:
+            self.feet = [robot.frame_id(f) for f in frames]
         self._stance = key
 
     def _feet_array(self) -> np.ndarray:

@@ -316,7 +316,7 @@ class LeggedManipulatorController:
         )
         self.ee_ref_rel = self._frame.ee_rel
         #: the stance feet's frame names per stance (the support polygon's)
-        self._stance_frames: dict[tuple[str, ...], list[str]] = {}
+        self._stance_frames: dict[tuple[str, ...], tuple[str, ...]] = {}
         #: the compiled tick's arrays (made on its first tick) and which path ran last
         self._walk: dict | None = None
         self._path = "reference"
@@ -992,7 +992,7 @@ class LeggedManipulatorController:
             self._set_gripper()
             frames = self._stance_frames.get(stance)
             if frames is None:
-                frames = self._stance_frames[stance] = [cfg.feet[leg] for leg in stance]
+                frames = self._stance_frames[stance] = tuple(cfg.feet[leg] for leg in stance)
             self.support.set_stance(robot, frames)
             if self._lane and _compiled.ENABLED:
                 lane = self._lanes.get(stance)
