@@ -8,6 +8,10 @@ same kernels on the same arrays), and the lanes must really run: they are remade
 each change that invalidates them.
 """
 
+import subprocess
+import sys
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -191,3 +195,32 @@ def test_the_lane_check_compares_every_source_it_was_made_with():
         assert not lane.holds(ctl), i
     lane.keys = keys
     assert lane.holds(ctl)
+
+
+_STANDING_ONLY = """
+import mujoco
+from robots import b1z1
+from robots.b1z1.wbc import B1Z1WholeBodyController
+from wbc_qp import _kernels
+model = b1z1.build_scene("plane", 0.0, None, seed=0).model
+data = mujoco.MjData(model)
+mujoco.mj_resetDataKeyframe(model, data, model.key("stand").id)
+mujoco.mj_forward(model, data)
+wbc = B1Z1WholeBodyController(model)
+for _ in range(20):  # standing: one stance, its lane made, never a contact change
+    wbc.step(data)
+    mujoco.mj_step(model, data)
+assert wbc.controller._lanes, "no lane was made"
+print(len(_kernels.legged_tick.signatures))
+"""
+
+
+def test_a_lane_loads_the_contact_change_kernel_when_it_is_made():
+    """In a fresh process: standing never runs LeggedLane.run, yet its kernel is loaded
+    (at the lane's construction, not at the walk's first contact change: ~50 ms)."""
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run(
+        [sys.executable, "-c", _STANDING_ONLY], capture_output=True, text=True, cwd=root
+    )
+    assert out.returncode == 0, out.stderr
+    assert int(out.stdout.split()[-1]) >= 1

@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from wbc_qp import _kernels
+from wbc_qp import _compiled, _kernels
 from wbc_qp.constraints.base_bounds import BaseBounds
 from wbc_qp.constraints.support_polygon import SupportPolygon
 from wbc_qp.controllers._lanes import TaskArrays
@@ -146,6 +146,9 @@ class LeggedLane:
         lane.n, lane.na = ws.problem.n, robot.actuated_v.shape[0]
         lane.solution = None
         lane.hand = None
+        # run() takes only a stance's first tick after a contact change (run_walking the
+        # others): its kernel's code loaded now, not at the walk's first contact change
+        _compiled.preload(_kernels.legged_tick, (table, lane.mask, robot.v, *lane._inputs(ctl)))
         return lane
 
     def holds(self, ctl: LeggedManipulatorController) -> bool:
