@@ -143,12 +143,13 @@ class BenchConfig:
 
 # --------------------------------------------------------------------------- helpers
 def stats(ns: list[int] | np.ndarray) -> dict:
-    """Median, p99, mean and count of durations given in [ns], reported in [us]."""
+    """Median, p99, mean, max and count of durations given in [ns], reported in [us]."""
     us = np.asarray(ns, dtype=float) / 1e3
     return {
         "median_us": float(np.median(us)),
         "p99_us": float(np.percentile(us, 99)),
         "mean_us": float(np.mean(us)),
+        "max_us": float(np.max(us)),
         "n": int(us.size),
     }
 
@@ -1261,6 +1262,9 @@ def markdown(r: dict) -> str:
         f"closed-loop real-time factor >= {t['realtime_factor']:.0f}x "
         f"({t['walking_realtime_factor']:.1f}x): **{'met' if t['met'] else 'not met'}**.",
         "",
+        f"Worst walking step (bridge + `compute`) of the timed ticks, default solver: "
+        f"{t['walking_step_max_us']:,.0f} us (median {t['walking_step_us']:,.1f}).",
+        "",
         f"Compiled against the pure-numpy reference path, walking, same run: `compute` "
         f"{t['walking_compute_us']:,.1f} us vs {t['reference_compute_us']:,.1f} us "
         f"({t['reference_compute_us'] / t['walking_compute_us']:.2f}x faster).",
@@ -1484,6 +1488,8 @@ def main(cfg: BenchConfig) -> dict:
             "walking_us": walk_us,
             "standing_us": stand_us,
             "walking_compute_us": walking["compute"]["median_us"],
+            "walking_step_us": walking["step"]["median_us"],
+            "walking_step_max_us": walking["step"]["max_us"],
             "standing_compute_us": standing["compute"]["median_us"],
             "reference_compute_us": reference["compute"]["median_us"],
             "met": max(walk_us, stand_us) <= TARGET_TICK_US
