@@ -39,8 +39,9 @@ def njit(fn: Callable[..., Any]) -> Callable[..., Any]:
 def preload(fn: Callable[..., Any], args: tuple) -> None:
     """Make the kernel ``fn``'s machine code for ``args``' types ready without running it.
 
-    Numba loads a kernel's compiled code (from its on-disk cache, ~50 ms; compiled the
-    first time on a machine) at the first call with those argument types. A kernel
+    Numba loads a kernel's compiled code (from its on-disk cache, tens of milliseconds
+    for a large kernel; compiled the first time on a machine) at the first call with
+    those argument types. A kernel
     first called in the middle of a control loop stalls that tick; this does the load
     at a moment the caller picks (a lane's construction). Nothing without numba.
     """

@@ -217,7 +217,7 @@ print(len(_kernels.legged_tick.signatures))
 
 def test_a_lane_loads_the_contact_change_kernel_when_it_is_made():
     """In a fresh process: standing never runs LeggedLane.run, yet its kernel is loaded
-    (at the lane's construction, not at the walk's first contact change: ~50 ms)."""
+    (at the lane's construction, not at the walk's first contact change)."""
     root = Path(__file__).resolve().parents[2]
     out = subprocess.run(
         [sys.executable, "-c", _STANDING_ONLY], capture_output=True, text=True, cwd=root
