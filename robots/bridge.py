@@ -30,7 +30,7 @@ def _mujoco_to_pinocchio(qpos, qvel, index, q, v):
 
     ``index`` (int64): the free joint's qpos and dof addresses (-1: none), the counts of
     plain, continuous and velocity maps, then the maps (Pinocchio index, MuJoCo index)
-    one after the other (:meth:`StateBridge._index`).
+    one after the other (:meth:`StateBridge._make_index`).
     """
     free_q, free_v = index[0], index[1]
     n_q, n_c, n_v = index[2], index[3], index[4]

@@ -297,6 +297,7 @@ class RobotModel:
             jac.grow(self)
         if drifts and drift.pending:
             drift.grow(self)
+        # a batch pays for itself from a few frames on: below, one Pinocchio call each
         least = self._batch_min
         jac_ok = jac.fids.shape[0] >= least[0]
         # (the joint Jacobians' rates are one more pass)

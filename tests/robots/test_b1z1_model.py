@@ -169,3 +169,46 @@ def test_actuated_ctrl_map_writes_what_ctrl_from_tau_writes(b1z1_robot_model):
     got[ctrl_idx] = tau[:5][tau_idx]
     got[zero_idx] = 0.0
     np.testing.assert_array_equal(got, bridge.ctrl_from_tau(full))
+
+
+_TWO_JOINT_URDF = """<?xml version="1.0"?>
+<robot name="two">
+  <link name="base"/>
+  <link name="a"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1"
+    ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="b"><inertial><mass value="1"/><inertia ixx="0.1" iyy="0.1" izz="0.1"
+    ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="wheel" type="continuous"><parent link="base"/><child link="a"/>
+    <axis xyz="0 0 1"/></joint>
+  <joint name="elbow" type="revolute"><parent link="a"/><child link="b"/>
+    <origin xyz="0.3 0 0"/><axis xyz="0 1 0"/>
+    <limit lower="-2" upper="2" effort="10" velocity="5"/></joint>
+</robot>
+"""
+
+_TWO_JOINT_MJCF = """<mujoco><worldbody>
+  <body name="a"><joint name="wheel" type="hinge" axis="0 0 1"/>
+    <geom type="sphere" size="0.05"/>
+    <body name="b" pos="0.3 0 0"><joint name="elbow" type="hinge" axis="0 1 0"/>
+      <geom type="sphere" size="0.05"/></body></body>
+</worldbody></mujoco>"""
+
+
+def test_bridge_kernel_maps_continuous_and_revolute_joints_like_the_reference_path():
+    from wbc_qp import _compiled
+
+    pin_model = pin.buildModelFromXML(_TWO_JOINT_URDF)
+    assert (pin_model.nq, pin_model.nv) == (3, 2)  # the continuous joint: cos, sin
+    mj_model = mujoco.MjModel.from_xml_string(_TWO_JOINT_MJCF)
+    bridge = StateBridge(pin_model, mj_model)
+    qpos, qvel = np.array([2.5, -0.7]), np.array([0.3, -1.1])
+    q, v = bridge.to_pinocchio(qpos, qvel)
+    with _compiled.reference_path():
+        q_ref, v_ref = bridge.to_pinocchio(qpos, qvel)
+    np.testing.assert_allclose(q, q_ref, atol=1e-15)
+    np.testing.assert_array_equal(v, v_ref)
+    wheel = pin_model.joints[pin_model.getJointId("wheel")].idx_q
+    np.testing.assert_allclose(q[wheel : wheel + 2], [np.cos(2.5), np.sin(2.5)], atol=1e-15)
+    back_q, back_v = bridge.to_mujoco(q, v)
+    np.testing.assert_allclose(back_q, qpos, atol=1e-12)
+    np.testing.assert_array_equal(back_v, qvel)

@@ -90,13 +90,13 @@ def _as_rows(name: str, value: float | np.ndarray, dim: int, minimum: float = 0.
     return arr
 
 
-#: the task attributes whose objects compiled code may hold on to between ticks (the
-#: controllers' one-kernel lanes read them through tables of their addresses)
 #: every task's :attr:`Task.rebinds` bumps summed, process-wide: a holder that saw this
 #: count and sees it again knows that no task rebound a watched attribute since (one
 #: read in place of one count per task)
 REBIND_EPOCH = [0]
 
+#: the task attributes whose objects compiled code may hold on to between ticks (the
+#: controllers' one-kernel lanes read them through tables of their addresses)
 WATCHED_ATTRIBUTES = frozenset(
     {
         "weight", "kp", "kd", "target_velocity", "target_acceleration", "target", "_target",
