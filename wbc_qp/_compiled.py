@@ -41,9 +41,9 @@ def preload(fn: Callable[..., Any], args: tuple) -> None:
 
     Numba loads a kernel's compiled code (from its on-disk cache, tens of milliseconds
     for a large kernel; compiled the first time on a machine) at the first call with
-    those argument types. A kernel
-    first called in the middle of a control loop stalls that tick; this does the load
-    at a moment the caller picks (a lane's construction). Nothing without numba.
+    those argument types. A kernel first called in the middle of a control loop stalls
+    that tick; this does the load at a moment the caller picks (a lane's construction).
+    Nothing without numba.
     """
     if AVAILABLE and hasattr(fn, "compile"):
         from numba import typeof

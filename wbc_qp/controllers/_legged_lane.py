@@ -187,12 +187,7 @@ class LeggedLane:
         # the contacts' gains, force bounds and scales, row by row: one struct write
         # into the array's memory (~1/2 the time of a numpy row assignment per contact)
         self.cpar_pack.pack_into(self.cpar_mem, 0, *_chain(map(_CPAR, self.contacts)))
-        # (a contact's set_normal rewrites its friction rows: _friction_blocks' check)
-        friction = self.ws.friction
-        for i, c in enumerate(self.contacts):
-            if friction[i] is not c.friction_matrix:
-                qp._friction_blocks(self.ws, self.contacts)
-                break
+        qp._friction_blocks(self.ws, self.contacts)  # (a contact's set_normal rewrites them)
         ft = qp.force_task
         force = ft is not None and ft.enabled and len(self.contacts) > 0
         bb_lo, bb_hi, bb_h, sp_ids, pts, sp_margin, sp_h = fused.extra_args(robot)
