@@ -36,6 +36,13 @@ SETTINGS = (
     ("qp (2 ms physics, QP every step)", "qp", {}),
     ("qp, QP every 2nd step", "qp", {"decimation": 2}),
     ("qp, QP every 4th step (hlc train --env.qp-decimation 4)", "qp", {"decimation": 4}),
+    ("qp, 5 ms physics, QP every step", "qp", {"physics_dt": 0.005}),
+    (
+        "qp, 5 ms physics, QP every 2nd step"
+        " (hlc train --env.qp-physics-dt 0.005 --env.qp-decimation 2)",
+        "qp",
+        {"physics_dt": 0.005, "decimation": 2},
+    ),
 )
 
 

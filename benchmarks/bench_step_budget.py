@@ -18,8 +18,9 @@ process and with wrappers that call the real functions, each part of the step:
 Cases: ``kinematic``, the teacher group from a fresh policy (the start of training) and
 from the shipped policy (late in training, when the robot works at the table and the
 physics runs); the student group and the default mix (25 % students) from the shipped
-policy; ``qp`` with the QP every 4th physics step (4 envs, half the steps), the teacher
-group from the shipped policy.
+policy; ``qp`` with the QP every 4th 2 ms physics step and in the fast training setting
+(5 ms physics, the QP every 2nd step), 8 envs and half the steps each, the teacher group
+from the shipped policy.
 
 Then the PPO update of one default ``hlc train`` iteration (32 envs x 24 steps, the
 default mix, from the shipped policy): its CPU time per env-step of the rollout.
@@ -250,12 +251,21 @@ def main() -> None:
     steps = 20 if args.quick else 60
     load_start = load_average()
     qp = {"backend": "qp", "qp_decimation": 4}
+    qp_fast = {"backend": "qp", "qp_physics_dt": 0.005, "qp_decimation": 2}
     cases = (
         ("teacher group, fresh policy", 1.0, None, 16, steps, {}),
         ("teacher group, shipped policy", 1.0, SHIPPED, 16, steps, {}),
         ("student group, shipped policy", 0.0, SHIPPED, 16, steps, {}),
         ("default mix, shipped policy", EnvConfig().teacher_fraction, SHIPPED, 16, steps, {}),
-        ("qp (QP every 4th step), teacher group, shipped policy", 1.0, SHIPPED, 4, steps // 2, qp),
+        ("qp (QP every 4th step), teacher group, shipped policy", 1.0, SHIPPED, 8, steps // 2, qp),
+        (
+            "qp (5 ms physics, QP every 2nd step), teacher group, shipped policy",
+            1.0,
+            SHIPPED,
+            8,
+            steps // 2,
+            qp_fast,
+        ),
     )
     runs: dict[str, list[dict]] = {case[0]: [] for case in cases}
     for k in range(args.rounds):

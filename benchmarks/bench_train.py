@@ -7,13 +7,14 @@ Rows (each measured in this one run, side by side):
   training: its random actions toggle the gripper and wander); the teacher group and the
   default mix with the shipped trained policy (late in training: the robot then works at
   the table, where the kinematic low level cannot skip the physics); ``qp`` teacher
-  group, with the QP every physics step (the reference) and every 4th
-  (``--env.qp-decimation 4``);
+  group, with the QP every 2 ms physics step (the reference), every 4th
+  (``--env.qp-decimation 4``) and 5 ms physics with the QP every 2nd step
+  (``--env.qp-physics-dt 0.005 --env.qp-decimation 2``, the fast training setting);
 - end to end (rollout + PPO update + L_rec, ``hlc train``'s loop) with the default
   training config: ``kinematic``, the default mix and the teacher group alone from a
   fresh policy, and the default mix from the shipped policy (late in training); ``qp``,
-  the teacher group with the QP every 4th physics step; with the share of the wall time
-  spent in the update.
+  the teacher group with the QP every 4th 2 ms step and in the fast setting; with the
+  share of the wall time spent in the update.
 
 With more than one worker the parent's policy runs on one torch thread while the workers
 step, as in ``hlc train``.
@@ -62,6 +63,14 @@ def training_runner(env, checkpoint: Path | None) -> HlcRunner:
     if checkpoint is not None:
         init_from(runner, checkpoint)
     return runner
+
+
+#: Envs of the qp rows: 8 per worker, enough that the PPO update's fixed costs per
+#: iteration (its mini-batches' Python and torch overheads) do not dominate it.
+QP_ENVS = 16
+#: The fast qp training setting: 5 ms physics (the learned legs' step), the QP every 2nd.
+QP_FAST = {"qp_physics_dt": 0.005, "qp_decimation": 2}
+QP_FAST_LABEL = "5 ms physics, QP every 2nd step (100 Hz)"
 
 
 def _rollout(env_cfg: EnvConfig, steps: int, checkpoint: Path | None = None) -> tuple[float, float]:
@@ -139,6 +148,12 @@ def main() -> None:
     load_start = load_average()
     rows = []
     teachers = dataclasses.replace(base, teacher_fraction=1.0)
+    # qp: the teacher group (the privileged policy trains there first), QP_ENVS envs
+    qp1 = dataclasses.replace(
+        teachers, backend="qp", num_envs=QP_ENVS, workers=min(w, QP_ENVS), pool_size=QP_ENVS
+    )
+    qp4 = dataclasses.replace(qp1, qp_decimation=4)
+    qp_fast = dataclasses.replace(qp1, **QP_FAST)
     for name, cfg, n, checkpoint in (
         ("kinematic, teacher group only", teachers, steps, None),
         ("kinematic, default mix (25 % students)", base, steps, None),
@@ -150,27 +165,9 @@ def main() -> None:
         ),
         ("kinematic, teacher group only, shipped policy", teachers, 3 * steps, SHIPPED),
         ("kinematic, default mix, shipped policy", base, 3 * steps, SHIPPED),
-        (
-            "qp, teacher group only",
-            dataclasses.replace(
-                base, backend="qp", num_envs=4, workers=min(w, 4), teacher_fraction=1.0
-            ),
-            max(2, steps // 10),
-            None,
-        ),
-        (
-            "qp, teacher group only, QP every 4th physics step",
-            dataclasses.replace(
-                base,
-                backend="qp",
-                qp_decimation=4,
-                num_envs=4,
-                workers=min(w, 4),
-                teacher_fraction=1.0,
-            ),
-            max(4, steps // 3),
-            None,
-        ),
+        ("qp, teacher group only", qp1, max(2, steps // 6), None),
+        ("qp, teacher group only, QP every 4th physics step", qp4, max(4, steps // 3), None),
+        (f"qp, teacher group only, {QP_FAST_LABEL}", qp_fast, max(4, steps // 3), None),
     ):
         sps, cps = _rollout(cfg, n, checkpoint)
         rows.append(
@@ -183,14 +180,12 @@ def main() -> None:
         )
         print(f"{rows[-1]['row']:<52} {sps:8.0f} env-steps/s {cps:8.0f} per CPU-s")
     its = 3 if args.quick else 6
-    qp4 = dataclasses.replace(
-        base, backend="qp", qp_decimation=4, num_envs=4, workers=min(w, 4), teacher_fraction=1.0
-    )
     for name, cfg, checkpoint in (
         ("kinematic, default mix", base, None),
         ("kinematic, teacher group only", teachers, None),
         ("kinematic, default mix, from the shipped policy", base, SHIPPED),
         ("qp, teacher group only, QP every 4th physics step", qp4, None),
+        (f"qp, teacher group only, {QP_FAST_LABEL}", qp_fast, None),
     ):
         sps, cps, dt, share = _train(cfg, its, checkpoint)
         rows.append(

@@ -10,7 +10,8 @@ writes ``benchmarks/results/eval_backends.json`` and ``.md`` (per-backend report
 ``runs/eval_backends/``; ``--reuse kinematic qp`` takes those backends' existing reports
 instead of evaluating again). ``--checkpoint`` evaluates another policy (for example one
 fine-tuned on ``rl`` with ``hlc train --init-checkpoint``), ``--name`` names its files,
-``--qp-decimation`` sets how often the ``qp`` backend's QP ticks.
+``--qp-decimation`` sets how often the ``qp`` backend's QP ticks and ``--qp-physics-dt`` its
+physics step.
 """
 
 from __future__ import annotations
@@ -51,6 +52,10 @@ def _row(name: str, doc: dict) -> dict:
         "outcomes": outcomes,
         "wall_s": doc["header"]["wall_time_s"],
         "qp_decimation": doc["header"].get("qp_decimation"),
+        # the physics step on qp (older reports: the 2 ms reference)
+        "qp_physics_dt": doc["header"].get(
+            "qp_physics_dt", 0.002 if "qp_decimation" in doc["header"] else None
+        ),
         "command": doc["header"]["command"],
     }
 
@@ -70,6 +75,11 @@ def main() -> None:
         type=int,
         choices=(1, 2, 3, 4),
         help="the qp backend's QP every N physics steps (default: the run's; 1 if not qp)",
+    )
+    parser.add_argument(
+        "--qp-physics-dt",
+        type=float,
+        help="the qp backend's physics step in [s] (0.001-0.005; default: the run's)",
     )
     parser.add_argument(
         "--command-time-constant",
@@ -108,6 +118,11 @@ def main() -> None:
                 else []
             )
             + (
+                ["--qp-physics-dt", str(args.qp_physics_dt)]
+                if name == "qp" and args.qp_physics_dt
+                else []
+            )
+            + (
                 ["--command-time-constant", str(args.command_time_constant)]
                 if args.command_time_constant is not None
                 else []
@@ -123,9 +138,13 @@ def main() -> None:
     run_env = load_run_config(Path(args.checkpoint))[0]
     trained_on = run_env.backend
     if trained_on == "qp":
-        trained_on += f", QP every {run_env.qp_decimation} physics steps"
+        trained_on += (
+            f", QP every {run_env.qp_decimation} physics steps"
+            f" of {1e3 * run_env.qp_physics_dt:g} ms"
+        )
     qp_note = "".join(
-        f" On `qp` the QP ticks every {r['qp_decimation']} physics step(s) of 2 ms."
+        f" On `qp` the QP ticks every {r['qp_decimation']} physics step(s)"
+        f" of {1e3 * r['qp_physics_dt']:g} ms."
         for r in rows
         if r["qp_decimation"] is not None
     )

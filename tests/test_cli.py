@@ -179,11 +179,12 @@ def test_eval_writes_tables(tiny_run, tmp_path, capsys):
     assert "first crossing" in (out / "eval.md").read_text()
     qp = tmp_path / "qp"
     args[args.index("--out") + 1] = str(qp)
-    args += ["--backend", "qp", "--qp-decimation", "4", "--protocol.episodes-per-category", "1"]
-    args += ["--protocol.categories", "cuboidal"]
+    args += ["--backend", "qp", "--qp-decimation", "2", "--protocol.episodes-per-category", "1"]
+    args += ["--protocol.categories", "cuboidal", "--qp-physics-dt", "0.005"]
     assert main(args) == 0
     header = json.loads((qp / "eval.json").read_text())["header"]
-    assert header["backend"] == "qp" and header["qp_decimation"] == 4
+    assert header["backend"] == "qp" and header["qp_decimation"] == 2
+    assert header["qp_physics_dt"] == 0.005
     same = tmp_path / "in_distribution"
     args[args.index("--out") + 1] = str(same)
     assert main([*args, "--in-distribution"]) == 0
@@ -220,6 +221,8 @@ def test_cli_rejects_bad_input(tmp_path, capsys):
     assert "qp_decimation" in capsys.readouterr().err
     assert main(["train", "--env.qp-decimation", "2", "--log-root", str(tmp_path)]) == 2
     assert "qp_decimation is only used" in capsys.readouterr().err
+    assert main(["eval", "--qp-physics-dt", "0.01", "--out", str(tmp_path / "e")]) == 2
+    assert "qp_physics_dt" in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
 
 

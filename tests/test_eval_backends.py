@@ -38,3 +38,15 @@ def test_rows_carry_both_scores_and_the_chart_is_written(tmp_path):
     assert rows[0]["outcomes"] == {"success": 5, "dropped": 4, "timeout": 1}
     eval_backends.plot_backends(rows, tmp_path / "b.png", "t")
     assert (tmp_path / "b.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_rows_name_the_qp_physics_step_and_older_qp_reports_read_as_2_ms(tmp_path):
+    base = {"title": "t", "command": "hlc eval", "wall_time_s": 1.0}
+    cases = (
+        ({**base, "qp_decimation": 2, "qp_physics_dt": 0.005}, 0.005),
+        ({**base, "qp_decimation": 4}, 0.002),  # a report from before the option
+        (base, None),  # not a qp evaluation
+    )
+    for i, (header, physics_dt) in enumerate(cases):
+        doc = write_report(_episodes(1, 1), tmp_path, header, f"r{i}")
+        assert eval_backends._row("qp", doc)["qp_physics_dt"] == physics_dt

@@ -85,6 +85,13 @@ class EnvConfig:
     """``qp`` backend only: the QP ticks every this many 2 ms physics steps (1-4; the
     torques are held in between). 2 halves the cost per step, 4 cuts it ~3.4x
     (``benchmarks/results/lowlevel.md``); 1 is the reference setting."""
+    qp_physics_dt: float = 0.002
+    """``qp`` backend only: its physics step in [s] (0.001-0.005, ``control_dt`` a whole
+    multiple of it). 0.002 is the reference setting; 0.005 with ``qp_decimation`` 2 (the
+    QP at 100 Hz, the learned legs' physics step) is the fast training setting: 20
+    physics steps and 10 QP ticks per high-level step instead of 50 and 13 at 0.002
+    with ``qp_decimation`` 4, its tracking figures beside the reference's in
+    ``benchmarks/results/lowlevel.md``."""
     non_full_body: bool = False
     """Ablation: the low level locks base height and pitch."""
     command_time_constant: float = 0.0
@@ -169,9 +176,20 @@ class EnvConfig:
             raise ValueError(
                 f"qp_decimation is only used by the 'qp' backend; backend is {self.backend!r}"
             )
+        check_range("qp_physics_dt", self.qp_physics_dt, 0.001, 0.005)
+        if self.qp_physics_dt != 0.002 and self.backend != "qp":
+            raise ValueError(
+                f"qp_physics_dt is only used by the 'qp' backend; backend is {self.backend!r}"
+            )
         check_range("command_time_constant", self.command_time_constant, 0.0, 5.0)
         check_seed("seed", self.seed)
         check_range("control_dt", self.control_dt, 0.02, 0.5)
+        ratio = self.control_dt / self.qp_physics_dt
+        if self.backend == "qp" and abs(ratio - round(ratio)) > 1e-6:
+            raise ValueError(
+                f"qp_physics_dt must divide control_dt ({self.control_dt} s) into whole"
+                f" steps; got {self.qp_physics_dt}"
+            )
         check_int("episode_steps", self.episode_steps, 1, 100_000)
         check_range("teacher_fraction", self.teacher_fraction, 0.0, 1.0)
         for name, values, allowed in (

@@ -266,6 +266,7 @@ class LocoManipEnv(VecEnv):
         ll_cfg: dict = {"checkpoint": cfg.lowlevel_checkpoint} if cfg.lowlevel_checkpoint else {}
         if cfg.backend == "qp":
             ll_cfg["decimation"] = cfg.qp_decimation
+            ll_cfg["physics_dt"] = cfg.qp_physics_dt
         self.slots = [_EnvSlot(make_lowlevel(cfg.backend, **ll_cfg)) for _ in range(self.num_envs)]
         self.physics_dt = self.slots[0].backend.physics_dt
         self.num_actions = int(self.slots[0].backend.action_dim)

@@ -12,7 +12,7 @@ from typing import Literal
 import torch
 
 from hlc.algorithms import TeacherStudentConfig, make_train_cfg
-from hlc.env.config import Backend
+from hlc.env.config import Backend, EnvConfig
 from hlc.evaluation import EvalProtocol, EvalSampler, write_report
 from hlc.training.run_config import load_run_config
 from hlc.training.train import CONFIG_FILE, machine, make_env
@@ -36,6 +36,8 @@ class EvalConfig:
     """Learned low-level policy for ``--backend rl`` / ``qp+rl`` (default: the shipped one)."""
     qp_decimation: int | None = None
     """``--backend qp``: the QP every this many physics steps (1-4; default: the run's)."""
+    qp_physics_dt: float | None = None
+    """``--backend qp``: the physics step in [s] (0.001-0.005; default: the run's)."""
     command_time_constant: float | None = None
     """The command filter's time constant in [s] (``EnvConfig.command_time_constant``;
     0: off; default: the run's)."""
@@ -66,6 +68,8 @@ class EvalConfig:
         check_int("workers", self.workers, 1, 256)
         if self.qp_decimation is not None:
             check_int("qp_decimation", self.qp_decimation, 1, 4)
+        if self.qp_physics_dt is not None:
+            check_range("qp_physics_dt", self.qp_physics_dt, 0.001, 0.005)
         if self.command_time_constant is not None:
             check_range("command_time_constant", self.command_time_constant, 0.0, 5.0)
 
@@ -92,6 +96,8 @@ def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
         backend=backend,
         lowlevel_checkpoint=cfg.lowlevel_checkpoint or env_cfg.lowlevel_checkpoint,
         qp_decimation=cfg.qp_decimation or (env_cfg.qp_decimation if backend == "qp" else 1),
+        qp_physics_dt=cfg.qp_physics_dt
+        or (env_cfg.qp_physics_dt if backend == "qp" else EnvConfig.qp_physics_dt),
         teacher_fraction=1.0 if cfg.role == "teacher" else 0.0,
         terrains=tuple(dict.fromkeys(env_cfg.terrains + cfg.protocol.terrains)),
         categories=tuple(dict.fromkeys(env_cfg.categories + cfg.protocol.categories)),
@@ -126,7 +132,11 @@ def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
         "trained_with": " ; then ".join([record.get("command", "?"), *record.get("resumed", [])]),
         "trained_backend": trained_backend,
         "backend": env_cfg.backend,
-        **({"qp_decimation": env_cfg.qp_decimation} if env_cfg.backend == "qp" else {}),
+        **(
+            {"qp_decimation": env_cfg.qp_decimation, "qp_physics_dt": env_cfg.qp_physics_dt}
+            if env_cfg.backend == "qp"
+            else {}
+        ),
         "proxsuite_build": PROXSUITE_BUILD,
         "role": cfg.role,
         "episodes": total,

@@ -387,6 +387,27 @@ def test_qp_decimation_reaches_the_backend():
         EnvConfig(qp_decimation=2)
 
 
+def test_qp_physics_dt_reaches_the_backend_and_its_scene():
+    small = {**SMALL, "num_envs": 1, "workers": 1}
+    cfg = EnvConfig(**small, backend="qp", qp_physics_dt=0.005, qp_decimation=2, episode_steps=2)
+    env = LocoManipEnv(cfg, perception=False)
+    backend = env.slots[0].backend
+    assert backend.physics_dt == 0.005 and backend.decimation == 2
+    assert env.decimation == 20  # physics steps per 0.1 s high-level step
+    slot = env.slots[0]
+    assert slot.model.opt.timestep == 0.005
+    t0 = slot.data.time
+    obs, rew, *_ = env.step(torch.zeros(1, env.num_actions))
+    assert torch.isfinite(obs["proprio"]).all() and torch.isfinite(rew).all()
+    assert slot.data.time - t0 == pytest.approx(0.1)
+    with pytest.raises(ValueError, match="qp_physics_dt"):
+        EnvConfig(backend="qp", qp_physics_dt=0.01)
+    with pytest.raises(ValueError, match="qp_physics_dt must divide control_dt"):
+        EnvConfig(backend="qp", qp_physics_dt=0.003)
+    with pytest.raises(ValueError, match="qp_physics_dt is only used by the 'qp' backend"):
+        EnvConfig(qp_physics_dt=0.005)
+
+
 def test_runner_gives_the_workers_the_cores_during_rollouts():
     # with env workers the parent infers on one thread and updates on all of them;
     # afterwards its thread count and the algorithm's update are as before
