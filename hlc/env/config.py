@@ -82,9 +82,9 @@ class EnvConfig:
     """Learned low-level policy for the ``rl`` and ``qp+rl`` backends (a ``hlc
     train-lowlevel`` ``policy.pt``); empty: the shipped ``hlc/assets/locomotion/legs.pt``."""
     qp_decimation: int = 1
-    """``qp`` backend only: the QP ticks every this many 2 ms physics steps (1-4; the
-    torques are held in between). 2 halves the cost per step, 4 cuts it ~3.4x
-    (``benchmarks/results/lowlevel.md``); 1 is the reference setting."""
+    """``qp`` backend only: the QP ticks every this many physics steps (``qp_physics_dt``;
+    1-4; the torques are held in between). At 2 ms, 2 makes a step ~1.6x cheaper and 4
+    ~2.5-3x (``benchmarks/results/lowlevel.md``); 1 is the reference setting."""
     qp_physics_dt: float = 0.002
     """``qp`` backend only: its physics step in [s] (0.001-0.005, ``control_dt`` a whole
     multiple of it). 0.002 is the reference setting; 0.005 with ``qp_decimation`` 2 (the
