@@ -87,6 +87,8 @@ def main() -> None:
         help="the command filter's time constant in [s] (0: off; default: the run's)",
     )
     args = parser.parse_args()
+    if args.qp_physics_dt is not None and not 0.001 <= args.qp_physics_dt <= 0.005:
+        parser.error(f"--qp-physics-dt must be in [0.001, 0.005] s; got {args.qp_physics_dt}")
     out = Path("runs") / args.name
     rows = []
     for name in args.backends:
