@@ -3,6 +3,8 @@
 import sys
 from pathlib import Path
 
+import pytest
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 import eval_backends  # noqa: E402
@@ -50,3 +52,11 @@ def test_rows_name_the_qp_physics_step_and_older_qp_reports_read_as_2_ms(tmp_pat
     for i, (header, physics_dt) in enumerate(cases):
         doc = write_report(_episodes(1, 1), tmp_path, header, f"r{i}")
         assert eval_backends._row("qp", doc)["qp_physics_dt"] == physics_dt
+
+
+def test_a_physics_step_out_of_range_is_refused_before_any_evaluation(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", ["eval_backends.py", "--qp-physics-dt", "0.01"])
+    monkeypatch.setattr(eval_backends, "hlc", lambda argv: pytest.fail("an evaluation ran"))
+    with pytest.raises(SystemExit) as exc:
+        eval_backends.main()
+    assert exc.value.code == 2 and "--qp-physics-dt" in capsys.readouterr().err
