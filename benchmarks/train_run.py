@@ -28,6 +28,8 @@ from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
 RESULTS = Path(__file__).resolve().parent / "results"
 #: Training success rates (10-iteration means) whose first crossing the summary reports.
 LEVELS = (0.5, 0.8, 0.9)
+#: Iterations in a ``success_rate_10it`` mean.
+WINDOW = 10
 
 
 def summarize(history: list[dict], segments: int = 4) -> dict:
@@ -62,8 +64,12 @@ def summarize(history: list[dict], segments: int = 4) -> dict:
             }
         )
     crossings = {}
+    # only full 10-iteration windows: the first few means cover a handful of episodes (a
+    # fine-tuning run's, the starting policy's), which reach any level at once
+    start = history[0]["iteration"]
+    full = [r for r in history if r["iteration"] - start >= WINDOW - 1]
     for level in LEVELS:
-        hit = next((r for r in history if (r.get("success_rate_10it") or 0.0) >= level), None)
+        hit = next((r for r in full if (r.get("success_rate_10it") or 0.0) >= level), None)
         crossings[f"{level:.0%}"] = (
             None if hit is None else {"iteration": hit["iteration"], "time_s": hit["time_s"]}
         )

@@ -32,9 +32,21 @@ def test_summary_segments_and_crossings():
     assert s["iterations"] == 8 and s["env_steps"] == 800 and s["training_s"] == 12.0
     assert [r["env_steps_per_s"] for r in s["segments"]] == [100.0, 50.0]
     assert [r["iterations"] for r in s["segments"]] == [[0, 3], [4, 7]]
-    assert s["first_reached"]["50%"] == {"iteration": 4, "time_s": 6.0}
-    assert s["first_reached"]["90%"] is None  # the rate tops out at 7/8
+    # 8 iterations: no full 10-iteration window, so no crossing is reported
+    assert s["first_reached"]["50%"] is None
     assert s["success_rate_last_100it"] == pytest.approx(sum(range(8)) / 8 / 8)
+    # a fine-tuning run: the starting policy's first episodes succeed at once, then the
+    # rate drops and climbs back; only full windows count (a resumed run's too)
+    rates = [1.0, 1.0, 0.9] + [0.3] * 9 + [0.6, 0.85, 0.95]
+    for first in (0, 40):
+        rows = [
+            {"iteration": first + i, "steps": 100 * (i + 1), "time_s": i + 1.0, **r}
+            for i, r in enumerate({"success_rate_10it": x} for x in rates)
+        ]
+        s = train_run.summarize(rows)
+        assert s["first_reached"]["50%"] == {"iteration": first + 12, "time_s": 13.0}
+        assert s["first_reached"]["80%"]["iteration"] == first + 13
+        assert s["first_reached"]["90%"]["iteration"] == first + 14
     with pytest.raises(ValueError, match="history is empty"):
         train_run.summarize([])
 
