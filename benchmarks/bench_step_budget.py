@@ -57,6 +57,7 @@ from machine import load_average, machine_info  # noqa: E402
 
 from hlc.algorithms import TeacherStudentConfig  # noqa: E402
 from hlc.env import EnvConfig  # noqa: E402
+from hlc.env.config import QP_FAST_TRAINING  # noqa: E402
 from hlc.env.loco_manip_env import LocoManipEnv  # noqa: E402
 from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
 from hlc.lowlevel.kinematic import KinematicLowLevel  # noqa: E402
@@ -251,7 +252,7 @@ def main() -> None:
     steps = 20 if args.quick else 60
     load_start = load_average()
     qp = {"backend": "qp", "qp_decimation": 4}
-    qp_fast = {"backend": "qp", "qp_physics_dt": 0.005, "qp_decimation": 2}
+    qp_fast = {"backend": "qp", **QP_FAST_TRAINING}
     cases = (
         ("teacher group, fresh policy", 1.0, None, 16, steps, {}),
         ("teacher group, shipped policy", 1.0, SHIPPED, 16, steps, {}),

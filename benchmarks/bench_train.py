@@ -42,6 +42,7 @@ from machine import load_average, machine_info  # noqa: E402
 
 from hlc.algorithms import TeacherStudentConfig, make_train_cfg  # noqa: E402
 from hlc.env import EnvConfig  # noqa: E402
+from hlc.env.config import QP_FAST_TRAINING  # noqa: E402
 from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
 from hlc.training.runner import HlcRunner  # noqa: E402
 from hlc.training.train import init_from, make_env  # noqa: E402
@@ -68,8 +69,6 @@ def training_runner(env, checkpoint: Path | None) -> HlcRunner:
 #: Envs of the qp rows: 8 per worker, enough that the PPO update's fixed costs per
 #: iteration (its mini-batches' Python and torch overheads) do not dominate it.
 QP_ENVS = 16
-#: The fast qp training setting: 5 ms physics (the learned legs' step), the QP every 2nd.
-QP_FAST = {"qp_physics_dt": 0.005, "qp_decimation": 2}
 QP_FAST_LABEL = "5 ms physics, QP every 2nd step (100 Hz)"
 
 
@@ -153,7 +152,7 @@ def main() -> None:
         teachers, backend="qp", num_envs=QP_ENVS, workers=min(w, QP_ENVS), pool_size=QP_ENVS
     )
     qp4 = dataclasses.replace(qp1, qp_decimation=4)
-    qp_fast = dataclasses.replace(qp1, **QP_FAST)
+    qp_fast = dataclasses.replace(qp1, **QP_FAST_TRAINING)
     for name, cfg, n, checkpoint in (
         ("kinematic, teacher group only", teachers, steps, None),
         ("kinematic, default mix (25 % students)", base, steps, None),

@@ -26,6 +26,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from hlc.cli import main as hlc  # noqa: E402
+from hlc.env.config import QP_PHYSICS_DT, QP_PHYSICS_DT_RANGE  # noqa: E402
 from hlc.evaluation.report import plot_success_bars  # noqa: E402
 from hlc.io import atomic_write_bytes, atomic_write_json  # noqa: E402
 from hlc.training.run_config import load_run_config  # noqa: E402
@@ -54,7 +55,7 @@ def _row(name: str, doc: dict) -> dict:
         "qp_decimation": doc["header"].get("qp_decimation"),
         # the physics step on qp (older reports: the 2 ms reference)
         "qp_physics_dt": doc["header"].get(
-            "qp_physics_dt", 0.002 if "qp_decimation" in doc["header"] else None
+            "qp_physics_dt", QP_PHYSICS_DT if "qp_decimation" in doc["header"] else None
         ),
         "command": doc["header"]["command"],
     }
@@ -87,8 +88,9 @@ def main() -> None:
         help="the command filter's time constant in [s] (0: off; default: the run's)",
     )
     args = parser.parse_args()
-    if args.qp_physics_dt is not None and not 0.001 <= args.qp_physics_dt <= 0.005:
-        parser.error(f"--qp-physics-dt must be in [0.001, 0.005] s; got {args.qp_physics_dt}")
+    low, high = QP_PHYSICS_DT_RANGE
+    if args.qp_physics_dt is not None and not low <= args.qp_physics_dt <= high:
+        parser.error(f"--qp-physics-dt must be in [{low}, {high}] s; got {args.qp_physics_dt}")
     out = Path("runs") / args.name
     rows = []
     for name in args.backends:

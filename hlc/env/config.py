@@ -10,6 +10,13 @@ from typing import Literal
 from robots.scene import OBJECT_CATEGORIES, TERRAINS
 from robots.validation import check_choice, check_int, check_range, check_seed
 
+#: The ``qp`` backend's reference physics step [s] and the range ``qp_physics_dt`` allows.
+QP_PHYSICS_DT = 0.002
+QP_PHYSICS_DT_RANGE = (0.001, 0.005)
+#: The fast ``qp`` training setting (EnvConfig fields): 5 ms physics, the learned legs'
+#: step, with the QP every 2nd step (100 Hz).
+QP_FAST_TRAINING = {"qp_physics_dt": 0.005, "qp_decimation": 2}
+
 Backend = Literal["kinematic", "qp", "non_phased", "rl", "qp+rl"]
 
 
@@ -85,7 +92,7 @@ class EnvConfig:
     """``qp`` backend only: the QP ticks every this many physics steps (``qp_physics_dt``;
     1-4; the torques are held in between). At 2 ms, 2 makes a step ~1.6x cheaper and 4
     ~2.5-3x (``benchmarks/results/lowlevel.md``); 1 is the reference setting."""
-    qp_physics_dt: float = 0.002
+    qp_physics_dt: float = QP_PHYSICS_DT
     """``qp`` backend only: its physics step in [s] (0.001-0.005, ``control_dt`` a whole
     multiple of it). 0.002 is the reference setting; 0.005 with ``qp_decimation`` 2 (the
     QP at 100 Hz, the learned legs' physics step) is the fast training setting: 20
@@ -176,8 +183,8 @@ class EnvConfig:
             raise ValueError(
                 f"qp_decimation is only used by the 'qp' backend; backend is {self.backend!r}"
             )
-        check_range("qp_physics_dt", self.qp_physics_dt, 0.001, 0.005)
-        if self.qp_physics_dt != 0.002 and self.backend != "qp":
+        check_range("qp_physics_dt", self.qp_physics_dt, *QP_PHYSICS_DT_RANGE)
+        if self.qp_physics_dt != QP_PHYSICS_DT and self.backend != "qp":
             raise ValueError(
                 f"qp_physics_dt is only used by the 'qp' backend; backend is {self.backend!r}"
             )

@@ -12,7 +12,7 @@ from typing import Literal
 import torch
 
 from hlc.algorithms import TeacherStudentConfig, make_train_cfg
-from hlc.env.config import Backend, EnvConfig
+from hlc.env.config import QP_PHYSICS_DT, QP_PHYSICS_DT_RANGE, Backend
 from hlc.evaluation import EvalProtocol, EvalSampler, write_report
 from hlc.training.run_config import load_run_config
 from hlc.training.train import CONFIG_FILE, machine, make_env
@@ -69,7 +69,7 @@ class EvalConfig:
         if self.qp_decimation is not None:
             check_int("qp_decimation", self.qp_decimation, 1, 4)
         if self.qp_physics_dt is not None:
-            check_range("qp_physics_dt", self.qp_physics_dt, 0.001, 0.005)
+            check_range("qp_physics_dt", self.qp_physics_dt, *QP_PHYSICS_DT_RANGE)
         if self.command_time_constant is not None:
             check_range("command_time_constant", self.command_time_constant, 0.0, 5.0)
 
@@ -97,7 +97,7 @@ def run_eval(cfg: EvalConfig, argv: list[str] | None = None) -> dict:
         lowlevel_checkpoint=cfg.lowlevel_checkpoint or env_cfg.lowlevel_checkpoint,
         qp_decimation=cfg.qp_decimation or (env_cfg.qp_decimation if backend == "qp" else 1),
         qp_physics_dt=cfg.qp_physics_dt
-        or (env_cfg.qp_physics_dt if backend == "qp" else EnvConfig.qp_physics_dt),
+        or (env_cfg.qp_physics_dt if backend == "qp" else QP_PHYSICS_DT),
         teacher_fraction=1.0 if cfg.role == "teacher" else 0.0,
         terrains=tuple(dict.fromkeys(env_cfg.terrains + cfg.protocol.terrains)),
         categories=tuple(dict.fromkeys(env_cfg.categories + cfg.protocol.categories)),
